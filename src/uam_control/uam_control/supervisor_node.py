@@ -1,0 +1,21 @@
+"""supervisor_node: placeholder until its issue lands; starts, logs that it is up, exits 0 on SIGINT."""
+
+import sys
+
+from rclpy.node import Node
+
+from uam_sim.node_main import run_node
+
+
+class SupervisorNode(Node):
+    def __init__(self):
+        super().__init__('supervisor_node')
+        self.get_logger().info('supervisor_node is up')
+
+
+def main(args=None):
+    sys.exit(run_node(SupervisorNode, args))
+
+
+if __name__ == '__main__':
+    main()

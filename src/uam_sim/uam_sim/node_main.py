@@ -1,0 +1,58 @@
+"""Entry-point helper shared by every node, in the form of ros2/demos' demo_nodes_py.
+
+SIGINT (Ctrl-C, ``ros2 run`` stopping) and SIGTERM end the spin, the node is
+destroyed, the context is shut down and the process exits 0.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from typing import Callable, Optional, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+
+def run_node(make_node: Callable[[], Node], args: Optional[Sequence[str]] = None,
+             executor_factory=SingleThreadedExecutor) -> int:
+    """Initialise rclpy, build the node, spin until shutdown, clean up.
+
+    Returns
+    -------
+    int
+        0 on a clean shutdown (SIGINT, SIGTERM), 1 if the node failed to start.
+    """
+    rclpy.init(args=list(args) if args is not None else sys.argv)
+    # SIGTERM is how process supervisors (and the experiment runner) stop nodes:
+    # make it as clean as SIGINT.
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        executor = executor_factory()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except StartupError as error:
+        print(f"[{error.node_name}] cannot start: {error}", file=sys.stderr, flush=True)
+        code = 1
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+class StartupError(RuntimeError):
+    """A node refused to start (bad parameter, missing file); the message says why."""
+
+    def __init__(self, node_name: str, message: str):
+        super().__init__(message)
+        self.node_name = node_name

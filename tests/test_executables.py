@@ -1,0 +1,46 @@
+"""Every executable of DESIGN.md is installed where `ros2 run` finds it, starts, and stops cleanly."""
+
+import signal
+import subprocess
+
+import pytest
+
+from conftest import executable, wait_for
+
+NODES = {
+    ("uam_sim", "sim_node"): ["-p", "robot:=pr"],
+    ("uam_control", "controller_node"): ["-p", "robot:=pr"],
+    ("uam_control", "supervisor_node"): ["-p", "robot:=pr"],
+    ("uam_control", "recorder_node"): [],
+}
+
+
+def test_all_five_executables_are_installed_under_lib_of_their_package():
+    for package, name in list(NODES) + [("uam_control", "experiment")]:
+        path = executable(package, name)
+        assert path.is_file(), path
+        assert path.stat().st_mode & 0o111, f"{path} is not executable"
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("package,name", list(NODES), ids=lambda x: str(x))
+def test_node_starts_logs_that_it_is_up_and_exits_0_on_sigint_within_2s(
+        processes, tmp_path, package, name):
+    extra = list(NODES[(package, name)])
+    if name == "recorder_node":
+        extra = ["-p", f"output_dir:={tmp_path / 'bag'}"]
+    proc = processes.start([executable(package, name), "--ros-args", *extra], name=name)
+    assert wait_for(lambda: "is up" in processes.output(proc) or proc.poll() is not None,
+                    timeout=30), processes.output(proc)
+    assert proc.poll() is None, f"{name} exited early:\n{processes.output(proc)}"
+    code = processes.stop(proc, signal.SIGINT, timeout=2.0)
+    assert code == 0, f"{name} exit code {code}:\n{processes.output(proc)}"
+
+
+@pytest.mark.timeout(60)
+def test_experiment_runner_prints_usage_with_help():
+    out = subprocess.run([str(executable("uam_control", "experiment")), "--help"],
+                         capture_output=True, text=True, timeout=30)
+    assert out.returncode == 0, out.stderr
+    assert "--out" in out.stdout
