@@ -40,7 +40,8 @@ ROBOT_PARAMETERS: tuple[ParameterSpec, ...] = (
                   choices=JOINT_TYPES, length="robot.joint_names"),
     ParameterSpec("robot.actuated", "bool_list", None, "", "joint has an actuator",
                   length="robot.joint_names"),
-    ParameterSpec("robot.link_mass", "float_list", None, "kg", "mass moved by joint i",
+    ParameterSpec("robot.link_mass", "float_list", None, "kg",
+                  "mass of body i (joint i moves body i and every body after it)",
                   min=0.0, exclusive_min=True, length="robot.joint_names"),
     ParameterSpec("robot.link_com", "float_list", None, "m",
                   "joint i axis to the centre of mass of body i, along the body",
@@ -121,8 +122,17 @@ class RobotSpec:
         except ValueError:
             raise KeyError(f"unknown joint '{joint_name}'; known: {list(self.joint_names)}")
 
+    def __post_init__(self) -> None:
+        # Frozen all the way down: a spec shared by a sim and a controller must not change.
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, np.ndarray):
+                value = value.copy()
+                value.setflags(write=False)
+                object.__setattr__(self, f.name, value)
+
     def with_changes(self, **changes: Any) -> "RobotSpec":
-        """A copy with some fields replaced (arrays are copied)."""
+        """A copy with some fields replaced (its arrays are read-only copies)."""
         return dataclasses.replace(self, **changes)
 
     def with_passive(self, joint_names) -> "RobotSpec":

@@ -1,21 +1,269 @@
-"""sim_node: placeholder until its issue lands; starts, logs that it is up, exits 0 on SIGINT."""
+"""sim_node: steps the MuJoCo model of a passive-joint robot and publishes its state.
 
+Publishes ``/joint_states`` (all joints: position, velocity, applied effort)
+and ``/clock``; applies ``/effort_command`` (sensor_msgs/JointState, by joint
+name); rejects and counts bad commands; brakes the actuated joints when valid
+commands stop (steady-clock watchdog); serves ``/sim/inject_fault`` and
+``/sim/reset``; reports on ``/diagnostics``. The loop itself is
+:class:`uam_sim.sim_loop.SimLoop` (no rclpy); this file is the ROS shell.
+"""
+
+from __future__ import annotations
+
+import math
 import sys
+import threading
 
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
 
-from uam_sim.node_main import run_node
+from uam_msgs.srv import InjectFault, ResetSim
+from uam_sim.engine import SimEngine
+from uam_sim.node_main import StartupError, run_node
+from uam_sim.parameters import ParameterError
+from uam_sim.robot_spec import load_robot
+from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
+from uam_sim.ros_parameters import declare_parameters
+from uam_sim.sim_loop import SimLoop, StateSample
+from uam_sim.sim_parameters import SIM_PARAMETERS, per_joint, steps_per_publish
+
+FAULT_KINDS = {InjectFault.Request.TORQUE_LOSS: "torque_loss",
+               InjectFault.Request.PARTIAL: "partial",
+               InjectFault.Request.STUCK: "stuck"}
+
+#: Reliable and deep enough that a recorder at 1 kHz loses nothing.
+STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+
+
+def to_time(seconds: float) -> Time:
+    """Sim time in s to builtin_interfaces/Time (exact for whole nanoseconds)."""
+    nanoseconds = int(round(seconds * 1e9))
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def to_seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
 
 
 class SimNode(Node):
     def __init__(self):
-        super().__init__('sim_node')
-        self.get_logger().info('sim_node is up')
+        super().__init__("sim_node")
+        p = declare_parameters(self, SIM_PARAMETERS)
+        try:
+            robot = load_robot(p["robot"])
+            steps = steps_per_publish(p["physics_dt"], p["publish_rate"])
+            friction = per_joint(p, "friction", robot)
+            limits = per_joint(p, "effort_limits", robot)
+            q0 = per_joint(p, "initial_position", robot)
+            v0 = per_joint(p, "initial_velocity", robot)
+            engine = SimEngine(robot, physics_dt=p["physics_dt"], friction=friction,
+                               effort_limit=limits)
+            engine.reset(np.zeros(robot.n) if q0 is None else q0, v0)
+        except (ParameterError, ValueError) as error:
+            raise StartupError(self.get_name(), str(error)) from error
+        self.robot = robot
+        self.params = p
+        self.loop = SimLoop(engine, steps, p["mode"], p["command_timeout"],
+                            p["max_command_age"], p["brake_damping"],
+                            resend_period=p["lockstep_resend_period"],
+                            position_noise=p["position_noise"],
+                            velocity_noise=p["velocity_noise"],
+                            rng=np.random.default_rng(p["noise_seed"]))
+        self.state_pub = self.create_publisher(JointState, "/joint_states", STATE_QOS)
+        self.clock_pub = (self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
+                          if p["publish_clock"] else None)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        self.create_subscription(JointState, "/effort_command", self.on_command, COMMAND_QOS)
+        self.create_service(InjectFault, "/sim/inject_fault", self.on_inject_fault)
+        self.create_service(ResetSim, "/sim/reset", self.on_reset)
+        self._state_msg = JointState(name=list(robot.joint_names))
+        self._clock_msg = ClockMsg()
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diag_every = p["diagnostics_period"]
+        self._last_diag = -math.inf
+        self._last_braking = False
+        self._rate_mark = (self._steady.now().nanoseconds * 1e-9, 0)
+        self._achieved_rate = 0.0
+        self.create_timer(0.02, self.on_diagnostics_timer, clock=self._steady)
+        self.viewer = None
+        if p["viewer"]:
+            self.viewer = self._open_viewer(engine)
+        # On SIGINT rclpy shuts the context down first; stop the loop before it publishes
+        # into a dead context.
+        self.context.on_shutdown(self.loop.stop)
+        self._thread = threading.Thread(target=self._run_loop, name="sim_loop", daemon=True)
+        self._thread.start()
+        self.get_logger().info(
+            f"sim_node is up: robot '{robot.name}' ({robot.structure}), mode {p['mode']}, "
+            f"physics_dt {p['physics_dt']} s, {steps} step(s) per state at "
+            f"{p['publish_rate']:g} Hz, command_timeout {p['command_timeout']} s")
+
+    # ------------------------------------------------------------ loop thread
+    def _run_loop(self) -> None:
+        try:
+            self.loop.run(self.publish_state)
+        except Exception as error:  # noqa: BLE001 - report, never die silently
+            if self.context.ok():
+                self.get_logger().fatal(f"simulation loop stopped: {error}")
+                raise
+        finally:
+            self.loop.stop()
+
+    def publish_state(self, state: StateSample) -> None:
+        stamp = to_time(state.time)
+        if self.clock_pub is not None:
+            self._clock_msg.clock = stamp
+            self.clock_pub.publish(self._clock_msg)
+        msg = self._state_msg
+        msg.header.stamp = stamp
+        msg.position = state.position.tolist()
+        msg.velocity = state.velocity.tolist()
+        msg.effort = state.effort.tolist()
+        self.state_pub.publish(msg)
+        if self.viewer is not None and self.loop.stats.published % 20 == 0:
+            with self.loop.lock:
+                self.viewer.sync()
+
+    # ------------------------------------------------------------ callbacks
+    def on_command(self, msg: JointState) -> None:
+        problem = self.loop.on_command(list(msg.name), list(msg.effort),
+                                       to_seconds(msg.header.stamp))
+        if problem is not None:
+            self.get_logger().warn(f"rejected /effort_command: {problem}",
+                                   throttle_duration_sec=1.0)
+
+    def on_inject_fault(self, request, response):
+        response.success = False
+        kind = FAULT_KINDS.get(request.kind)
+        if kind is None:
+            response.message = (f"kind: must be TORQUE_LOSS (1), PARTIAL (2) or STUCK (3), "
+                                 f"got {request.kind}")
+            return response
+        if not request.at_once and not math.isfinite(request.at_time):
+            response.message = f"at_time: must be a finite sim time in s, got {request.at_time}"
+            return response
+        if kind != "partial" and request.fraction != 0.0:
+            response.message = "fraction: only PARTIAL faults take a fraction; leave it 0"
+            return response
+        try:
+            fault = self.loop.inject_fault(request.joint_name, kind, request.fraction,
+                                           None if request.at_once else request.at_time)
+        except ValueError as error:
+            response.message = str(error)
+            return response
+        response.success = True
+        response.onset_time = fault.onset
+        response.message = (f"{kind} fault on '{request.joint_name}' from t = {fault.onset:.6f} s")
+        self.get_logger().warn(f"fault injected: {response.message}")
+        return response
+
+    def on_reset(self, request, response):
+        response.success = False
+        robot = self.robot
+        names = list(request.joint_names) or list(robot.joint_names)
+        try:
+            if len(request.joint_names) and len(set(names)) != len(names):
+                raise ValueError(f"joint_names: duplicate names in {names}")
+            if len(request.positions) != len(names):
+                raise ValueError(f"positions: expected {len(names)} values (one per joint "
+                                 f"name), got {len(request.positions)}")
+            if len(request.velocities) not in (0, len(names)):
+                raise ValueError(f"velocities: expected 0 or {len(names)} values, "
+                                 f"got {len(request.velocities)}")
+            with self.loop.lock:
+                q = self.loop.engine.q
+                qdot = self.loop.engine.qdot
+            qdot[:] = 0.0
+            for k, name in enumerate(names):
+                if name not in robot.joint_names:
+                    raise ValueError(f"joint_names[{k}]: unknown joint '{name}'; known: "
+                                     f"{list(robot.joint_names)}")
+                i = robot.joint_names.index(name)
+                q[i] = request.positions[k]
+                if len(request.velocities):
+                    qdot[i] = request.velocities[k]
+            for label, values in (("positions", request.positions),
+                                  ("velocities", request.velocities)):
+                for k, value in enumerate(values):
+                    if not math.isfinite(value):
+                        raise ValueError(f"{label}[{k}]: must be finite, got {value}")
+            self.loop.reset(q, qdot, request.reset_time, request.clear_faults)
+        except ValueError as error:
+            response.message = str(error)
+            return response
+        response.success = True
+        response.message = f"state set to q = {q.tolist()}, qdot = {qdot.tolist()}"
+        return response
+
+    def on_diagnostics_timer(self) -> None:
+        now = self._steady.now().nanoseconds * 1e-9
+        braking = self.loop.braking
+        if braking == self._last_braking and now - self._last_diag < self._diag_every:
+            return
+        mark_time, mark_count = self._rate_mark
+        published = self.loop.stats.published
+        if now - mark_time >= 0.5 * self._diag_every:
+            self._achieved_rate = (published - mark_count) / (now - mark_time)
+            self._rate_mark = (now, published)
+        self._last_diag = now
+        stats = self.loop.stats
+        age = self.loop.watchdog_age()
+        if braking:
+            level, message = ERROR, (f"watchdog: no valid /effort_command for "
+                                     f"{age:.3f} s (> {self.params['command_timeout']} s); "
+                                     f"actuated joints braked")
+        elif sum(stats.rejected.values()):
+            level, message = WARN, f"running; {sum(stats.rejected.values())} commands rejected"
+        else:
+            level, message = OK, "running"
+        if braking != self._last_braking:
+            log = self.get_logger().error if braking else self.get_logger().info
+            log(message if braking else "watchdog: valid commands again; brake released")
+        self._last_braking = braking
+        with self.loop.lock:
+            sim_time = self.loop.engine.time
+            faults = [f"{f.joint_name}:{f.kind}@{f.onset:.3f}" for f in self.loop.engine.faults]
+        values = {"mode": self.params["mode"], "sim_time": sim_time,
+                  "published_states": published, "achieved_rate_hz": self._achieved_rate,
+                  "physics_steps": stats.steps, "commands_accepted": stats.accepted,
+                  "watchdog_braking": braking, "watchdog_trips": stats.watchdog_trips,
+                  "seconds_since_valid_command": -1.0 if age is None else age,
+                  "realtime_overruns": stats.overruns, "faults": ",".join(faults),
+                  "last_rejection": stats.last_rejection}
+        for reason, count in self.loop.rejection_counts().items():
+            values[f"rejected_{reason}"] = count
+        self.diag_pub.publish(diagnostic_array(to_time(sim_time), "uam_sim: sim_node",
+                                               self.robot.name, level, message, values))
+
+    # ------------------------------------------------------------ lifecycle
+    def _open_viewer(self, engine):
+        try:
+            import mujoco.viewer
+            return mujoco.viewer.launch_passive(engine.model, engine.data)
+        except Exception as error:  # no display, no GL: say so and run headless
+            self.get_logger().warn(f"viewer unavailable ({error}); running headless")
+            return None
+
+    def close(self) -> None:
+        self.loop.stop()
+        self._thread.join(timeout=1.0)
+        if self.viewer is not None:
+            self.viewer.close()
 
 
 def main(args=None):
     sys.exit(run_node(SimNode, args))
 
 
-if __name__ == '__main__':
+if __name__ == "__main__":
     main()

@@ -1,0 +1,276 @@
+"""The simulator's loop: pacing, lockstep gating, command intake and watchdog (no rclpy).
+
+:class:`SimLoop` owns a :class:`~uam_sim.engine.SimEngine` and is driven by
+one thread of the node (``run``), while command callbacks and services call
+in from the executor thread; one lock guards the engine.
+
+Time modes
+----------
+``realtime``
+    Every ``period`` of the steady clock, the loop advances ``steps`` physics
+    steps and publishes. A late period is not caught up beyond one period:
+    the loop re-anchors and counts an overrun.
+``lockstep``
+    The loop publishes state ``k`` (stamp ``t_k``) and waits until a valid
+    command stamped ``t_k`` arrives, then steps. Results do not depend on
+    machine load. While waiting it re-publishes state ``k`` every
+    ``resend_period`` (so a controller that subscribes late gets it).
+
+Watchdog (both modes, steady clock)
+-----------------------------------
+Once a command has been accepted, if no valid command arrives for
+``command_timeout`` the actuated joints are braked
+(``SimEngine.brake``) and, in lockstep, the loop keeps stepping paced to
+the wall clock so that the robot really comes to rest. A fresh valid
+command releases the brake. Before the first command ever, the robot holds a
+zero command (lockstep waits for it without stepping).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from uam_sim.effort_command import REASONS, CommandRejected, validate_effort_command
+from uam_sim.engine import SimEngine
+
+
+@dataclass
+class StateSample:
+    """What one /joint_states message carries (arrays in robot order)."""
+
+    time: float               # s, sim time
+    position: np.ndarray      # m or rad, with sensor noise
+    velocity: np.ndarray      # m/s or rad/s, with sensor noise
+    effort: np.ndarray        # N or N m, applied by the actuators (0 on passive joints)
+
+
+@dataclass
+class LoopStats:
+    """Counters reported on /diagnostics."""
+
+    steps: int = 0
+    published: int = 0
+    accepted: int = 0
+    rejected: Counter = field(default_factory=Counter)
+    last_rejection: str = ""
+    overruns: int = 0
+    watchdog_trips: int = 0
+    lockstep_waits: int = 0
+
+
+class SimLoop:
+    """Drive a SimEngine in realtime or lockstep mode.
+
+    Parameters
+    ----------
+    engine : SimEngine
+    steps_per_publish : int
+        Physics steps between two published states.
+    mode : {"realtime", "lockstep"}
+    command_timeout, max_command_age, brake_damping, resend_period : float
+        See :mod:`uam_sim.sim_parameters`.
+    position_noise, velocity_noise : float
+        Standard deviations of the published sensor noise.
+    rng : numpy.random.Generator
+    steady : callable
+        Steady clock in s (``time.monotonic``); injectable for tests.
+    """
+
+    def __init__(self, engine: SimEngine, steps_per_publish: int, mode: str,
+                 command_timeout: float, max_command_age: float, brake_damping: float,
+                 resend_period: float = 0.1, position_noise: float = 0.0,
+                 velocity_noise: float = 0.0, rng: np.random.Generator | None = None,
+                 steady: Callable[[], float] = time.monotonic):
+        self.engine = engine
+        self.steps = steps_per_publish
+        self.period = steps_per_publish * engine.physics_dt
+        self.mode = mode
+        self.command_timeout = command_timeout
+        self.max_command_age = max_command_age
+        self.brake_damping = brake_damping
+        self.resend_period = resend_period
+        self.position_noise = position_noise
+        self.velocity_noise = velocity_noise
+        self.rng = rng or np.random.default_rng(0)
+        self.steady = steady
+        self.stats = LoopStats()
+        self.lock = threading.Lock()
+        self._wake = threading.Condition(self.lock)
+        self._stop = threading.Event()
+        self._last_valid_steady: float | None = None  # steady time of the last valid command
+        self._command_stamp: float | None = None      # stamp of the command in force
+        self.braking = False
+
+    # ------------------------------------------------------------ commands
+    def on_command(self, names, efforts, stamp: float) -> str | None:
+        """Take one /effort_command; returns None if accepted, else the rejection message.
+
+        Called from the executor thread. A rejected command changes nothing:
+        the last good one stays in force until the watchdog.
+        """
+        with self.lock:
+            now = self.engine.time
+            try:
+                effort = validate_effort_command(self.engine.spec, names, efforts, stamp, now,
+                                                 self.max_command_age)
+                if self.mode == "lockstep" and abs(stamp - now) > 0.25 * self.engine.physics_dt:
+                    # In lockstep only the command for the current state counts.
+                    raise CommandRejected(
+                        "stale", f"header.stamp: {stamp:.6f} s is not the stamp of the current "
+                        f"state ({now:.6f} s)", field="header.stamp")
+            except CommandRejected as rejection:
+                self.stats.rejected[rejection.reason] += 1
+                self.stats.last_rejection = str(rejection)
+                return str(rejection)
+            self.engine.set_command(effort)
+            self._command_stamp = stamp
+            self._last_valid_steady = self.steady()
+            self.stats.accepted += 1
+            if self.braking:
+                self.engine.brake(None)
+                self.braking = False
+            self._wake.notify_all()
+            return None
+
+    def rejection_counts(self) -> dict[str, int]:
+        return {reason: self.stats.rejected.get(reason, 0) for reason in REASONS}
+
+    # ------------------------------------------------------------ watchdog
+    def _check_watchdog(self) -> None:
+        """Engage the brake when valid commands stopped (lock held)."""
+        if self.braking or self._last_valid_steady is None:
+            return
+        if self.steady() - self._last_valid_steady > self.command_timeout:
+            self.engine.brake(self.brake_damping)
+            self.braking = True
+            self.stats.watchdog_trips += 1
+
+    def watchdog_age(self) -> float | None:
+        """Steady seconds since the last valid command (None before the first)."""
+        with self.lock:
+            if self._last_valid_steady is None:
+                return None
+            return self.steady() - self._last_valid_steady
+
+    # ------------------------------------------------------------ state
+    def sample(self) -> StateSample:
+        """The current state with sensor noise (lock held by the caller or not needed)."""
+        q = self.engine.q
+        qdot = self.engine.qdot
+        if self.position_noise > 0.0:
+            q = q + self.rng.normal(0.0, self.position_noise, q.shape)
+        if self.velocity_noise > 0.0:
+            qdot = qdot + self.rng.normal(0.0, self.velocity_noise, qdot.shape)
+        return StateSample(self.engine.time, q, qdot, self.engine.applied_effort)
+
+    def _advance(self) -> StateSample:
+        self.engine.step(self.steps)
+        self.stats.steps += self.steps
+        return self.sample()
+
+    # ------------------------------------------------------------ running
+    def stop(self) -> None:
+        self._stop.set()
+        with self.lock:
+            self._wake.notify_all()
+
+    @property
+    def stopped(self) -> bool:
+        return self._stop.is_set()
+
+    def run(self, publish: Callable[[StateSample], None]) -> None:
+        """Loop until :meth:`stop`; ``publish`` is called outside the lock."""
+        with self.lock:
+            first = self.sample()
+        publish(first)
+        self.stats.published += 1
+        if self.mode == "realtime":
+            self._run_realtime(publish)
+        else:
+            self._run_lockstep(publish)
+
+    def _run_realtime(self, publish) -> None:
+        next_deadline = self.steady() + self.period
+        while not self._stop.is_set():
+            delay = next_deadline - self.steady()
+            if delay > 0:
+                time.sleep(delay)
+            elif delay < -self.period:
+                self.stats.overruns += 1
+                next_deadline = self.steady()
+            next_deadline += self.period
+            with self.lock:
+                self._check_watchdog()
+                state = self._advance()
+            publish(state)
+            self.stats.published += 1
+
+    def _run_lockstep(self, publish) -> None:
+        while not self._stop.is_set():
+            with self.lock:
+                stamp = self.engine.time
+                last_resend = self.steady()
+                waited = False
+                was_reset = False
+                # Wait for the command of this state (or for the watchdog).
+                while not self._stop.is_set():
+                    if self.engine.time != stamp:
+                        was_reset = True  # /sim/reset moved the state: publish it first
+                        break
+                    if self._command_stamp is not None and \
+                            abs(self._command_stamp - stamp) <= 0.25 * self.engine.physics_dt:
+                        break
+                    self._check_watchdog()
+                    if self.braking:
+                        break
+                    now = self.steady()
+                    if now - last_resend >= self.resend_period:
+                        resend = self.sample()
+                        self.lock.release()
+                        try:
+                            publish(resend)
+                        finally:
+                            self.lock.acquire()
+                        last_resend = self.steady()
+                        continue
+                    waited = True
+                    timeout = self.resend_period - (now - last_resend)
+                    if self._last_valid_steady is not None:
+                        timeout = min(timeout, self.command_timeout -
+                                      (now - self._last_valid_steady) + 1e-4)
+                    self._wake.wait(timeout=max(timeout, 1e-4))
+                if self._stop.is_set():
+                    return
+                if was_reset:
+                    state = self.sample()
+                if waited:
+                    self.stats.lockstep_waits += 1
+                braking = self.braking
+                if not was_reset:
+                    state = self._advance()
+            if braking and not was_reset:
+                # Safe state: keep the robot moving toward rest at wall-clock pace.
+                time.sleep(self.period)
+            publish(state)
+            self.stats.published += 1
+
+    # ------------------------------------------------------------ services
+    def reset(self, q, qdot, reset_time: bool, clear_faults: bool) -> None:
+        """Set the state (validated by the engine; raises ValueError naming the field)."""
+        with self.lock:
+            t = 0.0 if reset_time else self.engine.time
+            self.engine.reset(q, qdot, time=t)
+            if clear_faults:
+                self.engine.clear_faults()
+            self._command_stamp = None
+            self._wake.notify_all()
+
+    def inject_fault(self, joint_name: str, kind: str, fraction: float, at_time):
+        with self.lock:
+            return self.engine.inject_fault(joint_name, kind, fraction=fraction, at_time=at_time)

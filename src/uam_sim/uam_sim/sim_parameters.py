@@ -1,0 +1,72 @@
+"""Parameters of ``sim_node``, declared once (type, default, unit, range)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from uam_sim.parameters import ParameterError, ParameterSpec
+from uam_sim.robot_spec import RobotSpec
+
+SIM_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("robot", "str", "pr", "",
+                  "robot name in config/robots (pr, pr_full, xyrr, xyrr_full) or a path"),
+    ParameterSpec("physics_dt", "float", 0.001, "s", "MuJoCo integration step",
+                  min=1e-5, max=0.01),
+    ParameterSpec("publish_rate", "float", 1000.0, "Hz",
+                  "rate of /joint_states and /clock; a whole number of physics steps per period",
+                  min=1.0, max=10000.0),
+    ParameterSpec("mode", "str", "realtime", "",
+                  "realtime: paced to the wall clock; lockstep: step k waits for command k",
+                  choices=("realtime", "lockstep")),
+    ParameterSpec("initial_position", "float_list", [], "m or rad",
+                  "initial joint positions, robot order (empty: zeros)"),
+    ParameterSpec("initial_velocity", "float_list", [], "m/s or rad/s",
+                  "initial joint velocities, robot order (empty: zeros)"),
+    ParameterSpec("friction", "float_list", [], "N s/m or N m s/rad",
+                  "viscous friction per joint (empty: the robot file's)", min=0.0),
+    ParameterSpec("effort_limits", "float_list", [], "N or N m",
+                  "actuator effort bounds per joint, 0 on passive (empty: the robot file's)",
+                  min=0.0),
+    ParameterSpec("command_timeout", "float", 0.05, "s",
+                  "steady-clock time without a valid command before the watchdog brakes",
+                  min=0.001, max=10.0),
+    ParameterSpec("max_command_age", "float", 0.02, "s",
+                  "a command stamped more than this before (or after) the sim time is stale",
+                  min=1e-6, max=10.0),
+    ParameterSpec("brake_damping", "float", 20.0, "N s/m or N m s/rad",
+                  "watchdog safe state: tau = -damping * qdot on actuated joints, clipped",
+                  min=0.0, max=1e6),
+    ParameterSpec("publish_clock", "bool", True, "", "publish /clock (sim time)"),
+    ParameterSpec("position_noise", "float", 0.0, "m or rad",
+                  "std of Gaussian noise added to published positions", min=0.0, max=1.0),
+    ParameterSpec("velocity_noise", "float", 0.0, "m/s or rad/s",
+                  "std of Gaussian noise added to published velocities", min=0.0, max=10.0),
+    ParameterSpec("noise_seed", "int", 0, "", "seed of the sensor-noise generator", min=0),
+    ParameterSpec("diagnostics_period", "float", 1.0, "s", "period of /diagnostics",
+                  min=0.05, max=60.0),
+    ParameterSpec("lockstep_resend_period", "float", 0.1, "s",
+                  "lockstep: while waiting, re-publish the current state this often (steady)",
+                  min=0.001, max=10.0),
+    ParameterSpec("viewer", "bool", False, "", "open the MuJoCo viewer (needs a display)"),
+)
+
+
+def steps_per_publish(physics_dt: float, publish_rate: float) -> int:
+    """Physics steps per published state; raises if the rate is not a whole multiple."""
+    ratio = 1.0 / (publish_rate * physics_dt)
+    steps = round(ratio)
+    if steps < 1 or abs(ratio - steps) > 1e-6 * ratio:
+        raise ParameterError("publish_rate",
+                             f"1/(publish_rate*physics_dt) = {ratio:g} must be a whole number >= 1")
+    return steps
+
+
+def per_joint(values: dict[str, Any], name: str, robot: RobotSpec):
+    """A per-joint list parameter, or None when empty; raises naming it on a wrong length."""
+    value = values[name]
+    if not value:
+        return None
+    if len(value) != robot.n:
+        raise ParameterError(name, f"expected {robot.n} values (one per joint "
+                                   f"{list(robot.joint_names)}), got {len(value)}")
+    return value
