@@ -19,7 +19,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-INSTALL = REPO / "install"
+# UAM_INSTALL_DIR: test another install tree (e.g. a private colcon --install-base).
+INSTALL = Path(os.environ.get("UAM_INSTALL_DIR", REPO / "install"))
 CONFIG = REPO / "config"
 DOMAIN_BLOCK = 25
 _domains = itertools.count()
