@@ -106,14 +106,19 @@ class SimLoop:
         self._last_valid_steady: float | None = None  # steady time of the last valid command
         self._command_stamp: float | None = None      # stamp of the command in force
         self.braking = False
+        self._last_publish_steady = -float("inf")
 
     # ------------------------------------------------------------ commands
-    def on_command(self, names, efforts, stamp: float) -> str | None:
+    def on_command(self, names, efforts, stamp: float,
+                   publish: Callable[[StateSample], None] | None = None) -> str | None:
         """Take one /effort_command; returns None if accepted, else the rejection message.
 
         Called from the executor thread. A rejected command changes nothing:
-        the last good one stays in force until the watchdog.
+        the last good one stays in force until the watchdog. In lockstep, an
+        accepted command for the current state advances the simulation at
+        once and ``publish`` is called with the new state.
         """
+        state = None
         with self.lock:
             now = self.engine.time
             try:
@@ -135,8 +140,12 @@ class SimLoop:
             if self.braking:
                 self.engine.brake(None)
                 self.braking = False
+            if self.mode == "lockstep" and not self._stop.is_set():
+                state = self._advance()
             self._wake.notify_all()
-            return None
+        if state is not None and publish is not None:
+            self._publish(publish, state)
+        return None
 
     def rejection_counts(self) -> dict[str, int]:
         return {reason: self.stats.rejected.get(reason, 0) for reason in REASONS}
@@ -188,8 +197,7 @@ class SimLoop:
         """Loop until :meth:`stop`; ``publish`` is called outside the lock."""
         with self.lock:
             first = self.sample()
-        publish(first)
-        self.stats.published += 1
+        self._publish(publish, first)
         if self.mode == "realtime":
             self._run_realtime(publish)
         else:
@@ -208,57 +216,42 @@ class SimLoop:
             with self.lock:
                 self._check_watchdog()
                 state = self._advance()
-            publish(state)
-            self.stats.published += 1
+            self._publish(publish, state)
 
     def _run_lockstep(self, publish) -> None:
+        """Supervise lockstep: re-publish while waiting, brake and free-run on timeout.
+
+        The steps themselves happen in :meth:`on_command`, on the thread that
+        receives the command, so that a lockstep period costs one DDS round
+        trip and no thread hand-off.
+        """
         while not self._stop.is_set():
+            state = None
             with self.lock:
-                stamp = self.engine.time
-                last_resend = self.steady()
-                waited = False
-                was_reset = False
-                # Wait for the command of this state (or for the watchdog).
-                while not self._stop.is_set():
-                    if self.engine.time != stamp:
-                        was_reset = True  # /sim/reset moved the state: publish it first
-                        break
-                    if self._command_stamp is not None and \
-                            abs(self._command_stamp - stamp) <= 0.25 * self.engine.physics_dt:
-                        break
-                    self._check_watchdog()
-                    if self.braking:
-                        break
-                    now = self.steady()
-                    if now - last_resend >= self.resend_period:
-                        resend = self.sample()
-                        self.lock.release()
-                        try:
-                            publish(resend)
-                        finally:
-                            self.lock.acquire()
-                        last_resend = self.steady()
-                        continue
-                    waited = True
-                    timeout = self.resend_period - (now - last_resend)
-                    if self._last_valid_steady is not None:
-                        timeout = min(timeout, self.command_timeout -
-                                      (now - self._last_valid_steady) + 1e-4)
-                    self._wake.wait(timeout=max(timeout, 1e-4))
-                if self._stop.is_set():
-                    return
-                if was_reset:
-                    state = self.sample()
-                if waited:
-                    self.stats.lockstep_waits += 1
-                braking = self.braking
-                if not was_reset:
+                self._check_watchdog()
+                if self.braking:
                     state = self._advance()
-            if braking and not was_reset:
-                # Safe state: keep the robot moving toward rest at wall-clock pace.
-                time.sleep(self.period)
-            publish(state)
-            self.stats.published += 1
+                    delay = self.period
+                else:
+                    now = self.steady()
+                    if now - self._last_publish_steady >= self.resend_period:
+                        state = self.sample()
+                        delay = 0.0
+                    else:
+                        delay = self.resend_period - (now - self._last_publish_steady)
+                        if self._last_valid_steady is not None:
+                            delay = min(delay, self.command_timeout -
+                                        (now - self._last_valid_steady) + 1e-4)
+                        self._wake.wait(timeout=max(delay, 1e-4))
+                        continue
+            self._publish(publish, state)
+            if delay > 0.0:
+                time.sleep(delay)
+
+    def _publish(self, publish, state: StateSample) -> None:
+        publish(state)
+        self.stats.published += 1
+        self._last_publish_steady = self.steady()
 
     # ------------------------------------------------------------ services
     def reset(self, q, qdot, reset_time: bool, clear_faults: bool) -> None:
@@ -269,6 +262,7 @@ class SimLoop:
             if clear_faults:
                 self.engine.clear_faults()
             self._command_stamp = None
+            self._last_publish_steady = -float("inf")  # lockstep: publish the new state now
             self._wake.notify_all()
 
     def inject_fault(self, joint_name: str, kind: str, fraction: float, at_time):

@@ -87,6 +87,7 @@ class SimNode(Node):
         self.create_service(InjectFault, "/sim/inject_fault", self.on_inject_fault)
         self.create_service(ResetSim, "/sim/reset", self.on_reset)
         self._state_msg = JointState(name=list(robot.joint_names))
+        self._publish_lock = threading.Lock()
         self._clock_msg = ClockMsg()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_every = p["diagnostics_period"]
@@ -120,6 +121,11 @@ class SimNode(Node):
             self.loop.stop()
 
     def publish_state(self, state: StateSample) -> None:
+        # Called from the loop thread and (lockstep) from the command callback.
+        with self._publish_lock:
+            self._publish_state(state)
+
+    def _publish_state(self, state: StateSample) -> None:
         stamp = to_time(state.time)
         if self.clock_pub is not None:
             self._clock_msg.clock = stamp
@@ -136,8 +142,8 @@ class SimNode(Node):
 
     # ------------------------------------------------------------ callbacks
     def on_command(self, msg: JointState) -> None:
-        problem = self.loop.on_command(list(msg.name), list(msg.effort),
-                                       to_seconds(msg.header.stamp))
+        problem = self.loop.on_command(msg.name, msg.effort, to_seconds(msg.header.stamp),
+                                       self.publish_state)
         if problem is not None:
             self.get_logger().warn(f"rejected /effort_command: {problem}",
                                    throttle_duration_sec=1.0)
