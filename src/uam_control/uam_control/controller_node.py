@@ -1,21 +1,256 @@
-"""controller_node: placeholder until its issue lands; starts, logs that it is up, exits 0 on SIGINT."""
+"""controller_node: runs the active control law at a fixed rate.
 
+Every ``/joint_states`` message is answered with one ``/effort_command``
+stamped like the state (one command per state, as the lockstep simulator
+needs); the law itself runs at ``control_rate`` in sim time
+(:class:`uam_control.controller_core.ControllerCore`). Which law runs comes
+from ``/controller/command`` (the supervisor) or, when started alone, from the
+parameters ``law``, ``goal_position``, ``duration``. Publishes
+``/controller/status`` (reference / feedback / error / output, compute time,
+missed deadlines), ``/planned_trajectory`` (DFL plans) and ``/diagnostics``.
+If ``/joint_states`` stop for ``state_timeout`` (steady clock), the controller
+has nothing to answer: it says so on ``/diagnostics`` and the simulator's
+watchdog brakes the robot.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
 import sys
 
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from uam_sim.node_main import run_node
+from uam_control.controller_core import ControllerCore
+from uam_control.controller_parameters import CONTROLLER_PARAMETERS
+from uam_control.law_factory import make_law
+from uam_control.law_request import LawError, LawRequest, goal_in_robot_order
+from uam_msgs.msg import ControllerCommand, ControllerStatus
+from uam_sim.node_main import StartupError, run_node
+from uam_sim.parameters import ParameterError
+from uam_sim.robot_spec import load_robot
+from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
+from uam_sim.ros_parameters import declare_parameters
+from uam_sim.sim_node import to_seconds, to_time
+
+STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+STATUS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class ControllerNode(Node):
     def __init__(self):
-        super().__init__('controller_node')
-        self.get_logger().info('controller_node is up')
+        super().__init__("controller_node")
+        p = declare_parameters(self, CONTROLLER_PARAMETERS)
+        try:
+            robot = load_robot(p["robot"])
+        except ParameterError as error:
+            raise StartupError(self.get_name(), str(error)) from error
+        self.robot = robot
+        self.params = p
+        period = 1.0 / p["control_rate"]
+        factory = functools.partial(self._build_law, settings=p, control_period=period)
+        self.core = ControllerCore(robot, p["control_rate"], factory,
+                                   brake_damping=p["brake.damping"])
+        try:
+            goal = tuple(p["goal_position"])
+            if goal:
+                goal = goal_in_robot_order(robot, [], goal)
+            self.core.request_law(LawRequest(p["law"], goal, p["duration"],
+                                             passive_joints=tuple(p["passive_joints"])))
+        except LawError as error:
+            raise StartupError(self.get_name(), f"parameter '{error.field}' "
+                                                f"({error})") from error
+        self.effort_pub = self.create_publisher(JointState, "/effort_command", COMMAND_QOS)
+        self.status_pub = self.create_publisher(ControllerStatus, "/controller/status",
+                                                STATUS_QOS)
+        self.plan_pub = self.create_publisher(JointTrajectory, "/planned_trajectory",
+                                              LATCHED_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", STATUS_QOS)
+        self.create_subscription(JointState, "/joint_states", self.on_state, STATE_QOS)
+        self.create_subscription(ControllerCommand, "/controller/command", self.on_command,
+                                 LATCHED_QOS)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._last_state_steady = None
+        self._bad_states = 0
+        self._last_bad_state = ""
+        self._sequence = 0
+        self._law_seen = None
+        self._evaluated = 0
+        self._last_diag = -math.inf
+        self._state_timed_out = False
+        self._effort_msg = JointState()
+        self._index = None  # state name order -> robot order, cached
+        self.create_timer(0.01, self.on_watchdog_timer, clock=self._steady)
+        self.get_logger().info(
+            f"controller_node is up: robot '{robot.name}', law '{p['law']}' at "
+            f"{p['control_rate']:g} Hz")
+
+    # ------------------------------------------------------------ laws
+    def _build_law(self, robot, effective, request, time, q, qdot, settings, control_period):
+        law = make_law(robot, effective, request, time, q, qdot, settings, control_period)
+        self.get_logger().info(f"law '{request.law}' (#{request.sequence}) starts at "
+                               f"t = {time:.3f} s")
+        plan = getattr(law, "plan", None)
+        if plan is not None:
+            self._publish_plan(plan, time)
+        return law
+
+    def _publish_plan(self, plan, start_time: float) -> None:
+        """Publish a DFL plan as a JointTrajectory (positions, velocities, efforts)."""
+        step = self.params["plan_sample_period"]
+        duration = float(plan.duration)
+        msg = JointTrajectory(joint_names=list(self.robot.joint_names))
+        msg.header.stamp = to_time(start_time)
+        count = int(math.ceil(duration / step)) + 1
+        for k in range(count):
+            t = min(k * step, duration)
+            q, qdot = plan.state(t)
+            point = JointTrajectoryPoint(positions=[float(v) for v in q],
+                                         velocities=[float(v) for v in qdot],
+                                         effort=[float(v) for v in plan.effort(t)])
+            point.time_from_start.sec = int(t)
+            point.time_from_start.nanosec = int(round((t - int(t)) * 1e9))
+            msg.points.append(point)
+        self.plan_pub.publish(msg)
+
+    def on_command(self, msg: ControllerCommand) -> None:
+        try:
+            goal = ()
+            if len(msg.goal_position):
+                goal = goal_in_robot_order(self.robot, msg.joint_names, msg.goal_position)
+            request = LawRequest(msg.law, goal, float(msg.duration),
+                                 tuple(msg.compensator_start), tuple(msg.compensator_end),
+                                 tuple(msg.passive_joints), int(msg.sequence))
+            self.core.request_law(request)
+        except LawError as error:
+            self.get_logger().error(f"/controller/command #{msg.sequence} refused: {error}")
+            self.core.last_note = f"command #{msg.sequence} refused: {error}"
+            return
+        self._sequence = int(msg.sequence)
+
+    # ------------------------------------------------------------ ticks
+    def _robot_order(self, msg: JointState):
+        names = list(msg.name)
+        if self._index is None or self._index[0] != names:
+            if sorted(names) != sorted(self.robot.joint_names):
+                raise ValueError(f"name: joints {names} are not the robot's "
+                                 f"{list(self.robot.joint_names)}")
+            self._index = (names, np.array([names.index(n) for n in self.robot.joint_names]))
+        order = self._index[1]
+        q = np.asarray(msg.position, dtype=float)
+        qdot = np.asarray(msg.velocity, dtype=float)
+        if q.shape != (self.robot.n,) or qdot.shape != (self.robot.n,):
+            raise ValueError(f"position/velocity: expected {self.robot.n} values")
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qdot))):
+            raise ValueError("position/velocity: not finite")
+        return q[order], qdot[order]
+
+    def on_state(self, msg: JointState) -> None:
+        self._last_state_steady = self._steady.now().nanoseconds * 1e-9
+        try:
+            q, qdot = self._robot_order(msg)
+        except ValueError as error:
+            self._bad_states += 1
+            self._last_bad_state = str(error)
+            self.get_logger().warn(f"ignored /joint_states: {error}", throttle_duration_sec=1.0)
+            return
+        stamp = to_seconds(msg.header.stamp)
+        tick = self.core.on_state(stamp, q, qdot)
+        effective = self.core.effective
+        cmd = self._effort_msg
+        cmd.header.stamp = msg.header.stamp
+        actuated = effective.actuated_indices
+        cmd.name = [self.robot.joint_names[i] for i in actuated]
+        cmd.effort = [float(tick.effort[i]) for i in actuated]
+        self.effort_pub.publish(cmd)
+        if self.core.law_name != self._law_seen:
+            self._law_seen = self.core.law_name
+            self._evaluated = 0
+        if tick.evaluated:
+            self._evaluated += 1
+            if (self._evaluated - 1) % self.params["status_decimation"] == 0:
+                self._publish_status(msg.header.stamp, q, qdot, tick)
+
+    def _publish_status(self, stamp, q, qdot, tick) -> None:
+        out = tick.output
+        effective = self.core.effective
+        status = ControllerStatus()
+        status.header.stamp = stamp
+        status.law = self.core.law_name
+        status.phase = out.phase
+        status.iteration = int(out.iteration)
+        status.command_sequence = self.core.request.sequence
+        status.joint_names = list(self.robot.joint_names)
+        ref_q = np.asarray(out.reference_position, dtype=float)
+        ref_v = np.asarray(out.reference_velocity, dtype=float)
+        status.reference_position = ref_q.tolist()
+        status.reference_velocity = ref_v.tolist()
+        status.feedback_position = q.tolist()
+        status.feedback_velocity = qdot.tolist()
+        status.error_position = (ref_q - q).tolist()
+        status.error_velocity = (ref_v - qdot).tolist()
+        status.output_effort = tick.effort.tolist()
+        status.actuated_joint_names = [self.robot.joint_names[i]
+                                       for i in effective.actuated_indices]
+        status.output_acceleration = [float(a) for a in np.ravel(out.acceleration)]
+        status.saturated = tick.saturated
+        status.goal_reached = bool(out.done)
+        status.compute_time = tick.compute_time
+        status.compute_time_max = self.core.compute_time_max
+        status.ticks = self.core.ticks
+        status.missed_deadlines = self.core.missed_deadlines
+        status.note = out.note or ""
+        self.status_pub.publish(status)
+
+    # ------------------------------------------------------------ health
+    def on_watchdog_timer(self) -> None:
+        now = self._steady.now().nanoseconds * 1e-9
+        age = None if self._last_state_steady is None else now - self._last_state_steady
+        timed_out = age is not None and age > self.params["state_timeout"]
+        if timed_out != self._state_timed_out:
+            self._state_timed_out = timed_out
+            if timed_out:
+                self.get_logger().error(f"no /joint_states for {age:.3f} s: not commanding "
+                                        f"(the simulator's watchdog brakes the robot)")
+            else:
+                self.get_logger().info("/joint_states again")
+        elif now - self._last_diag < self.params["diagnostics_period"]:
+            return
+        self._last_diag = now
+        if timed_out:
+            level, message = ERROR, f"no /joint_states for {age:.3f} s"
+        elif age is None:
+            level, message = WARN, "waiting for /joint_states"
+        elif self._bad_states:
+            level, message = WARN, f"running; {self._bad_states} bad states ignored"
+        else:
+            level, message = OK, f"running {self.core.law_name}"
+        core = self.core
+        values = {"law": core.law_name, "command_sequence": core.request.sequence,
+                  "ticks": core.ticks, "missed_deadlines": core.missed_deadlines,
+                  "compute_time_max_s": core.compute_time_max,
+                  "seconds_since_state": -1.0 if age is None else age,
+                  "bad_states": self._bad_states, "last_bad_state": self._last_bad_state,
+                  "note": core.last_note,
+                  "passive_joints": ",".join(np.asarray(core.effective.joint_names)
+                                             [~core.effective.actuated])}
+        stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(diagnostic_array(stamp, "uam_control: controller_node",
+                                               self.robot.name, level, message, values))
 
 
 def main(args=None):
     sys.exit(run_node(ControllerNode, args))
 
 
-if __name__ == '__main__':
+if __name__ == "__main__":
     main()

@@ -11,6 +11,7 @@ import sys
 from typing import Callable, Optional, Sequence
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
@@ -37,6 +38,11 @@ def run_node(make_node: Callable[[], Node], args: Optional[Sequence[str]] = None
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # SIGINT shuts the context down under the executor's feet; only an error
+        # while the context is still valid is a real failure.
+        if rclpy.ok():
+            raise
     except StartupError as error:
         print(f"[{error.node_name}] cannot start: {error}", file=sys.stderr, flush=True)
         code = 1

@@ -1,0 +1,176 @@
+"""The controller's tick logic: fixed rate, law switching, output guard (no rclpy).
+
+:class:`ControllerCore` is what ``controller_node`` calls for every
+``/joint_states`` message. It answers every state with a command (so that a
+lockstep simulator always gets one), but evaluates the law only at its fixed
+rate in sim time: between two ticks the last effort is held and re-sent with
+the new stamp. A state that repeats the previous stamp (the simulator
+re-publishing while it waits) gets the same command again, and the law is not
+run twice for one instant.
+
+Every effort that leaves the core is finite and within the limits of the
+robot as the active law treats it (zero on passive and failed joints); a law
+that returns something else is replaced by the brake for that tick, with a
+note saying why.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from uam_control.basic_laws import BrakeLaw
+from uam_control.control_law import ControlLaw, ControlOutput
+from uam_control.law_request import LawError, LawRequest, validate_request
+from uam_sim.robot_spec import RobotSpec
+
+LawFactory = Callable[[RobotSpec, RobotSpec, LawRequest, float, np.ndarray, np.ndarray],
+                      ControlLaw]
+
+
+@dataclass
+class Tick:
+    """The answer to one state.
+
+    Attributes
+    ----------
+    stamp : float
+        Sim time of the state answered, s (the command carries it).
+    effort : ndarray, shape (n,)
+        N or N m, robot order.
+    output : ControlOutput
+        The law's output of the last evaluation (held between ticks).
+    evaluated : bool
+        The law ran for this state (False: held or repeated).
+    compute_time : float
+        Wall time of the law evaluation, s (0 when not evaluated).
+    saturated : bool
+        An effort was clipped this tick.
+    """
+
+    stamp: float
+    effort: np.ndarray
+    output: ControlOutput
+    evaluated: bool
+    compute_time: float
+    saturated: bool
+
+
+class ControllerCore:
+    """Fixed-rate evaluation of the active law for one robot.
+
+    Parameters
+    ----------
+    robot : RobotSpec
+        The robot as built (its own actuation).
+    control_rate : float
+        Law evaluations per second of sim time, Hz.
+    factory : callable
+        ``factory(robot, effective_robot, request, time, q, qdot) -> ControlLaw``.
+    brake_damping : float
+        Damping of the fallback brake, N s/m or N m s/rad.
+    clock : callable
+        Wall clock for compute times (``time.perf_counter``).
+    """
+
+    def __init__(self, robot: RobotSpec, control_rate: float, factory: LawFactory,
+                 brake_damping: float = 20.0, clock: Callable[[], float] = _time.perf_counter):
+        self.robot = robot
+        self.period = 1.0 / float(control_rate)
+        self.factory = factory
+        self.brake_damping = float(brake_damping)
+        self.clock = clock
+        self.effective = robot
+        self.request = LawRequest("idle")
+        self.law: ControlLaw | None = None
+        self._pending: LawRequest | None = None
+        self._next_tick = -np.inf
+        self._anchor = 0.0
+        self._last: Tick | None = None
+        self.ticks = 0
+        self.missed_deadlines = 0
+        self.compute_time_max = 0.0
+        self.last_note = ""
+        self.switch_log: list[tuple[float, str, str]] = []  # (time, law, note)
+
+    # ------------------------------------------------------------ requests
+    def request_law(self, request: LawRequest) -> RobotSpec:
+        """Validate a request now and apply it at the next state.
+
+        Raises
+        ------
+        LawError
+            Naming the field; the running law is unchanged.
+        """
+        effective = validate_request(self.robot, request)
+        self._pending = request
+        return effective
+
+    @property
+    def law_name(self) -> str:
+        return self.request.law
+
+    def _switch(self, request: LawRequest, t: float, q, qdot) -> None:
+        effective = validate_request(self.robot, request)
+        law = self.factory(self.robot, effective, request, t, q, qdot)
+        self.request, self.effective, self.law = request, effective, law
+        self._next_tick = -np.inf  # evaluate the new law at once
+        self.switch_log.append((t, request.law, ""))
+
+    # ------------------------------------------------------------ ticks
+    def on_state(self, stamp: float, q: np.ndarray, qdot: np.ndarray) -> Tick:
+        """Answer the state measured at ``stamp`` (s).
+
+        Raises nothing: a pending request that cannot be built is dropped with
+        a note, and the previous law stays in force.
+        """
+        if self._last is not None and stamp == self._last.stamp:
+            return self._last
+        if self._pending is not None:
+            request, self._pending = self._pending, None
+            try:
+                self._switch(request, stamp, q, qdot)
+                self.last_note = f"switched to {request.law}"
+            except (LawError, ValueError) as error:
+                self.last_note = f"request {request.law} (#{request.sequence}) refused: {error}"
+                self.switch_log.append((stamp, request.law, self.last_note))
+        if self.law is None:
+            self._switch(LawRequest("idle"), stamp, q, qdot)
+        if stamp + 1e-9 < self._next_tick and self._last is not None:
+            held = Tick(stamp, self._last.effort, self._last.output, False, 0.0,
+                        self._last.saturated)
+            self._last = held
+            return held
+        # Ticks are anchored at the law's start, t0 + k * period; a state that comes
+        # after one or more whole scheduled ticks went by counts them as missed.
+        if np.isfinite(self._next_tick):
+            self.missed_deadlines += int((stamp - self._next_tick) / self.period + 1e-6)
+        else:
+            self._anchor = stamp
+        k = int((stamp - self._anchor) / self.period + 1e-6) + 1
+        self._next_tick = self._anchor + k * self.period
+        started = self.clock()
+        try:
+            output = self.law.update(stamp, q, qdot)
+            effort = np.asarray(output.effort, dtype=float)
+            if effort.shape != (self.robot.n,) or not np.all(np.isfinite(effort)):
+                raise ValueError(f"law {self.request.law} returned a bad effort {effort!r}")
+        except Exception as error:  # noqa: BLE001 - the robot must get a safe command
+            output = BrakeLaw(self.effective.actuated, self.brake_damping,
+                              self.effective.effort_limit).update(stamp, q, qdot)
+            output.note = f"law failed ({error}); braking this tick"
+            effort = output.effort
+        compute = self.clock() - started
+        limit = self.effective.effort_limit
+        clipped = np.clip(effort, -limit, limit)
+        saturated = bool(np.any(clipped != effort))
+        self.ticks += 1
+        self.compute_time_max = max(self.compute_time_max, compute)
+        if compute > self.period:
+            self.missed_deadlines += 1
+        tick = Tick(stamp, clipped, output, True, compute, saturated)
+        self._last = tick
+        return tick
