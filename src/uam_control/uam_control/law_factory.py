@@ -74,9 +74,19 @@ def make_law(robot: RobotSpec, effective: RobotSpec, request: LawRequest, time: 
     goal = np.array(request.goal, dtype=float)
     if law == "computed_torque":
         angular = [kind == "hinge" for kind in robot.joint_types]
+        reference = None
+        if request.duration > 0.0:
+            # A rest-to-rest motion of the requested duration instead of a step.
+            from uam_control.rest_to_rest_quintic import rest_to_rest_quintic
+            unwrapped = np.array(goal)
+            for i, is_hinge in enumerate(angular):
+                if is_hinge:  # go the short way round
+                    unwrapped[i] = q[i] + (goal[i] - q[i] + np.pi) % (2 * np.pi) - np.pi
+            reference = rest_to_rest_quintic(q, unwrapped, request.duration, time)
         return ComputedTorque(model, goal, settings["computed_torque.kp"],
                               settings["computed_torque.kd"], limit, angular=angular,
-                              tolerance=settings["computed_torque.tolerance"])
+                              tolerance=settings["computed_torque.tolerance"],
+                              reference=reference)
     if law == "iterative_steering":
         from uam_control.iterative_steering import IterativeSteering
         try:

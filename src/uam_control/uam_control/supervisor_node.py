@@ -1,21 +1,379 @@
-"""supervisor_node: placeholder until its issue lands; starts, logs that it is up, exits 0 on SIGINT."""
+"""supervisor_node: goals in, phases sequenced, actuator faults detected and survived.
 
+Action servers ``/regulate`` and ``/track`` validate goals (bad input: the goal
+ends at once with ``success=false`` and a message naming the field), tell the
+controller which law to run on ``/controller/command``, send feedback (phase,
+iteration, errors) and, on cancel, bring the robot to a hold. A fault detector
+on generalized-momentum residuals watches ``/joint_states`` and
+``/effort_command`` only; an isolated fault is published on ``/faults``, the
+joint is marked passive and the law designed for the robot that remains takes
+over. If joint states or the controller stop (steady clock), the goal is
+aborted and the robot sent to its safe state; ``/supervisor/state`` and
+``/diagnostics`` say so. The decisions are :mod:`uam_control.phase_machine`'s.
+"""
+
+from __future__ import annotations
+
+import math
 import sys
 
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from sensor_msgs.msg import JointState
 
-from uam_sim.node_main import run_node
+from uam_control.fault_detection import FAULT_DETECTION_PARAMETERS, FaultDetectionConfig, \
+    FaultMonitor
+from uam_control.fault_supervision import FaultSupervision
+from uam_control.goal_validation import validate_goal
+from uam_control.law_factory import model_robot
+from uam_control.law_request import LawError
+from uam_control.models.mujoco_model import MuJoCoModel
+from uam_control.phase_machine import FAULT, PhaseMachine
+from uam_control.supervisor_parameters import SUPERVISOR_PARAMETERS
+from uam_msgs.action import Regulate, TrackTrajectory
+from uam_msgs.msg import ActuatorFault, ControllerCommand, ControllerStatus, SupervisorState
+from uam_sim.node_main import StartupError, run_node
+from uam_sim.parameters import ParameterError
+from uam_sim.robot_spec import load_robot
+from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
+from uam_sim.ros_parameters import declare_parameters
+from uam_sim.sim_node import to_seconds, to_time
+
+STREAM_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+EVENT_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+KIND_CODES = {"unknown": ActuatorFault.KIND_UNKNOWN, "torque_loss": ActuatorFault.KIND_TORQUE_LOSS,
+              "partial": ActuatorFault.KIND_PARTIAL, "stuck": ActuatorFault.KIND_STUCK}
 
 
 class SupervisorNode(Node):
     def __init__(self):
-        super().__init__('supervisor_node')
-        self.get_logger().info('supervisor_node is up')
+        super().__init__("supervisor_node")
+        p = declare_parameters(self, SUPERVISOR_PARAMETERS)
+        try:
+            robot = load_robot(p["robot"])
+            detector_names = {spec[0] for spec in FAULT_DETECTION_PARAMETERS}
+            config = FaultDetectionConfig.from_parameters(
+                {k: v for k, v in p.items() if k in detector_names}).validated(robot.n)
+        except (ParameterError, ValueError) as error:
+            raise StartupError(self.get_name(), str(error)) from error
+        self.robot = robot
+        self.params = p
+        self.machine = PhaseMachine(robot, settle_time=p["goal.settle_time"],
+                                    regulate_duration=p["regulate_duration"])
+        self.faults = None
+        if p["fault_detection.enabled"]:
+            believed = model_robot(robot, p)
+            monitor = FaultMonitor(MuJoCoModel(believed), robot.joint_names, robot.actuated,
+                                   robot.effort_limit, config)
+            self.faults = FaultSupervision(monitor, p["fault_detection.grouping_window"],
+                                           p["fault_detection.max_command_gap"])
+        self.command_pub = self.create_publisher(ControllerCommand, "/controller/command",
+                                                 LATCHED_QOS)
+        self.state_pub = self.create_publisher(SupervisorState, "/supervisor/state", STREAM_QOS)
+        self.fault_pub = self.create_publisher(ActuatorFault, "/faults", EVENT_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", STREAM_QOS)
+        self.create_subscription(JointState, "/joint_states", self.on_state, STREAM_QOS)
+        self.create_subscription(JointState, "/effort_command", self.on_effort_command,
+                                 STREAM_QOS)
+        self.create_subscription(ControllerStatus, "/controller/status", self.on_status,
+                                 STREAM_QOS)
+        self._servers = [
+            ActionServer(self, Regulate, "/regulate", execute_callback=self.execute_regulate,
+                         goal_callback=self.on_goal_request, cancel_callback=self.on_cancel),
+            ActionServer(self, TrackTrajectory, "/track", execute_callback=self.execute_track,
+                         goal_callback=self.on_goal_request, cancel_callback=self.on_cancel),
+        ]
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._last_state_steady = None
+        self._last_status_steady = None
+        self._time = 0.0
+        self._q = None
+        self._qdot = None
+        self._index = None
+        self._active = None          # (goal_handle, future, result_type)
+        self._status_seen = None     # last ControllerStatus
+        self._health_ok = True
+        self._last_diag = -math.inf
+        self.create_timer(1.0 / p["state_publish_rate"], self.on_publish_timer,
+                          clock=self._steady)
+        self.create_timer(0.02, self.on_health_timer, clock=self._steady)
+        self.get_logger().info(
+            f"supervisor_node is up: robot '{robot.name}', fault detection "
+            f"{'on' if self.faults else 'off'}")
+
+    # ------------------------------------------------------------ helpers
+    def _steady_now(self) -> float:
+        return self._steady.now().nanoseconds * 1e-9
+
+    def _robot_order(self, names, values):
+        names = list(names)
+        if self._index is None or self._index[0] != names:
+            if sorted(names) != sorted(self.robot.joint_names):
+                raise ValueError(f"joints {names} are not the robot's")
+            self._index = (names, np.array([names.index(n) for n in self.robot.joint_names]))
+        return np.asarray(values, dtype=float)[self._index[1]]
+
+    def _apply(self, actions) -> None:
+        for action in actions:
+            if action.kind == "command":
+                self._send(action.request)
+            elif action.kind == "finish":
+                self._finish(action.success, action.message)
+            elif action.kind == "log":
+                log = {"error": self.get_logger().error, "warn": self.get_logger().warn}.get(
+                    action.level, self.get_logger().info)
+                log(action.message)
+
+    def _send(self, request) -> None:
+        msg = ControllerCommand(sequence=request.sequence, law=request.law,
+                                joint_names=list(self.robot.joint_names) if request.goal else [],
+                                goal_position=list(request.goal), duration=request.duration,
+                                compensator_start=list(request.compensator_start),
+                                compensator_end=list(request.compensator_end),
+                                passive_joints=list(request.passive_joints))
+        msg.header.stamp = to_time(self._time)
+        self.command_pub.publish(msg)
+        self.get_logger().info(f"controller command #{request.sequence}: {request.law}"
+                               + (f" to {np.round(request.goal, 6).tolist()}" if request.goal
+                                  else ""))
+
+    def _finish(self, success: bool, message: str) -> None:
+        if self._active is None:
+            return
+        handle, future, result_type = self._active
+        self._active = None
+        result = result_type.Result(success=success, message=message)
+        if self._q is not None:
+            result.final_position = self._q.tolist()
+            errors = self.machine.errors
+            if errors is not None:
+                result.final_position_error = errors.position.tolist()
+        result.failed_joints = list(self.machine.failed)
+        result.elapsed = self._time - self._accepted_at
+        if hasattr(result, "iterations"):
+            result.iterations = int(self.machine.iteration)
+        if hasattr(result, "max_output_error"):
+            result.max_output_error = float(self._max_output_error)
+        if not future.done():
+            future.set_result((success, result))
+
+    # ------------------------------------------------------------ streams
+    def on_state(self, msg: JointState) -> None:
+        self._last_state_steady = self._steady_now()
+        try:
+            q = self._robot_order(msg.name, msg.position)
+            qdot = self._robot_order(msg.name, msg.velocity)
+        except (ValueError, IndexError):
+            return
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qdot))):
+            return
+        t = to_seconds(msg.header.stamp)
+        self._time, self._q, self._qdot = t, q, qdot
+        if self.faults is not None:
+            for report in self.faults.on_state(t, q, qdot):
+                self._publish_fault(report)
+            group = self.faults.ready_group(t)
+            if group:
+                self._apply(self.machine.on_fault([r.joint_name for r in group], t))
+        self._apply(self.machine.on_state(t, q, qdot))
+
+    def on_effort_command(self, msg: JointState) -> None:
+        if self.faults is None:
+            return
+        effort = np.zeros(self.robot.n)
+        for name, value in zip(msg.name, msg.effort):
+            if name in self.robot.joint_names:
+                effort[self.robot.joint_names.index(name)] = value
+        self.faults.on_command(to_seconds(msg.header.stamp), effort)
+
+    def on_status(self, msg: ControllerStatus) -> None:
+        self._last_status_steady = self._steady_now()
+        self._status_seen = msg
+        self.machine.on_controller_status(msg.law, msg.phase, msg.iteration, msg.goal_reached,
+                                          to_seconds(msg.header.stamp))
+        if len(msg.reference_position) == self.robot.n and self._active is not None:
+            # The flat-output error of DFL is not in the status; the joint error is.
+            err = np.nan_to_num(np.asarray(msg.error_position, dtype=float))
+            self._max_output_error = max(self._max_output_error, float(np.max(np.abs(err))))
+
+    def _publish_fault(self, report) -> None:
+        msg = ActuatorFault(joint_name=report.joint_name, kind=KIND_CODES[report.kind],
+                            onset_time=report.onset_time, detection_time=report.detection_time,
+                            residual=report.residual, threshold=report.threshold,
+                            delivered_fraction=(report.delivered_fraction
+                                                if math.isfinite(report.delivered_fraction)
+                                                else 0.0),
+                            message=report.message())
+        msg.header.stamp = to_time(report.isolation_time)
+        from uam_control.law_selection import law_for
+        remaining = self.robot.with_passive(list(self.machine.failed) + [report.joint_name])
+        kind = self.machine.goal.kind if self.machine.goal is not None else "regulate"
+        msg.new_law = law_for(kind, remaining) or "hold"
+        self.fault_pub.publish(msg)
+        self.get_logger().error(f"FAULT: {report.message()}")
+
+    # ------------------------------------------------------------ actions
+    def on_goal_request(self, goal_request) -> GoalResponse:
+        # Every goal is accepted so that a bad one can be answered with a message that
+        # names the field (a rejected goal carries no result).
+        return GoalResponse.ACCEPT
+
+    def on_cancel(self, goal_handle) -> CancelResponse:
+        return CancelResponse.ACCEPT
+
+    async def execute_regulate(self, goal_handle):
+        g = goal_handle.request
+        return await self._execute(goal_handle, Regulate, "regulate", dict(
+            joint_names=list(g.joint_names), positions=list(g.positions),
+            position_tolerance=g.position_tolerance, velocity_tolerance=g.velocity_tolerance,
+            timeout=g.timeout))
+
+    async def execute_track(self, goal_handle):
+        g = goal_handle.request
+        return await self._execute(goal_handle, TrackTrajectory, "track", dict(
+            joint_names=list(g.joint_names), positions=list(g.positions),
+            position_tolerance=0.0, velocity_tolerance=0.0, timeout=0.0, duration=g.duration,
+            compensator_start=list(g.compensator_start),
+            compensator_end=list(g.compensator_end), open_loop=g.open_loop))
+
+    async def _execute(self, goal_handle, action_type, kind, fields):
+        p = self.params
+        defaults = {"position_tolerance": p["goal.position_tolerance"],
+                    "velocity_tolerance": p["goal.velocity_tolerance"],
+                    "timeout": p["goal.timeout"], "timeout_margin": p["goal.timeout_margin"],
+                    "regulate_duration": p["regulate_duration"],
+                    "compensator_start": p["dfl.compensator_start"],
+                    "compensator_end": p["dfl.compensator_end"]}
+        try:
+            if self._q is None:
+                raise LawError("goal", "no /joint_states received yet: the robot's state is "
+                                       "unknown")
+            if self.machine.phase == FAULT and not self._health_ok:
+                raise LawError("goal", f"the stack is not healthy: {self.machine.message}")
+            goal = validate_goal(self.robot, self.machine.effective, kind, now=self._time,
+                                 defaults=defaults, q_now=self._q, **fields)
+        except LawError as error:
+            goal_handle.abort()
+            self.get_logger().warn(f"/{kind} goal refused: {error}")
+            return action_type.Result(success=False, message=str(error))
+        if self._active is not None:
+            self._finish(False, f"preempted by a new {kind} goal")
+        future = Future()
+        self._active = (goal_handle, future, action_type)
+        self._accepted_at = self._time
+        self._max_output_error = 0.0
+        actions = self.machine.start_goal(goal, self._time)
+        self._apply(actions)
+        success, result = await future
+        if goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        elif success:
+            goal_handle.succeed()
+            self.machine.after_done()
+        else:
+            goal_handle.abort()
+        return result
+
+    # ------------------------------------------------------------ timers
+    def on_publish_timer(self) -> None:
+        m = self.machine
+        if self._active is not None:
+            handle = self._active[0]
+            if handle.is_cancel_requested:
+                self._apply(m.cancel(self._time, "goal canceled: holding"))
+            else:
+                self._publish_feedback(handle)
+        msg = SupervisorState(phase=m.phase, active_law=m.active_law,
+                              goal_kind=m.goal.kind if m.goal is not None else "",
+                              iteration=int(m.iteration), joint_names=list(self.robot.joint_names),
+                              passive_joints=m.passive_joints, failed_joints=list(m.failed),
+                              joint_states_ok=self._states_ok(), controller_ok=self._controller_ok(),
+                              message=m.message)
+        msg.header.stamp = to_time(self._time)
+        if m.goal is not None:
+            msg.goal_position = list(m.goal.position)
+        if m.errors is not None:
+            msg.position_error = m.errors.position.tolist()
+            msg.velocity_error = m.errors.velocity.tolist()
+            msg.error_norm = m.errors.norm
+        if self.faults is not None:
+            msg.residuals = self.faults.monitor.residual.tolist()
+            msg.residual_thresholds = self.faults.monitor.thresholds.tolist()
+        self.state_pub.publish(msg)
+
+    def _publish_feedback(self, handle) -> None:
+        m = self.machine
+        action_type = self._active[2]
+        feedback = action_type.Feedback()
+        feedback.phase = m.phase
+        if hasattr(feedback, "active_law"):
+            feedback.active_law = m.active_law
+            feedback.iteration = int(m.iteration)
+            if m.errors is not None:
+                feedback.position_error = m.errors.position.tolist()
+        else:
+            feedback.time_from_start = self._time - self._accepted_at
+            status = self._status_seen
+            if status is not None and len(status.error_position) == self.robot.n:
+                feedback.output_error = [float(v) for v in
+                                         np.nan_to_num(np.asarray(status.error_position))[:2]]
+        if m.errors is not None:
+            feedback.error_norm = m.errors.norm
+        handle.publish_feedback(feedback)
+
+    def _states_ok(self) -> bool:
+        age = None if self._last_state_steady is None else \
+            self._steady_now() - self._last_state_steady
+        return age is not None and age <= self.params["state_timeout"]
+
+    def _controller_ok(self) -> bool:
+        age = None if self._last_status_steady is None else \
+            self._steady_now() - self._last_status_steady
+        return age is not None and age <= self.params["controller_timeout"]
+
+    def on_health_timer(self) -> None:
+        started = self._last_state_steady is not None
+        states_ok = self._states_ok() or not started
+        controller_ok = self._controller_ok() or self._last_status_steady is None
+        healthy = states_ok and controller_ok
+        if healthy != self._health_ok:
+            self._health_ok = healthy
+            if not healthy:
+                self._apply(self.machine.on_health(states_ok, controller_ok, self._time))
+            else:
+                self.get_logger().info("joint states and controller status arrive again")
+        now = self._steady_now()
+        if now - self._last_diag < 1.0 and healthy:
+            return
+        if now - self._last_diag < 0.2:
+            return
+        self._last_diag = now
+        if not healthy:
+            level, message = ERROR, self.machine.message
+        elif self.machine.failed:
+            level, message = WARN, f"running without the actuators of {self.machine.failed}"
+        else:
+            level, message = OK, f"phase {self.machine.phase}"
+        values = {"phase": self.machine.phase, "active_law": self.machine.active_law,
+                  "joint_states_ok": states_ok, "controller_ok": controller_ok,
+                  "failed_joints": ",".join(self.machine.failed),
+                  "fdi_samples": self.faults.samples if self.faults else 0,
+                  "fdi_paused_samples": self.faults.paused_samples if self.faults else 0}
+        self.diag_pub.publish(diagnostic_array(to_time(self._time), "uam_control: supervisor_node",
+                                               self.robot.name, level, message, values))
 
 
 def main(args=None):
     sys.exit(run_node(SupervisorNode, args))
 
 
-if __name__ == '__main__':
+if __name__ == "__main__":
     main()

@@ -1,0 +1,133 @@
+"""Feed the fault monitor from the two streams the supervisor sees (no rclpy).
+
+The supervisor learns of a fault only from ``/joint_states`` (positions and
+velocities; their effort field is not trusted: a failed drive need not report
+its own failure) and ``/effort_command``. The residual update for the state at
+``t_k`` needs the command held over ``[t_{k-1}, t_k]``, i.e. the command
+stamped ``t_{k-1}``. The two streams arrive independently, so states wait in
+a short queue until that command is there (or until a few newer states came:
+then the latest earlier command is taken, as a zero-order hold would).
+
+When no command covers an interval (the controller is silent and the
+simulator's watchdog brakes), the monitor is paused and restarted at the next
+covered state, so that the brake is not mistaken for a fault.
+
+Faults isolated within ``grouping_window`` of the first are handed over
+together: losing both distal actuators of the XYRR robot is one event that
+leaves a robot with a controller, two separate events do not.
+"""
+
+from __future__ import annotations
+
+import bisect
+from collections import deque
+
+import numpy as np
+
+from uam_control.fault_detection import FaultMonitor, FaultReport
+
+
+class FaultSupervision:
+    """Pair states with commands, run the monitor, group the reports.
+
+    Parameters
+    ----------
+    monitor : FaultMonitor
+    grouping_window : float
+        s of sim time.
+    max_command_gap : float
+        s; an interval whose covering command is older than this pauses the monitor.
+    max_wait : int
+        States kept waiting for their command before the latest earlier one is used.
+    """
+
+    def __init__(self, monitor: FaultMonitor, grouping_window: float = 0.02,
+                 max_command_gap: float = 0.01, max_wait: int = 3):
+        self.monitor = monitor
+        self.grouping_window = float(grouping_window)
+        self.max_command_gap = float(max_command_gap)
+        self.max_wait = int(max_wait)
+        self._command_times: list[float] = []
+        self._commands: dict[float, np.ndarray] = {}
+        self._states: deque = deque()
+        self._prev_time: float | None = None
+        self._running = False
+        self.paused_samples = 0
+        self.samples = 0
+        self.reports: list[FaultReport] = []
+        self._group: list[FaultReport] = []
+        self._group_start: float | None = None
+
+    def on_command(self, stamp: float, effort: np.ndarray) -> None:
+        """A commanded effort vector (robot order, 0 on unnamed joints) stamped ``stamp``."""
+        if stamp not in self._commands:
+            bisect.insort(self._command_times, stamp)
+        self._commands[stamp] = np.asarray(effort, dtype=float)
+        if len(self._command_times) > 2000:
+            for old in self._command_times[:1000]:
+                self._commands.pop(old, None)
+            del self._command_times[:1000]
+
+    def _command_for(self, t_prev: float):
+        """The command held over the interval that started at ``t_prev`` (or None)."""
+        exact = self._commands.get(t_prev)
+        if exact is not None:
+            return exact
+        k = bisect.bisect_right(self._command_times, t_prev + 1e-9) - 1
+        if k < 0 or t_prev - self._command_times[k] > self.max_command_gap:
+            return None
+        return self._commands[self._command_times[k]]
+
+    def on_state(self, t: float, q, qdot) -> list[FaultReport]:
+        """Queue a state; process what can be processed; returns new fault reports."""
+        if self._states and t <= self._states[-1][0]:
+            return []  # a repeated or older state
+        self._states.append((t, np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)))
+        new: list[FaultReport] = []
+        while self._states:
+            t_k, q_k, v_k = self._states[0]
+            if self._prev_time is None:
+                self._start(t_k, q_k, v_k)
+                self._states.popleft()
+                continue
+            command = self._commands.get(self._prev_time)
+            if command is None and len(self._states) <= self.max_wait:
+                break  # wait for it
+            if command is None:
+                command = self._command_for(self._prev_time)
+            self._states.popleft()
+            if command is None:
+                self.paused_samples += 1
+                self._running = False
+                self._prev_time = t_k
+                self._pending_restart = (t_k, q_k, v_k)
+                continue
+            if not self._running:
+                self._start(*self._pending_restart)
+            reports = self.monitor.update(t_k, q_k, v_k, command)
+            self.samples += 1
+            self._prev_time = t_k
+            new.extend(reports)
+        for report in new:
+            self.reports.append(report)
+            if self._group_start is None:
+                self._group_start = report.isolation_time
+            self._group.append(report)
+        return new
+
+    def _start(self, t, q, qdot) -> None:
+        self.monitor.observer.reset(t, q, qdot)
+        self._prev_time = t
+        self._running = True
+        self._pending_restart = (t, q, qdot)
+
+    def ready_group(self, t: float) -> list[FaultReport]:
+        """Reports whose grouping window has closed at sim time ``t`` (then cleared)."""
+        if self._group_start is None or t - self._group_start < self.grouping_window - 1e-9:
+            return []
+        group, self._group, self._group_start = self._group, [], None
+        return group
+
+    @property
+    def running(self) -> bool:
+        return self._running

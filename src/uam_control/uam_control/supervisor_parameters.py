@@ -1,0 +1,64 @@
+"""Parameters of ``supervisor_node``, declared once (type, default, unit, range)."""
+
+from __future__ import annotations
+
+from uam_control.fault_detection import FAULT_DETECTION_PARAMETERS
+from uam_sim.parameters import ParameterSpec
+
+
+def _fault_detection_specs() -> tuple[ParameterSpec, ...]:
+    specs = []
+    for name, default, unit, description in FAULT_DETECTION_PARAMETERS:
+        if isinstance(default, bool):
+            kind = "bool"
+        elif isinstance(default, int):
+            kind = "int"
+        else:
+            kind = "float"
+        specs.append(ParameterSpec(name, kind, default, unit, description,
+                                   min=None if kind == "bool" else 0.0))
+    return tuple(specs)
+
+
+SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("robot", "str", "pr", "", "robot name in config/robots or a path"),
+    ParameterSpec("state_timeout", "float", 0.2, "s",
+                  "steady-clock time without /joint_states before the robot is declared lost",
+                  min=0.001, max=60.0),
+    ParameterSpec("controller_timeout", "float", 0.5, "s",
+                  "steady-clock time without /controller/status before the controller is "
+                  "declared lost", min=0.001, max=60.0),
+    ParameterSpec("state_publish_rate", "float", 50.0, "Hz", "rate of /supervisor/state",
+                  min=0.1, max=1000.0),
+    ParameterSpec("goal.position_tolerance", "float", 1e-3, "m or rad",
+                  "default per-joint position tolerance of a goal", min=0.0,
+                  exclusive_min=True),
+    ParameterSpec("goal.velocity_tolerance", "float", 1e-3, "m/s or rad/s",
+                  "default per-joint velocity tolerance of a goal", min=0.0,
+                  exclusive_min=True),
+    ParameterSpec("goal.timeout", "float", 300.0, "s", "default /regulate timeout (sim time)",
+                  min=0.0, exclusive_min=True),
+    ParameterSpec("goal.timeout_margin", "float", 20.0, "s",
+                  "default /track timeout = duration + this", min=0.0),
+    ParameterSpec("goal.settle_time", "float", 0.2, "s",
+                  "errors must stay within tolerance this long before success", min=0.0),
+    ParameterSpec("regulate_duration", "float", 10.0, "s",
+                  "motion time of the planned motion used for /regulate by computed torque "
+                  "and DFL", min=0.0, exclusive_min=True),
+    ParameterSpec("dfl.compensator_start", "float_list", [0.4, 0.0, 0.0, 0.0],
+                  "m/s^2, ...", "DFL default (xi1, ...) at t = 0 (trial plans)", length=4),
+    ParameterSpec("dfl.compensator_end", "float_list", [0.2, 0.0, 0.0, 0.0],
+                  "m/s^2, ...", "DFL default (xi1, ...) at t = T (trial plans)", length=4),
+    ParameterSpec("model.mass_scale", "float", 1.0, "",
+                  "observer model masses = robot masses x this", min=0.1, max=10.0),
+    ParameterSpec("model.inertia_scale", "float", 1.0, "",
+                  "observer model inertias = robot inertias x this", min=0.1, max=10.0),
+    ParameterSpec("fault_detection.enabled", "bool", True, "",
+                  "run the generalized-momentum fault detector"),
+    ParameterSpec("fault_detection.grouping_window", "float", 0.02, "s",
+                  "faults isolated within this of the first are handled together", min=0.0,
+                  max=1.0),
+    ParameterSpec("fault_detection.max_command_gap", "float", 0.01, "s",
+                  "the detector pauses when no /effort_command covers a state interval "
+                  "longer than this (the controller is not commanding)", min=0.0, max=1.0),
+) + _fault_detection_specs()
