@@ -61,6 +61,7 @@ def test_paper_plan_reproduces_start_goal_and_rest(paper_plan):
     S = paper_plan.sample([0.0, T])
     np.testing.assert_allclose(S["q"][0], Q0, atol=1e-9)
     assert angle_error(S["q"][1], QD) < 1e-9
+    assert S["q"][1, 2] == pytest.approx(2 * math.pi, abs=1e-9)   # one turn, continuous
     np.testing.assert_allclose(S["qdot"], 0.0, atol=1e-9)
     np.testing.assert_allclose(S["xi"][0], DEFAULT_XI_START, atol=1e-9)
     np.testing.assert_allclose(S["xi"][1], DEFAULT_XI_GOAL, atol=1e-9)

@@ -179,6 +179,12 @@ class XYRRFlatness:
             ``(x, y, th3, th4, xd, yd, w3, w4, xi1, xi1', xi1'', xi1''')`` with ``th4`` in
             (-pi, pi] and ``th3 - th4`` in (-pi/2, pi/2) (or shifted by pi if
             ``c34_sign < 0``). Singular states give inf/NaN; callers check regularity.
+
+        Notes
+        -----
+        ``th3 - th4 = atan(t34)`` with ``t34 = -th4''/mu`` is ERRATA 7's "link 3 is
+        parallel to w = z'' - (k4 - lambda34)(th4'' n4 - th4'^2 e4)": that vector equals
+        ``(k4 - lambda34) mu e3 / c34``.
         """
         lib = _lib(Z[0])
         l3, k4, kap = self.l3, self.k4, self.kap

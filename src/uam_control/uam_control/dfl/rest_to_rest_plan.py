@@ -191,8 +191,7 @@ class RestToRestPlan:
         Parameters
         ----------
         t : array_like, shape (N,)
-            Increasing times in ``[0, T]`` (s), dense enough that the link angles move
-            less than pi between samples (used to unwrap them).
+            Times in ``[0, T]`` (s), any order and density.
 
         Returns
         -------
@@ -212,16 +211,17 @@ class RestToRestPlan:
                 cols, self.xi1_sign, self.c34_sign)
             ax, ay, _, _, psi, cD = f.input_abs(th3, th4, w3, w4, x0, x1, x2, x3,
                                                Z[:, 6, 0], Z[:, 6, 1])
-        # Unwrap th4 and anchor it to the start (atan2 gives it mod 2 pi); th3 - th4 is
-        # continuous by construction (atan branch), so th3 follows th4.
+        # atan2 gives th4 mod 2 pi. A planned motion is anchored to the dense check grid
+        # (any sample times work); while planning, the grid itself is unwrapped and anchored
+        # to the start. th3 - th4 is continuous by construction (atan branch).
         D = th3 - th4
-        th4 = np.unwrap(th4)
-        if t[0] <= 0.0:
+        if self._grid_t:
+            ref = np.interp(t, self._grid_t, self._grid_th4)
+            th4 = th4 + _TWO_PI * np.round((ref - th4) / _TWO_PI)
+        else:
+            th4 = np.unwrap(th4)
             th4s = self.q_start[2] + self.q_start[3]
             th4 = th4 + _TWO_PI * np.round((th4s - th4[0]) / _TWO_PI)
-        elif self._grid_t:
-            ref = float(np.interp(t[0], self._grid_t, self._grid_th4))
-            th4 = th4 + _TWO_PI * np.round((ref - th4[0]) / _TWO_PI)
         th3 = th4 + D
         q = np.stack([x, y, th3, th4 - th3], axis=1)
         qdot = np.stack([xd, yd, w3, w4 - w3], axis=1)

@@ -26,7 +26,12 @@ compensator numerically: at the tick at ``t`` it
 
 This is the exact flow of the continuous compensator along the controller's model, at the
 cost of two inverse maps per tick. If the next tick does not come at ``t + h`` the flow
-is recomputed for the actual interval (``scipy.linalg.expm``; rare path).
+is recomputed for the actual interval ``dt``: for jitter (``|dt - h| <= h/2``) as
+``expm(A (dt - h)) expm(A h) E`` with a short Taylor polynomial (~10 us), for longer gaps
+(up to 100 h) with ``scipy.linalg.expm`` (note says so); after a longer gap, or if time
+goes backwards, ``xi`` is re-initialized from the plan (note says so). The held effort is
+computed for the nominal period, so jitter costs accuracy (random +-10 % periods: goal
+error 7e-5 instead of 2e-5 on the paper's example).
 
 After T
 -------
@@ -141,7 +146,6 @@ class DFLTracking:
         lim = model.effort_limit if effort_limit is None else effort_limit
         self._lim = tuple(float(v) for v in lim)
         self._flat = XYRRFlatness(model)
-        self._f = tuple(tuple(row) for row in self.gains.f)
         # One 26x12 matrix gives, from the error E (interleaved: E[2j+i] = e_i^(j)), the
         # predicted errors at t + h/2 (rows 0-11), at t + h (rows 12-23) and the feedback
         # part of v at t + h/2 (rows 24-25).
@@ -150,9 +154,9 @@ class DFLTracking:
         F = np.zeros((2, 12))
         for i in range(2):
             F[i, i::2] = self.gains.f[i]
-        self._F = F
         self._M = np.vstack([ph, pf, F @ ph])
         self._A = _interleave([self.gains.closed_loop_matrix(i) for i in range(2)])
+        self._A_norm = float(np.abs(self._A).sum(axis=1).max())
         self._phi_cache = {}
         self._sigma = plan.xi1_sign
         self._csign = plan.c34_sign
@@ -189,12 +193,12 @@ class DFLTracking:
         self._t0 = self.start_time
         self._xi = None           # compensator state used at the last tick
         self._t_last = None
-        self._E_last = None       # error (E1, E2) at the last tick, for re-propagation
+        self._E_last = None       # error E at the last tick, for re-propagation
+        self._EE_end = None       # expm(A h) E_last
         self._t_pred = None       # time and xi of the end-of-period prediction
         self._xi_pred = None
         self._phase = self.mode
         self._hold_target = None
-        self.compute_times = []   # not filled by default; see ``timing``
         self.stats = dict(xi1_resets=0, clipped=0, repropagations=0)
 
     # ------------------------------------------------------------------ helpers
@@ -322,17 +326,17 @@ class DFLTracking:
             return self._xi, note
         if 0.0 < dt <= 100.0 * self.period:
             self.stats["repropagations"] += 1
-            if dt <= 2.0 * self.period:
-                # Taylor series of expm(A dt) E (|A dt| < 1 for the usual gains): ~10 us,
-                # cheap enough for a tick-time jitter on every tick.
-                term = self._E_last
-                flow = term.copy()
-                Adt = self._A * dt
-                for k in range(1, 30):
-                    term = (Adt @ term) / k
-                    flow += term
-                    if np.abs(term).max() <= 1e-17 * (1.0 + np.abs(flow).max()):
-                        break
+            delta = dt - self.period
+            if abs(delta) <= 0.5 * self.period:
+                # Tick-time jitter (every tick in realtime mode): expm(A dt) E =
+                # expm(A delta) [expm(A h) E], the bracket kept from the last tick, the
+                # first factor by a Horner-form Taylor polynomial of fixed degree chosen
+                # from |A delta| (~10 us). No note: jitter is not unusual.
+                Ad = self._A * delta
+                flow = self._EE_end
+                for k in range(self._taylor_degree(abs(delta)), 0, -1):
+                    flow = self._EE_end + (Ad @ flow) / k
+                note = ""
             else:
                 key = round(dt, 9)
                 phi = self._phi_cache.get(key)
@@ -342,10 +346,10 @@ class DFLTracking:
                     phi = _interleave(self.gains.transition(dt))
                     self._phi_cache[key] = phi
                 flow = phi @ self._E_last
+                note = f"compensator re-propagated over {dt:.6g} s (period {self.period:g} s)"
             Zd = self.plan.flat_rows([s])[0, :12]
             Z = (Zd - flow).tolist()
-            return list(self._flat.xi_from_flat_abs(Z, self._sigma)), \
-                f"compensator re-propagated over {dt:.6g} s"
+            return list(self._flat.xi_from_flat_abs(Z, self._sigma)), note
         _, _, xi, _ = self.plan.state_scalar(s)
         return list(xi), f"tick gap {dt:.6g} s: compensator re-initialized from the plan"
 
@@ -386,6 +390,7 @@ class DFLTracking:
         self._xi_pred = list(f.xi_from_flat_abs(Ze, sig))
         self._t_pred = time + h
         self._xi, self._t_last, self._E_last = xi, time, E
+        self._EE_end = EE[12:24]
         if not all(math.isfinite(v) for v in (tx, ty, *self._xi_pred)):
             self._phase = "singular_hold"
             return self._hold(q, qd, "singular_hold", False,
@@ -393,6 +398,15 @@ class DFLTracking:
         q_ref, qd_ref = self.plan.reference_scalar(s, D[0, :12].tolist())
         extras = {"xi": xi, "z_error": E.reshape(6, 2), "v": (v1, v2), "c34": c34, "psi": psi}
         return self._output(tx, ty, (ax, ay), q_ref, qd_ref, "tracking", False, note, extras)
+
+    def _taylor_degree(self, delta: float) -> int:
+        """Degree n with (|A| delta)^(n+1)/(n+1)! < 1e-16 (|A| the infinity norm)."""
+        x = self._A_norm * delta
+        n, term = 1, x
+        while term > 1e-16 and n < 40:
+            n += 1
+            term *= x / n
+        return n
 
     # ------------------------------------------------------------------ diagnostics
     def timing(self, q, qdot, n: int = 2000):

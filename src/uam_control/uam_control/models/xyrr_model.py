@@ -141,6 +141,10 @@ class XYRRModel:
         set_(self, "J3", self.I3 + self.m3 * self.d3 ** 2 + self.m4 * self.l3 ** 2)
         set_(self, "J4", self.I4 + self.m4 * self.d4 ** 2)
 
+    #: Joint <-> absolute coordinate maps (positions, velocities, accelerations).
+    to_absolute = staticmethod(joint_to_absolute)
+    to_joint = staticmethod(absolute_to_joint)
+
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_spec(cls, spec) -> "XYRRModel":
