@@ -282,6 +282,40 @@ def test_jittered_tick_times_are_handled(plan):
     assert err < 2e-3
 
 
+MJCF_XYRR = """<mujoco><option gravity="0 0 0" timestep="0.001" integrator="{integrator}"/>
+  <worldbody><body><joint name="x" type="slide" axis="1 0 0"/>
+    <inertial pos="0 0 0" mass="1" diaginertia="1e-6 1e-6 1e-6"/>
+    <body><joint name="y" type="slide" axis="0 1 0"/>
+      <inertial pos="0 0 0" mass="1" diaginertia="1e-6 1e-6 1e-6"/>
+      <body><joint name="q3" type="hinge" axis="0 0 1"/>
+        <inertial pos="0.5 0 0" mass="1" diaginertia="0.125 0.125 0.25"/>
+        <body pos="1 0 0"><joint name="q4" type="hinge" axis="0 0 1"/>
+          <inertial pos="0.5 0 0" mass="1" diaginertia="{i4h!r} {i4h!r} {i4!r}"/>
+  </body></body></body></body></worldbody></mujoco>"""
+
+
+@pytest.mark.parametrize("mode,bound", [("tracking", 1e-4), ("open_loop", 1e-3)])
+def test_on_a_mujoco_rk4_plant(plan, mode, bound):
+    """An independent plant: MuJoCo's own dynamics, RK4 at 1 ms (the effort is held over
+    each step). With MuJoCo's default semi-implicit Euler the same run ends ~1.6e-2 off
+    (tracking) and ~1.5 rad off (open loop): the xyrr simulation needs integrator RK4.
+    The open loop is that sensitive to everything: writing I4 = 0.083333333 instead of 1/12
+    in the MJCF (a 4e-9 relative change) moves its end point by ~6e-3."""
+    mujoco = pytest.importorskip("mujoco")
+    mj = mujoco.MjModel.from_xml_string(MJCF_XYRR.format(integrator="RK4", i4=MODEL.I4,
+                                                         i4h=MODEL.I4 / 2))
+    data = mujoco.MjData(mj)
+    data.qpos[:] = Q0
+    law = DFLTracking(MODEL, plan, mode=mode)
+    for k in range(int(round(T / H))):
+        out = law.update(k * H, data.qpos.copy(), data.qvel.copy())
+        data.qfrc_applied[:] = out.effort
+        mujoco.mj_step(mj, data)
+    err = goal_error(data.qpos)
+    print(f"\nMuJoCo RK4 plant, {mode}: end error {err:.2e}")
+    assert err < bound
+
+
 def test_gains_are_validated_hurwitz():
     g = TrackingGains.from_poles(POLE)
     np.testing.assert_allclose(g.f[0], np.poly([-POLE] * 6)[1:][::-1])
