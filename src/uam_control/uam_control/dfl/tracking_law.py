@@ -33,6 +33,14 @@ goes backwards, ``xi`` is re-initialized from the plan (note says so). The held 
 computed for the nominal period, so jitter costs accuracy (random +-10 % periods: goal
 error 7e-5 instead of 2e-5 on the paper's example).
 
+Starting from a moving state
+----------------------------
+With a plan from :func:`.plan_from_state` (``from_spec(..., qdot_start=...)``, e.g. the
+switch to DFL after the q3, q4 actuators fail mid-motion) nothing changes in the law: its
+compensator starts at the plan's ``xi_start``, which is exactly the value the plan's
+start conditions were computed with, ``flat_outputs(model, q, qdot, xi_start)``; so at
+the first tick the flat-output error is zero (to round-off) and the law tracks at once.
+
 After T
 -------
 A rest state is a singular point of the compensator (z'' = xi1 e4 must vanish there),
@@ -76,8 +84,8 @@ import numpy as np
 from uam_control.control_law import ControlOutput
 
 from .flat_outputs import XYRRFlatness
-from .rest_to_rest_plan import RestToRestPlan, plan_rest_to_rest, DEFAULT_XI_GOAL, \
-    DEFAULT_XI_START
+from .rest_to_rest_plan import (DEFAULT_XI_GOAL, DEFAULT_XI_START, RestToRestPlan,
+                                plan_from_state, plan_rest_to_rest)
 from .tracking import TrackingGains, DEFAULT_POLE
 
 __all__ = ["DFLTracking"]
@@ -93,7 +101,8 @@ class DFLTracking:
     model : XYRRModel
         The controller's model (PFL, flatness constants, effort limits).
     plan : RestToRestPlan
-        From :func:`plan_rest_to_rest`; plan time 0 is ``start_time``.
+        From :func:`plan_rest_to_rest` or :func:`.plan_from_state`; plan time 0 is
+        ``start_time``. The compensator starts at ``plan.xi_start``.
     gains : TrackingGains, optional
         Eq. (18) gains (default: all poles at ``-DEFAULT_POLE`` = -2 rad/s).
     mode : {"tracking", "open_loop"}
@@ -173,19 +182,56 @@ class DFLTracking:
 
     @classmethod
     def from_spec(cls, spec, q_start, q_goal, duration, *, xi_start=DEFAULT_XI_START,
-                  xi_goal=DEFAULT_XI_GOAL, poles=DEFAULT_POLE, **kwargs) -> "DFLTracking":
+                  xi_goal=DEFAULT_XI_GOAL, poles=DEFAULT_POLE, qdot_start=None,
+                  plan_options=None, **kwargs) -> "DFLTracking":
         """Build model, plan (checked against the spec's limits) and law in one call.
+
+        Parameters
+        ----------
+        spec : RobotSpec
+            The robot as the law must treat it (q3, q4 passive, e.g.
+            ``spec.with_passive(["q3", "q4"])`` after their actuators failed).
+        q_start, q_goal : array_like, shape (4,)
+            Start (the measured position when switching mid-motion) and rest goal.
+        duration : float
+            T (s).
+        xi_start, xi_goal : array_like, shape (4,), or None
+            Compensator values at 0 and T. ``None``: chosen by the search of
+            :func:`.plan_from_state` (from a moving state the rest-to-rest defaults,
+            ERRATA 9's values for the paper's example, are rarely a good choice).
+        poles : float or array_like
+            Eq. (18) poles, see :meth:`TrackingGains.from_poles`.
+        qdot_start : array_like, shape (4,), optional
+            Measured joint velocities at ``q_start``. None (default): the rest-to-rest
+            plan of :func:`plan_rest_to_rest`, exactly as before. Given (moving or not):
+            :func:`.plan_from_state`, so the plan starts at the measured ``(q, qdot)``
+            and, because the law's compensator starts at the plan's ``xi_start``, the
+            flat-output error is zero at the first tick: tracking starts at once, with
+            no transient.
+        plan_options : dict, optional
+            More keywords for :func:`.plan_from_state` (``max_duration``,
+            ``xi1_values``, ``signs``, ``samples``, ...).
+        **kwargs
+            For :class:`DFLTracking` (``mode``, ``period``, ``start_time``, ...).
 
         Raises
         ------
         PlanError
-            If the plan is refused (see :func:`plan_rest_to_rest`).
+            If the plan is refused (see :func:`plan_rest_to_rest`,
+            :func:`.plan_from_state`).
         """
         from uam_control.models.xyrr_model import XYRRModel
         model = XYRRModel.from_spec(spec)
-        plan = plan_rest_to_rest(model, q_start, q_goal, duration, xi_start, xi_goal,
-                                 position_min=spec.position_min,
-                                 position_max=spec.position_max)
+        limits = dict(position_min=spec.position_min, position_max=spec.position_max)
+        if qdot_start is None and xi_start is not None and xi_goal is not None:
+            plan = plan_rest_to_rest(model, q_start, q_goal, duration, xi_start, xi_goal,
+                                     **limits)
+        else:
+            options = dict(plan_options or {})
+            options.update(limits)
+            qdot0 = np.zeros(4) if qdot_start is None else qdot_start
+            plan = plan_from_state(model, q_start, qdot0, q_goal, duration, xi_start,
+                                   xi_goal, **options)
         return cls(model, plan, TrackingGains.from_poles(poles), **kwargs)
 
     def reset(self) -> None:
@@ -281,8 +327,8 @@ class DFLTracking:
                               "DFL singular earlier (c34 ~ 0); holding")
         if s < 0.0:
             tx, ty = self._pfl(qv, qdv, 0.0, 0.0)
-            return self._output(tx, ty, (0.0, 0.0), list(self.plan.q_start), [0.0] * 4,
-                                "waiting")
+            return self._output(tx, ty, (0.0, 0.0), list(self.plan.q_start),
+                                list(self.plan.qdot_start), "waiting")
         if s >= T - 1e-9:
             if self.mode == "open_loop":
                 tx, ty = self._pfl(qv, qdv, 0.0, 0.0)

@@ -93,7 +93,7 @@ def zoh_effort_sequence(model, plan, period=1e-3, gains=None, substeps=2):
     from .tracking_law import DFLTracking
     law = DFLTracking(model, plan, gains, period=period, mode="tracking")
     n = int(math.ceil(plan.duration / period - 1e-9))
-    state = [float(v) for v in plan.q_start] + [0.0] * 4
+    state = [float(v) for v in plan.q_start] + [float(v) for v in plan.qdot_start]
     out = np.empty((n, 2))
     for k in range(n):
         res = law.update(k * period, state[:4], state[4:])
