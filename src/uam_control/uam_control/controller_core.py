@@ -24,7 +24,7 @@ import numpy as np
 
 from uam_control.basic_laws import BrakeLaw
 from uam_control.control_law import ControlLaw, ControlOutput
-from uam_control.law_request import LawError, LawRequest, validate_request
+from uam_control.law_request import LawRequest, validate_request
 from uam_sim.robot_spec import RobotSpec
 
 LawFactory = Callable[[RobotSpec, RobotSpec, LawRequest, float, np.ndarray, np.ndarray],
@@ -134,8 +134,9 @@ class ControllerCore:
             try:
                 self._switch(request, stamp, q, qdot)
                 self.last_note = f"switched to {request.law}"
-            except (LawError, ValueError) as error:
-                self.last_note = f"request {request.law} (#{request.sequence}) refused: {error}"
+            except Exception as error:  # noqa: BLE001 - a bad request must not stop the loop
+                self.last_note = (f"request {request.law} (#{request.sequence}) refused: "
+                                  f"{type(error).__name__}: {error}")
                 self.switch_log.append((stamp, request.law, self.last_note))
         if self.law is None:
             self._switch(LawRequest("idle"), stamp, q, qdot)

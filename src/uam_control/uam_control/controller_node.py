@@ -86,8 +86,10 @@ class ControllerNode(Node):
         self._law_seen = None
         self._evaluated = 0
         self._last_diag = -math.inf
+        self._last_watchdog = math.inf
         self._state_timed_out = False
         self._effort_msg = JointState()
+        self._commanded = not p["wait_for_command"]
         self._index = None  # state name order -> robot order, cached
         self.create_timer(0.01, self.on_watchdog_timer, clock=self._steady)
         self.get_logger().info(
@@ -110,10 +112,10 @@ class ControllerNode(Node):
         duration = float(plan.duration)
         msg = JointTrajectory(joint_names=list(self.robot.joint_names))
         msg.header.stamp = to_time(start_time)
-        count = int(math.ceil(duration / step)) + 1
-        for k in range(count):
-            t = min(k * step, duration)
-            q, qdot = plan.state(t)
+        count = max(2, int(round(duration / step)) + 1)
+        for t in np.linspace(0.0, duration, count):
+            t = float(t)
+            q, qdot = plan.state(t)[:2]
             point = JointTrajectoryPoint(positions=[float(v) for v in q],
                                          velocities=[float(v) for v in qdot],
                                          effort=[float(v) for v in plan.effort(t)])
@@ -129,13 +131,15 @@ class ControllerNode(Node):
                 goal = goal_in_robot_order(self.robot, msg.joint_names, msg.goal_position)
             request = LawRequest(msg.law, goal, float(msg.duration),
                                  tuple(msg.compensator_start), tuple(msg.compensator_end),
-                                 tuple(msg.passive_joints), int(msg.sequence))
+                                 tuple(msg.passive_joints), int(msg.sequence),
+                                 tuple(msg.plan_start))
             self.core.request_law(request)
         except LawError as error:
             self.get_logger().error(f"/controller/command #{msg.sequence} refused: {error}")
             self.core.last_note = f"command #{msg.sequence} refused: {error}"
             return
         self._sequence = int(msg.sequence)
+        self._commanded = True
 
     # ------------------------------------------------------------ ticks
     def _robot_order(self, msg: JointState):
@@ -156,6 +160,8 @@ class ControllerNode(Node):
 
     def on_state(self, msg: JointState) -> None:
         self._last_state_steady = self._steady.now().nanoseconds * 1e-9
+        if not self._commanded:
+            return
         try:
             q, qdot = self._robot_order(msg)
         except ValueError as error:
@@ -164,7 +170,11 @@ class ControllerNode(Node):
             self.get_logger().warn(f"ignored /joint_states: {error}", throttle_duration_sec=1.0)
             return
         stamp = to_seconds(msg.header.stamp)
+        switches = len(self.core.switch_log)
         tick = self.core.on_state(stamp, q, qdot)
+        for t, law, note in self.core.switch_log[switches:]:
+            if note:
+                self.get_logger().error(f"t = {t:.3f} s: {note}")
         effective = self.core.effective
         cmd = self._effort_msg
         cmd.header.stamp = msg.header.stamp
@@ -214,6 +224,12 @@ class ControllerNode(Node):
     # ------------------------------------------------------------ health
     def on_watchdog_timer(self) -> None:
         now = self._steady.now().nanoseconds * 1e-9
+        late = now - self._last_watchdog > 0.05
+        self._last_watchdog = now
+        if late:
+            # This node was busy (e.g. planning): its queue holds the states that came
+            # meanwhile; judge their absence only once they had a chance to be taken.
+            return
         age = None if self._last_state_steady is None else now - self._last_state_steady
         timed_out = age is not None and age > self.params["state_timeout"]
         if timed_out != self._state_timed_out:

@@ -23,6 +23,9 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
                   min=0.0, exclusive_min=True, max=1000.0),
     ParameterSpec("passive_joints", "str_list", [], "",
                   "joints to treat as passive on top of the robot's own (failed actuators)"),
+    ParameterSpec("wait_for_command", "bool", False, "",
+                  "answer no state before the first /controller/command (an experiment's "
+                  "lockstep simulator then waits at t = 0 until the goal starts)"),
     ParameterSpec("state_timeout", "float", 0.1, "s",
                   "steady-clock time without /joint_states before diagnostics report ERROR",
                   min=0.001, max=60.0),

@@ -80,8 +80,9 @@ class FaultSupervision:
 
     def on_state(self, t: float, q, qdot) -> list[FaultReport]:
         """Queue a state; process what can be processed; returns new fault reports."""
-        if self._states and t <= self._states[-1][0]:
-            return []  # a repeated or older state
+        last = self._states[-1][0] if self._states else self._prev_time
+        if last is not None and t <= last:
+            return []  # a repeated (lockstep re-publication) or older state
         self._states.append((t, np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)))
         new: list[FaultReport] = []
         while self._states:

@@ -31,7 +31,7 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
                   *, position_tolerance: float, velocity_tolerance: float, timeout: float,
                   defaults: dict, now: float, duration: float = 0.0,
                   compensator_start=(), compensator_end=(), open_loop: bool = False,
-                  q_now=None) -> Goal:
+                  plan_start=(), q_now=None) -> Goal:
     """A checked :class:`Goal`, or :class:`LawError` naming the field.
 
     Parameters
@@ -72,17 +72,25 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
                                   f"{len(values)}")
         if not all(math.isfinite(v) for v in values):
             raise LawError(field, f"must be finite, got {values}")
+    plan_start = tuple(float(v) for v in plan_start)
+    if plan_start:
+        if kind != "track":
+            raise LawError("plan_start", "only a track goal plans a motion")
+        if len(plan_start) != robot.n or not all(math.isfinite(v) for v in plan_start):
+            raise LawError("plan_start", f"expected 0 or {robot.n} finite values, got "
+                                         f"{list(plan_start)}")
     law = law_for(kind, effective)
     if law is None:
         raise LawError("goal", f"no {kind} controller is designed for the "
                                f"{describe(effective)} robot"
                        + ("; use /regulate" if kind == "track" else ""))
     if law == "dfl_tracking" and q_now is not None:
-        _trial_plan(effective, q_now, position, duration if kind == "track" else
+        _trial_plan(effective, plan_start or q_now, position, duration if kind == "track" else
                     defaults["regulate_duration"], compensator_start, compensator_end,
                     defaults)
     return Goal(kind, tuple(position), ptol, vtol, tmo, duration if kind == "track" else 0.0,
-                tuple(compensator_start), tuple(compensator_end), bool(open_loop), now)
+                tuple(compensator_start), tuple(compensator_end), bool(open_loop), now,
+                plan_start)
 
 
 def _trial_plan(effective, q_now, goal, duration, xi_start, xi_end, defaults) -> None:

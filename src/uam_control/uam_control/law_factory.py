@@ -102,16 +102,23 @@ def make_law(robot: RobotSpec, effective: RobotSpec, request: LawRequest, time: 
     if law in ("dfl_tracking", "dfl_open_loop"):
         from uam_control.dfl.rest_to_rest_plan import PlanError
         from uam_control.dfl.tracking_law import DFLTracking
-        xi_start = request.compensator_start or tuple(settings["dfl.compensator_start"])
-        xi_end = request.compensator_end or tuple(settings["dfl.compensator_end"])
+        # From a moving state (a switch after a fault) the compensator end values are
+        # searched: the defaults are tuned for the paper's rest-to-rest example.
+        moving = not request.plan_start and bool(np.any(np.asarray(qdot, dtype=float) != 0.0))
+        xi_start = request.compensator_start or (
+            None if moving else tuple(settings["dfl.compensator_start"]))
+        xi_end = request.compensator_end or (
+            None if moving else tuple(settings["dfl.compensator_end"]))
         try:
+            start = np.array(request.plan_start or q, dtype=float)
             return DFLTracking.from_spec(
-                model_robot(effective, settings), np.array(q, dtype=float), goal,
+                model_robot(effective, settings), start, goal,
                 request.duration, xi_start=xi_start, xi_goal=xi_end,
                 poles=settings["dfl.pole"],
                 mode="open_loop" if law == "dfl_open_loop" else "tracking",
                 period=control_period, start_time=time,
-                open_loop_input=settings["dfl.open_loop_input"], name=law)
+                open_loop_input=settings["dfl.open_loop_input"], name=law,
+                qdot_start=np.array(qdot, dtype=float) if moving else None)
         except PlanError as error:
             raise LawError(getattr(error, "parameter", "goal_position"), str(error)) from error
     raise LawError("law", f"unknown law '{law}'")

@@ -47,6 +47,9 @@ class LawRequest:
         Joints to treat as passive on top of the robot's own (failed actuators).
     sequence : int
         Identifier echoed in the controller status.
+    plan_start : tuple of float
+        Rest configuration a planned motion starts from, robot order (empty: the
+        measured state), for off-trajectory starts.
     """
 
     law: str
@@ -56,6 +59,7 @@ class LawRequest:
     compensator_end: tuple = ()
     passive_joints: tuple = ()
     sequence: int = 0
+    plan_start: tuple = ()
     extras: dict = field(default_factory=dict, compare=False)
 
 
@@ -143,6 +147,10 @@ def validate_request(robot: RobotSpec, request: LawRequest) -> RobotSpec:
                                   "(x, y actuated, q3, q4 passive)")
         if not (math.isfinite(request.duration) and request.duration > 0.0):
             raise LawError("duration", f"must be > 0 s, got {request.duration}")
+        if len(request.plan_start) not in (0, robot.n) or \
+                not all(math.isfinite(v) for v in request.plan_start):
+            raise LawError("plan_start", f"expected 0 or {robot.n} finite values, got "
+                                         f"{list(request.plan_start)}")
         for label, values in (("compensator_start", request.compensator_start),
                               ("compensator_end", request.compensator_end)):
             if len(values) not in (0, 4):

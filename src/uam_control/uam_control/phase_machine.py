@@ -58,6 +58,8 @@ class Goal:
     open_loop : bool
     accepted_at : float
         Sim time of acceptance, s.
+    plan_start : tuple
+        Rest configuration the first plan starts from (empty: measured).
     """
 
     kind: str
@@ -70,6 +72,7 @@ class Goal:
     compensator_end: tuple = ()
     open_loop: bool = False
     accepted_at: float = 0.0
+    plan_start: tuple = ()
 
 
 @dataclass
@@ -119,12 +122,15 @@ class PhaseMachine:
     settle_time : float
         s of sim time the errors must stay within tolerance before ``done``.
     regulate_duration : float
+        T of the rest-to-rest quintic computed torque follows for a regulate goal, s.
+    regulate_dfl_duration : float
         T of the planned motion used to regulate an (XY)_a(RR)_u robot, s.
     """
 
     robot: RobotSpec
     settle_time: float = 0.2
-    regulate_duration: float = 10.0
+    regulate_duration: float = 4.0
+    regulate_dfl_duration: float = 10.0
     phase: str = IDLE
     goal: Goal | None = None
     failed: list = field(default_factory=list)
@@ -156,17 +162,25 @@ class PhaseMachine:
         if g is not None and law not in ("hold", "brake", "idle"):
             goal = g.position
             xi0, xi1 = g.compensator_start, g.compensator_end
-            duration = g.duration if g.kind == "track" else self.regulate_duration
+            if g.kind == "track":
+                duration = g.duration
+            elif law.startswith("dfl"):
+                duration = self.regulate_dfl_duration
+            else:
+                duration = self.regulate_duration
             if g.kind == "track" and law in ("dfl_tracking", "dfl_open_loop"):
                 # After a switch, the rest of the motion gets the time that is left
                 # (at least 2 s: a plan needs room).
                 duration = max(g.duration - (t - g.accepted_at), 2.0)
         if law == "dfl_tracking" and g is not None and g.open_loop:
             law = "dfl_open_loop"
+        # Only the goal's first plan may start from a given configuration; a plan made
+        # after a switch starts where the robot is.
+        plan_start = g.plan_start if (g is not None and t <= g.accepted_at + 1e-9) else ()
         self.active_law = law
         self._law_started = t
         return LawRequest(law, tuple(goal), float(duration), tuple(xi0), tuple(xi1),
-                          tuple(self.passive_joints), self.sequence)
+                          tuple(self.passive_joints), self.sequence, tuple(plan_start))
 
     # ------------------------------------------------------------ events
     def start_goal(self, goal: Goal, t: float) -> list[Action]:

@@ -60,14 +60,16 @@ class SupervisorNode(Node):
         try:
             robot = load_robot(p["robot"])
             detector_names = {spec[0] for spec in FAULT_DETECTION_PARAMETERS}
-            config = FaultDetectionConfig.from_parameters(
-                {k: v for k, v in p.items() if k in detector_names}).validated(robot.n)
+            detector_values = {k: (v[0] if isinstance(v, list) and len(v) == 1 else v)
+                               for k, v in p.items() if k in detector_names}
+            config = FaultDetectionConfig.from_parameters(detector_values).validated(robot.n)
         except (ParameterError, ValueError) as error:
             raise StartupError(self.get_name(), str(error)) from error
         self.robot = robot
         self.params = p
         self.machine = PhaseMachine(robot, settle_time=p["goal.settle_time"],
-                                    regulate_duration=p["regulate_duration"])
+                                    regulate_duration=p["regulate_duration"],
+                                    regulate_dfl_duration=p["regulate_dfl_duration"])
         self.faults = None
         if p["fault_detection.enabled"]:
             believed = model_robot(robot, p)
@@ -101,6 +103,7 @@ class SupervisorNode(Node):
         self._active = None          # (goal_handle, future, result_type)
         self._status_seen = None     # last ControllerStatus
         self._health_ok = True
+        self._last_health = math.inf
         self._last_diag = -math.inf
         self.create_timer(1.0 / p["state_publish_rate"], self.on_publish_timer,
                           clock=self._steady)
@@ -128,9 +131,13 @@ class SupervisorNode(Node):
             elif action.kind == "finish":
                 self._finish(action.success, action.message)
             elif action.kind == "log":
-                log = {"error": self.get_logger().error, "warn": self.get_logger().warn}.get(
-                    action.level, self.get_logger().info)
-                log(action.message)
+                # One call site per severity (rclpy refuses a change at one call site).
+                if action.level == "error":
+                    self.get_logger().error(action.message)
+                elif action.level == "warn":
+                    self.get_logger().warn(action.message)
+                else:
+                    self.get_logger().info(action.message)
 
     def _send(self, request) -> None:
         msg = ControllerCommand(sequence=request.sequence, law=request.law,
@@ -138,7 +145,8 @@ class SupervisorNode(Node):
                                 goal_position=list(request.goal), duration=request.duration,
                                 compensator_start=list(request.compensator_start),
                                 compensator_end=list(request.compensator_end),
-                                passive_joints=list(request.passive_joints))
+                                passive_joints=list(request.passive_joints),
+                                plan_start=list(request.plan_start))
         msg.header.stamp = to_time(self._time)
         self.command_pub.publish(msg)
         self.get_logger().info(f"controller command #{request.sequence}: {request.law}"
@@ -242,14 +250,15 @@ class SupervisorNode(Node):
             joint_names=list(g.joint_names), positions=list(g.positions),
             position_tolerance=0.0, velocity_tolerance=0.0, timeout=0.0, duration=g.duration,
             compensator_start=list(g.compensator_start),
-            compensator_end=list(g.compensator_end), open_loop=g.open_loop))
+            compensator_end=list(g.compensator_end), open_loop=g.open_loop,
+            plan_start=list(g.plan_start)))
 
     async def _execute(self, goal_handle, action_type, kind, fields):
         p = self.params
         defaults = {"position_tolerance": p["goal.position_tolerance"],
                     "velocity_tolerance": p["goal.velocity_tolerance"],
                     "timeout": p["goal.timeout"], "timeout_margin": p["goal.timeout_margin"],
-                    "regulate_duration": p["regulate_duration"],
+                    "regulate_duration": p["regulate_dfl_duration"],
                     "compensator_start": p["dfl.compensator_start"],
                     "compensator_end": p["dfl.compensator_end"]}
         try:
@@ -340,6 +349,13 @@ class SupervisorNode(Node):
         return age is not None and age <= self.params["controller_timeout"]
 
     def on_health_timer(self) -> None:
+        now = self._steady_now()
+        late = now - self._last_health > 0.1
+        self._last_health = now
+        if late:
+            # This node was busy (a trial plan): the messages that came meanwhile are still
+            # queued; judge their absence only once they had a chance to be taken.
+            return
         started = self._last_state_steady is not None
         states_ok = self._states_ok() or not started
         controller_ok = self._controller_ok() or self._last_status_steady is None

@@ -6,9 +6,19 @@ from uam_control.fault_detection import FAULT_DETECTION_PARAMETERS
 from uam_sim.parameters import ParameterSpec
 
 
+PER_JOINT = ("fault_detection.gain", "fault_detection.threshold_base",
+             "fault_detection.threshold_relative")
+
+
 def _fault_detection_specs() -> tuple[ParameterSpec, ...]:
     specs = []
     for name, default, unit, description in FAULT_DETECTION_PARAMETERS:
+        if name in PER_JOINT:
+            # One value for every joint, or one per joint (robot order).
+            specs.append(ParameterSpec(name, "float_list", [float(default)], unit,
+                                       description + " (one value, or one per joint)",
+                                       min=0.0))
+            continue
         if isinstance(default, bool):
             kind = "bool"
         elif isinstance(default, int):
@@ -42,9 +52,12 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "default /track timeout = duration + this", min=0.0),
     ParameterSpec("goal.settle_time", "float", 0.2, "s",
                   "errors must stay within tolerance this long before success", min=0.0),
-    ParameterSpec("regulate_duration", "float", 10.0, "s",
-                  "motion time of the planned motion used for /regulate by computed torque "
-                  "and DFL", min=0.0, exclusive_min=True),
+    ParameterSpec("regulate_duration", "float", 4.0, "s",
+                  "/regulate by computed torque: motion time of its rest-to-rest quintic",
+                  min=0.0, exclusive_min=True),
+    ParameterSpec("regulate_dfl_duration", "float", 10.0, "s",
+                  "/regulate by DFL ((XY)_a(RR)_u robot): motion time of the planned motion",
+                  min=0.0, exclusive_min=True),
     ParameterSpec("dfl.compensator_start", "float_list", [0.4, 0.0, 0.0, 0.0],
                   "m/s^2, ...", "DFL default (xi1, ...) at t = 0 (trial plans)", length=4),
     ParameterSpec("dfl.compensator_end", "float_list", [0.2, 0.0, 0.0, 0.0],

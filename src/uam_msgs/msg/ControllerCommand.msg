@@ -11,4 +11,5 @@ float64[] goal_position          # m or rad; set point (regulation) or rest goal
 float64 duration                 # s, motion time T of a planned rest-to-rest motion (tracking only)
 float64[] compensator_start      # DFL compensator (xi1, xi1', xi1'', xi1''') at t = 0 (empty: default)
 float64[] compensator_end        # the same at t = T (empty: default)
+float64[] plan_start             # rest configuration a planned motion starts from (empty: measured)
 string[] passive_joints          # joints to treat as passive (the robot's own plus failed actuators)

@@ -233,8 +233,11 @@ class SimNode(Node):
         else:
             level, message = OK, "running"
         if braking != self._last_braking:
-            log = self.get_logger().error if braking else self.get_logger().info
-            log(message if braking else "watchdog: valid commands again; brake released")
+            # One call site per severity: rclpy refuses a severity change at a call site.
+            if braking:
+                self.get_logger().error(message)
+            else:
+                self.get_logger().info("watchdog: valid commands again; brake released")
         self._last_braking = braking
         with self.loop.lock:
             sim_time = self.loop.engine.time

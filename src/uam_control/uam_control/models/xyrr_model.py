@@ -116,6 +116,9 @@ class XYRRModel:
     J3: float = field(init=False)
     J4: float = field(init=False)
 
+    #: Number of joints (x, y, q3, q4), as the generic RobotModel protocol has it.
+    n = 4
+
     def __post_init__(self):
         for name in ("m_x", "m_y", "m3", "d3", "I3", "l3", "m4", "d4", "I4"):
             value = float(getattr(self, name))

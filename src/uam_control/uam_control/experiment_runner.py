@@ -1,0 +1,302 @@
+"""Run one experiment end to end: processes, goal, progress, shutdown.
+
+The runner starts ``recorder_node``, ``sim_node``, ``controller_node`` and
+``supervisor_node`` as processes (the installed executables, what ``ros2 run``
+starts) in a ROS domain of their own, each with a params file written from the
+experiment, injects the experiment's faults through ``/sim/inject_fault``,
+sends the goal to ``/regulate`` or ``/track``, prints progress from the
+action feedback, and stops everything with SIGINT once the goal ends (or the
+experiment's sim-time or wall-time budget runs out). It does not depend on
+``launch``.
+
+In lockstep the controller is started with ``wait_for_command``: the
+simulator then waits at t = 0 until the goal's first controller command, so
+that the goal starts at sim time 0 and the faults' onset times are times
+from the start of the goal.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from uam_control.experiment_config import Experiment
+
+PACKAGE_OF = {"sim_node": "uam_sim", "controller_node": "uam_control",
+              "supervisor_node": "uam_control", "recorder_node": "uam_control"}
+FAULT_CODES = {"torque_loss": 1, "partial": 2, "stuck": 3}
+
+
+def install_dir() -> Path:
+    """The colcon install tree the executables come from."""
+    env = os.environ.get("UAM_INSTALL_DIR")
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        if (parent / "uam_control" / "lib" / "uam_control").is_dir():
+            return parent
+    raise FileNotFoundError("cannot find the install directory; set UAM_INSTALL_DIR")
+
+
+def executable(node: str) -> Path:
+    package = PACKAGE_OF[node]
+    return install_dir() / package / "lib" / package / node
+
+
+@dataclass
+class RunOutcome:
+    """What happened, as far as the runner saw it (the bag has the rest)."""
+
+    goal_success: bool = False
+    goal_message: str = ""
+    result: dict = field(default_factory=dict)
+    injected: list = field(default_factory=list)
+    wall_time: float = 0.0
+    exit_codes: dict = field(default_factory=dict)
+    timed_out: bool = False
+    error: str = ""
+
+
+def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
+    """The ros__parameters of every node, from the experiment."""
+    lockstep = experiment["mode"] == "lockstep"
+    robot = experiment["robot"]
+    sim = dict(experiment.nodes["sim_node"], robot=robot, mode=experiment["mode"],
+               initial_position=list(experiment["start.position"]))
+    if experiment["start.velocity"]:
+        sim["initial_velocity"] = list(experiment["start.velocity"])
+    if lockstep:
+        # Sim time stands still while the simulator waits for a command, so waiting is
+        # safe; a law switch that plans (a DFL plan takes ~0.1-0.3 s) must not trip the
+        # watchdog. A dead controller still engages it, after this long.
+        sim.setdefault("command_timeout", 2.0)
+    controller = dict(experiment.nodes["controller_node"], robot=robot,
+                      use_sim_time=True)
+    controller.setdefault("wait_for_command", lockstep)
+    supervisor = dict(experiment.nodes["supervisor_node"], robot=robot, use_sim_time=True)
+    recorder = dict(experiment.nodes.get("recorder_node", {}), output_dir=str(bag_dir),
+                    use_sim_time=True)
+    return {"recorder_node": recorder, "sim_node": sim, "controller_node": controller,
+            "supervisor_node": supervisor}
+
+
+def _unflatten(flat: dict) -> dict:
+    tree: dict = {}
+    for key, value in flat.items():
+        node = tree
+        parts = key.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return tree
+
+
+class Processes:
+    """Children of the runner; stopped by pid (never by name)."""
+
+    def __init__(self, log_dir: Path):
+        self.log_dir = log_dir
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def start(self, name: str, params_file: Path) -> subprocess.Popen:
+        log = open(self.log_dir / f"{name}.log", "wb")
+        proc = subprocess.Popen([str(executable(name)), "--ros-args", "--params-file",
+                                 str(params_file)], stdout=log, stderr=subprocess.STDOUT,
+                                env=dict(os.environ, PYTHONUNBUFFERED="1"),
+                                start_new_session=True)
+        self.procs[name] = proc
+        return proc
+
+    def log_text(self, name: str) -> str:
+        path = self.log_dir / f"{name}.log"
+        return path.read_text(errors="replace") if path.exists() else ""
+
+    def wait_up(self, names, timeout: float = 60.0) -> None:
+        deadline = time.monotonic() + timeout
+        pending = list(names)
+        while pending and time.monotonic() < deadline:
+            for name in list(pending):
+                if "is up" in self.log_text(name):
+                    pending.remove(name)
+                elif self.procs[name].poll() is not None:
+                    raise RuntimeError(f"{name} exited with {self.procs[name].returncode}:\n"
+                                       f"{self.log_text(name)[-2000:]}")
+            time.sleep(0.05)
+        if pending:
+            raise RuntimeError(f"{pending} did not come up within {timeout} s")
+
+    def stop(self, order, timeout: float = 5.0) -> dict:
+        codes = {}
+        for name in order:
+            proc = self.procs.get(name)
+            if proc is None:
+                continue
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                try:
+                    proc.wait(timeout=timeout)
+                except subprocess.TimeoutExpired:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                    proc.wait(timeout=5)
+            codes[name] = proc.returncode
+        return codes
+
+    def kill_all(self) -> None:
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                try:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+
+
+def run(experiment: Experiment, out: Path, progress=print) -> RunOutcome:
+    """Run ``experiment`` with outputs in ``out`` (bag, logs, params)."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "logs").mkdir(exist_ok=True)
+    (out / "params").mkdir(exist_ok=True)
+    bag_dir = out / "bag"
+    if bag_dir.exists() and any(bag_dir.iterdir()):
+        raise FileExistsError(f"{bag_dir} exists and is not empty: choose another --out")
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(100, 200)))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    params = node_parameters(experiment, bag_dir)
+    files = {}
+    for name, values in params.items():
+        path = out / "params" / f"{name}.yaml"
+        path.write_text(yaml.safe_dump({name: {"ros__parameters": _unflatten(values)}},
+                                       sort_keys=False))
+        files[name] = path
+    procs = Processes(out / "logs")
+    outcome = RunOutcome()
+    started = time.monotonic()
+    try:
+        for name in ("recorder_node", "sim_node", "controller_node", "supervisor_node"):
+            procs.start(name, files[name])
+        procs.wait_up(["recorder_node", "sim_node", "controller_node", "supervisor_node"])
+        progress(f"[{experiment.name}] nodes up (ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']})")
+        _drive(experiment, outcome, progress, started)
+    except Exception as error:  # noqa: BLE001 - reported in the summary, never lost
+        outcome.error = f"{type(error).__name__}: {error}"
+        progress(f"[{experiment.name}] error: {outcome.error}")
+    finally:
+        # Recorder last, so that it gets everything the others said on the way out.
+        outcome.exit_codes = procs.stop(["supervisor_node", "controller_node", "sim_node",
+                                         "recorder_node"])
+        procs.kill_all()
+        outcome.wall_time = time.monotonic() - started
+    return outcome
+
+
+def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float) -> None:
+    import rclpy
+    from rclpy.action import ActionClient
+    from sensor_msgs.msg import JointState
+
+    from uam_msgs.action import Regulate, TrackTrajectory
+    from uam_msgs.srv import InjectFault
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("experiment_runner", context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    latest = {"t": 0.0}
+
+    def on_state(msg):
+        latest["t"] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+    node.create_subscription(JointState, "/joint_states", on_state, 10)
+
+    def spin_until(predicate, timeout):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not predicate():
+            executor.spin_once(timeout_sec=0.05)
+        return predicate()
+
+    try:
+        for fault in experiment.faults:
+            client = node.create_client(InjectFault, "/sim/inject_fault")
+            if not spin_until(client.service_is_ready, 30):
+                raise RuntimeError("/sim/inject_fault is not available")
+            request = InjectFault.Request(joint_name=fault["joint"],
+                                          kind=FAULT_CODES[fault["kind"]],
+                                          fraction=float(fault["fraction"]), at_once=False,
+                                          at_time=float(fault["at_time"]))
+            future = client.call_async(request)
+            spin_until(future.done, 30)
+            response = future.result()
+            if response is None or not response.success:
+                raise RuntimeError(f"fault injection refused: "
+                                   f"{getattr(response, 'message', 'no answer')}")
+            outcome.injected.append(dict(fault, onset_time=response.onset_time))
+            progress(f"[{experiment.name}] fault armed: {response.message}")
+        kind = experiment["goal.action"]
+        action_type = Regulate if kind == "regulate" else TrackTrajectory
+        client = ActionClient(node, action_type, f"/{kind}")
+        if not spin_until(client.server_is_ready, 30):
+            raise RuntimeError(f"/{kind} action server is not available")
+        if kind == "regulate":
+            goal = Regulate.Goal(positions=list(experiment["goal.positions"]),
+                                 position_tolerance=experiment["goal.position_tolerance"],
+                                 velocity_tolerance=experiment["goal.velocity_tolerance"],
+                                 timeout=experiment["goal.timeout"] or experiment["duration"])
+        else:
+            goal = TrackTrajectory.Goal(positions=list(experiment["goal.positions"]),
+                                        duration=experiment["goal.duration"],
+                                        compensator_start=list(
+                                            experiment["goal.compensator_start"]),
+                                        compensator_end=list(experiment["goal.compensator_end"]),
+                                        open_loop=experiment["goal.open_loop"],
+                                        plan_start=list(experiment["goal.plan_start"]))
+        last_print = [0.0]
+
+        def on_feedback(msg):
+            fb = msg.feedback
+            now = time.monotonic()
+            if now - last_print[0] >= 2.0:
+                last_print[0] = now
+                extra = f", iteration {fb.iteration}" if hasattr(fb, "iteration") else ""
+                progress(f"[{experiment.name}] t = {latest['t']:7.2f} s  phase "
+                         f"{fb.phase:12s}{extra}  |error| {fb.error_norm:.2e}")
+
+        send = client.send_goal_async(goal, feedback_callback=on_feedback)
+        if not spin_until(send.done, 30) or not send.result().accepted:
+            raise RuntimeError("the goal was not accepted")
+        result_future = send.result().get_result_async()
+        wall_budget = experiment["wall_timeout"]
+        spin_until(lambda: result_future.done() or latest["t"] > experiment["duration"] or
+                   time.monotonic() - started > wall_budget, wall_budget)
+        if result_future.done():
+            result = result_future.result().result
+            outcome.goal_success = bool(result.success)
+            outcome.goal_message = result.message
+            outcome.result = {k: (list(v) if hasattr(v, "__len__") and not isinstance(v, str)
+                                  else v) for k, v in
+                              ((f, getattr(result, f)) for f in
+                               result.get_fields_and_field_types())}
+            progress(f"[{experiment.name}] goal {'succeeded' if result.success else 'failed'}"
+                     f" at t = {latest['t']:.2f} s: {result.message}")
+            # Let the robot hold for a moment so that the end state is on record.
+            t_end = latest["t"] + 0.5
+            spin_until(lambda: latest["t"] >= t_end, 30)
+        else:
+            outcome.timed_out = True
+            outcome.goal_message = (f"no result within the budget (sim t = {latest['t']:.1f} s,"
+                                    f" wall {time.monotonic() - started:.0f} s)")
+            progress(f"[{experiment.name}] {outcome.goal_message}")
+            cancel = send.result().cancel_goal_async()
+            spin_until(cancel.done, 5)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
