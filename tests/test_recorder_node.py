@@ -206,8 +206,9 @@ def test_clean_stop_writes_valid_metadata_and_custom_types_round_trip_with_latch
     assert rosbags["/supervisor/state"][0][1].failed_joints == ["q2"]
 
 
+@pytest.mark.parametrize("intake", ["poll", "executor"])
 def test_use_sim_time_stamps_messages_with_the_sim_time_they_arrive_at(
-        processes, ros_node, tmp_path):
+        processes, ros_node, tmp_path, intake):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
@@ -217,8 +218,10 @@ def test_use_sim_time_stamps_messages_with_the_sim_time_they_arrive_at(
     state_pub = node.create_publisher(JointState, "/joint_states", qos)
     bag = tmp_path / "bag"
     recorder = start_recorder(processes, f"output_dir:={bag}", "use_sim_time:=true",
-                              "topics:=[/clock, /joint_states]")
-    assert spin_until(lambda: clock_pub.get_subscription_count() >= 2  # recorder + time source
+                              "topics:=[/joint_states]", f"intake:={intake}")
+    # The recorder's time source, and with intake=poll its own /clock subscription
+    # (for the stamps: /clock itself is not recorded here).
+    assert spin_until(lambda: clock_pub.get_subscription_count() >= (2 if intake == "poll" else 1)
                       and state_pub.get_subscription_count() >= 1, 20)
     spin_until(lambda: False, 0.3)
     for k in range(20):
@@ -230,6 +233,7 @@ def test_use_sim_time_stamps_messages_with_the_sim_time_they_arrive_at(
         spin_until(lambda: False, 0.05)
     spin_until(lambda: False, 0.3)
     stop_within_2s(processes, recorder)
+    assert set(read_bag(bag)) == {"/joint_states"}
     states = read_bag(bag)["/joint_states"]
     assert len(states) == 20
     stamps = [t for t, _ in states]  # ns
@@ -238,6 +242,32 @@ def test_use_sim_time_stamps_messages_with_the_sim_time_they_arrive_at(
     assert all(1000 * 10**9 <= t <= 1019 * 10**9 for t in stamps), stamps
     exact = sum(t == (1000 + int(msg.position[0])) * 10**9 for t, msg in states)
     assert exact >= 15, stamps
+
+
+def test_publisher_with_incompatible_qos_is_reported_by_node_name(processes, ros_node, tmp_path):
+    from sensor_msgs.msg import JointState
+
+    node, spin_until = ros_node
+    best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    volatile = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_publisher(JointState, "/joint_states", best_effort)
+    from uam_msgs.msg import ControllerCommand
+    node.create_publisher(ControllerCommand, "/controller/command", volatile)
+    diags = []
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, volatile)
+    recorder = start_recorder(processes, f"output_dir:={tmp_path / 'bag'}",
+                              "diagnostics_period:=0.2")
+
+    def reported():
+        out = processes.output(recorder)
+        return ("/joint_states: the publisher of node" in out and "best effort" in out
+                and "/controller/command: the publisher of node" in out and "volatile" in out)
+
+    assert spin_until(reported, 15), processes.output(recorder)
+    assert node.get_name() in processes.output(recorder)
+    assert spin_until(lambda: any(diagnostic_values(d).get("incompatible_publishers") == "2"
+                                  for d in diags), 5)
+    stop_within_2s(processes, recorder)
 
 
 @pytest.mark.parametrize("params,name,text", [

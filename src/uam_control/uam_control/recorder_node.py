@@ -2,27 +2,36 @@
 
 Design
 ------
-* One raw subscription per topic (``raw=True``): the executor hands over the
-  serialized CDR bytes, nothing is deserialized. QoS: reliable, KEEP_LAST
-  ``subscription_depth`` (1000), volatile, except ``/controller/command`` and
-  ``/planned_trajectory``, which the stack latches: those are transient local,
-  so the last message published before the recorder started is recorded too.
-* The callback only stamps the message and puts ``(topic, stamp, bytes)`` on a
-  queue; a writer thread drains it into :class:`uam_control.bag_io.BagWriter`,
-  so the executor never waits for the disk. A full queue (``max_queue``)
+* Raw subscriptions: the serialized CDR bytes go to the bag, nothing is
+  deserialized. QoS: reliable, KEEP_LAST ``subscription_depth`` (1000),
+  volatile, except ``/controller/command`` and ``/planned_trajectory``, which
+  the stack latches: those are transient local, so the last message published
+  before the recorder started is recorded too.
+* Intake (``intake=poll``, default): an intake thread takes every available
+  message from every subscription each ``poll_period`` (2 ms) with rclpy's
+  subscription handle, bypassing the executor, whose per-message overhead
+  (a wait set rebuilt for every wake-up) costs most of a core at 4 kHz of
+  messages; the executor keeps the timer, the parameter services and the QoS
+  events (incompatible QoS, message lost). ``intake=executor`` uses ordinary
+  rclpy callbacks instead.
+* Timestamps (the bag's receive time): ``stamp_source=node_clock`` (default)
+  is the recorder's clock at reception, as ``ros2 bag record`` writes: under
+  ``use_sim_time`` the sim time of the last ``/clock`` message received before
+  the message (ordered by DDS reception timestamps, so exact however late the
+  intake runs; ``intake=executor``: the node clock in the callback), else the
+  DDS reception time (system clock). Messages received before the first
+  ``/clock`` are stamped 0, as with rosbag2. ``stamp_source=system``: the DDS
+  reception time, always (monotone in real time, independent of sim resets).
+* Writing: the intake puts ``(topic, stamp, bytes)`` on a queue; a writer
+  thread drains it into :class:`uam_control.bag_io.BagWriter`, so neither the
+  intake nor the executor waits for the disk. A full queue (``max_queue``)
   drops and counts; DDS-level losses are counted from the message-lost event.
-* Receive timestamps: ``stamp_source=node_clock`` (default) uses the node's
-  clock, as ``ros2 bag record`` does: sim time under ``use_sim_time`` (so the
-  bag lines up with ``/clock`` and the header stamps; messages received before
-  the first ``/clock`` are stamped 0), system time otherwise.
-  ``stamp_source=system`` always uses the wall clock (monotone in real time,
-  independent of sim resets).
 * SIGKILL: the writer thread closes the MCAP chunk, flushes it to the kernel
   and rewrites ``metadata.yaml`` every ``flush_period`` (0.5 s, steady clock);
-  definitions are on disk from the start. A killed recorder loses at most the
-  last period; :func:`uam_control.bag_io.read_messages` reads the rest.
-* SIGINT/SIGTERM: the queue is drained, the MCAP summary and footer and the
-  final ``metadata.yaml`` are written, exit 0.
+  definitions are on disk from the start. A killed recorder loses at most about
+  the last period; :func:`uam_control.bag_io.read_messages` reads the rest.
+* SIGINT/SIGTERM: a last take, the queue drained, the MCAP summary and footer
+  and the final ``metadata.yaml`` written, exit 0.
 * ``/diagnostics`` every ``diagnostics_period`` (steady clock): messages per
   topic, queue depth, dropped and lost counts, bytes, bag path.
 """
@@ -31,18 +40,21 @@ from __future__ import annotations
 
 import importlib
 import queue
+import struct
 import sys
 import threading
 import time
+from operator import itemgetter
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
 from uam_control.bag_io import BagError, BagWriter, make_typestore, offered_qos
-from uam_control.recorder_parameters import (RECORDER_PARAMETERS, TopicSpec,
+from uam_control.recorder_parameters import (RECORDER_PARAMETERS, TOPICS_BY_NAME, TopicSpec,
                                              resolve_output_dir, select_topics)
 from uam_sim.node_main import StartupError, run_node
 from uam_sim.parameters import ParameterError
@@ -60,6 +72,41 @@ def message_class(msgtype: str):
     """The rclpy message class of ``pkg/msg/Name``."""
     package, kind, name = msgtype.split("/")
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def clock_nanoseconds(data: bytes) -> int:
+    """The time in a serialized rosgraph_msgs/Clock (CDR: int32 sec, uint32 nanosec)."""
+    sec, nanosec = struct.unpack_from("<iI" if data[1] else ">iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def polled_subscription(node: Node, msg_type, topic: str, qos: QoSProfile) -> Subscription:
+    """A subscription the executor does not take from (the intake thread does).
+
+    What ``Node.create_subscription`` does (rclpy 7.1) without registering the
+    subscription with the node, and without QoS event handlers: with
+    rmw_fastrtps an event handler in the wait set wakes the executor for every
+    message, which is the cost this avoids (the recorder checks QoS
+    compatibility and sequence gaps itself). Destroy with ``.destroy()``.
+    """
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from rclpy.type_support import check_is_valid_msg_type
+
+    check_is_valid_msg_type(msg_type)
+    with node.handle:
+        impl = _rclpy.Subscription(node.handle, msg_type, topic, qos.get_c_qos_profile())
+    return Subscription(impl, msg_type, topic, lambda *_: None, node.default_callback_group,
+                        qos, True,
+                        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+
+
+def incompatibility(topic: TopicSpec, publisher_qos) -> str | None:
+    """Why a publisher's QoS cannot match the recorder's subscription, or None."""
+    if publisher_qos.reliability == ReliabilityPolicy.BEST_EFFORT:
+        return "it is best effort, the recorder subscribes reliable"
+    if topic.transient_local and publisher_qos.durability == DurabilityPolicy.VOLATILE:
+        return "it is volatile, the recorder subscribes transient local"
+    return None
 
 
 def subscription_qos(topic: TopicSpec, depth: int) -> QoSProfile:
@@ -101,40 +148,122 @@ class RecorderNode(Node):
         self._failure: str | None = None
         self._closing = False
         self._closed = False
-        if p["stamp_source"] == "system":
-            self._stamp = time.time_ns
-        else:
-            clock = self.get_clock()
-            self._stamp = lambda: clock.now().nanoseconds
+        self._sim_time = (p["stamp_source"] == "node_clock"
+                          and bool(self.get_parameter("use_sim_time").value))
+        self._intake_stop = threading.Event()
+        self._polled: list[tuple[int | None, Subscription]] = []  # (topic index, sub)
+        self._clock_index: int | None = None  # index in self._polled of the /clock sub
+        self._sim_ns = 0  # intake=poll, sim time: the last /clock received
 
         self._thread = threading.Thread(target=self._run_writer, name="bag_writer", daemon=True)
         self._thread.start()
-        for index, (topic, cls) in enumerate(zip(topics, classes)):
-            events = SubscriptionEventCallbacks(
-                incompatible_qos=self._on_incompatible(topic),
-                message_lost=self._on_lost(index))
-            self.create_subscription(cls, topic.name, self._on_message(index),
-                                     subscription_qos(topic, p["subscription_depth"]),
-                                     event_callbacks=events, raw=True)
+        subscribe = [(i, t, c) for i, (t, c) in enumerate(zip(topics, classes))]
+        if self._sim_time and p["intake"] == "poll" and "/clock" not in [t.name for t in topics]:
+            clock = TOPICS_BY_NAME["/clock"]  # for the stamps only, not recorded
+            subscribe.append((None, clock, message_class(clock.type)))
+        for index, topic, cls in subscribe:
+            qos = subscription_qos(topic, p["subscription_depth"])
+            if p["intake"] == "poll":
+                if topic.name == "/clock":
+                    self._clock_index = len(self._polled)
+                self._polled.append((index, polled_subscription(self, cls, topic.name, qos)))
+            else:
+                events = SubscriptionEventCallbacks(
+                    incompatible_qos=self._on_incompatible(topic),
+                    message_lost=self._on_lost(index))
+                self.create_subscription(cls, topic.name, self._on_message(index), qos,
+                                         event_callbacks=events, raw=True)
+        self._reported_incompatible: set = set()
+        self._intake = None
+        if self._polled:
+            self._intake = threading.Thread(target=self._run_intake, name="intake",
+                                            daemon=True)
+            self._intake.start()
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(p["diagnostics_period"], self._on_diagnostics, clock=self._steady)
         self.get_logger().info(
             f"recorder_node is up: recording {len(topics)} topic(s) "
             f"({', '.join(t.name for t in topics)}) to {path} (MCAP, flush every "
-            f"{p['flush_period']:g} s, receive stamps from {p['stamp_source']})")
+            f"{p['flush_period']:g} s, {p['intake']} intake, receive stamps: "
+            f"{'sim time' if self._sim_time else 'DDS reception time'})")
 
     # ------------------------------------------------------------ executor side
     def _on_message(self, index: int):
-        put, size, stamp = self._queue.put, self._queue.qsize, self._stamp
+        """intake=executor: the rclpy callback of topic `index`."""
+        put, size = self._queue.put, self._queue.qsize
         limit, dropped = self._max_queue, self.dropped
+        clock = self.get_clock()
+        sim_time = self._sim_time
 
-        def on_message(data: bytes) -> None:
+        def on_message(data: bytes, info) -> None:
             if size() >= limit or self._closing:
                 dropped[index] += 1
                 return
-            put((index, stamp(), data))
+            stamp = clock.now().nanoseconds if sim_time else info["received_timestamp"]
+            put((index, stamp, data))
         return on_message
+
+    # ------------------------------------------------------------ intake thread
+    def _run_intake(self) -> None:
+        try:
+            self._take_until_stopped()
+        except Exception as error:  # noqa: BLE001 - report, never die silently
+            if self._intake_stop.is_set() or not self.context.ok():
+                return  # shutting down
+            self._failure = f"intake stopped: {type(error).__name__}: {error}"
+            _log(self, "error", self._failure)
+
+    def _take_until_stopped(self) -> None:
+        """intake=poll: take everything every poll_period, in DDS reception order."""
+        polled, clock_index = self._polled, self._clock_index
+        put, size = self._queue.put, self._queue.qsize
+        limit, dropped = self._max_queue, self.dropped
+        period, stop = self.params["poll_period"], self._intake_stop
+        sim_time = self._sim_time
+        by_reception = itemgetter(0)
+        lost = self.lost
+        # Loss detection: while a topic has exactly one matched publisher, a jump in
+        # its publication sequence numbers is a message DDS did not deliver.
+        last_sequence: list = [None] * len(polled)
+        while True:
+            last_pass = stop.is_set()
+            batch = []
+            for k, (index, sub) in enumerate(polled):
+                handle = sub.handle
+                with handle:
+                    if handle.get_publisher_count() != 1:
+                        last_sequence[k] = None
+                        single = False
+                    else:
+                        single = index is not None
+                    while True:
+                        taken = handle.take_message(sub.msg_type, True)
+                        if taken is None:
+                            break
+                        info = taken[1]
+                        batch.append((info["received_timestamp"], k, taken[0]))
+                        if single:
+                            sequence = info["publication_sequence_number"]
+                            previous, last_sequence[k] = last_sequence[k], sequence
+                            if (previous is not None and sequence is not None
+                                    and sequence > previous + 1):
+                                lost[index] += sequence - previous - 1
+            if batch:
+                batch.sort(key=by_reception)  # stable: per-topic order is kept
+                for received, k, data in batch:
+                    if k == clock_index and sim_time:
+                        self._sim_ns = clock_nanoseconds(data)
+                    index = polled[k][0]
+                    if index is None:
+                        continue
+                    if size() >= limit:
+                        dropped[index] += 1
+                        continue
+                    put((index, self._sim_ns if sim_time else received, data))
+            if last_pass:
+                return
+            stop.wait(period)
 
     def _on_lost(self, index: int):
         def on_lost(status) -> None:
@@ -152,13 +281,31 @@ class RecorderNode(Node):
                 f"messages are not recorded (last policy kind {status.last_policy_kind})")
         return on_incompatible
 
+    def _check_publishers(self) -> None:
+        """intake=poll, at each diagnostics tick: QoS compatibility and publisher counts."""
+        for _, sub in self._polled:
+            topic = TOPICS_BY_NAME[sub.topic]
+            for info in self.get_publishers_info_by_topic(sub.topic):
+                reason = incompatibility(topic, info.qos_profile)
+                key = (sub.topic, info.node_namespace, info.node_name, reason)
+                if reason and key not in self._reported_incompatible:
+                    self._reported_incompatible.add(key)
+                    _log(self, "error", f"{sub.topic}: the publisher of node "
+                                        f"'{info.node_namespace.rstrip('/')}/{info.node_name}' "
+                                        f"cannot be recorded: {reason}")
+
     def _on_diagnostics(self) -> None:
+        if self._polled:
+            self._check_publishers()
         bag = self.bag
         depth = self._queue.qsize()
         self._queue_max_seen = max(self._queue_max_seen, depth)
         dropped, lost = sum(self.dropped), sum(self.lost)
         if self._failure:
             level, message = ERROR, f"writing failed: {self._failure}"
+        elif self._reported_incompatible:
+            level, message = WARN, (f"recording; {len(self._reported_incompatible)} "
+                                    "publisher(s) with incompatible QoS not recorded")
         elif dropped or lost:
             level, message = WARN, f"recording; {dropped} dropped, {lost} lost"
         else:
@@ -169,7 +316,9 @@ class RecorderNode(Node):
                   "queue_depth": depth, "queue_depth_max": self._queue_max_seen,
                   "dropped": dropped, "lost": lost,
                   "payload_bytes": bag.payload_bytes, "file_bytes": bag.bytes_on_disk,
-                  "flushes": bag.flushes, "stamp_source": self.params["stamp_source"]}
+                  "flushes": bag.flushes, "stamp_source": self.params["stamp_source"],
+                  "intake": self.params["intake"],
+                  "incompatible_publishers": len(self._reported_incompatible)}
         for i, topic in enumerate(self.topics):
             values[f"written {topic.name}"] = bag.counts[i]
         for i, topic in enumerate(self.topics):
@@ -240,8 +389,14 @@ class RecorderNode(Node):
             return
         self._closed = True
         self._closing = True
+        self._intake_stop.set()
+        if self._intake is not None:
+            self._intake.join(timeout=5.0)  # after a last take of what DDS holds
+        for _, subscription in self._polled:
+            subscription.destroy()
+        self._polled = []
         self._queue.put(_STOP)
-        self._thread.join(timeout=10.0)
+        self._thread.join(timeout=5.0)
         bag = self.bag
         if self._thread.is_alive() or self._failure:
             bag.abort()

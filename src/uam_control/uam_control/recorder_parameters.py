@@ -53,9 +53,19 @@ RECORDER_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "topics to record, a subset of the stack's topics",
                   choices=tuple(t.name for t in TOPICS)),
     ParameterSpec("stamp_source", "str", "node_clock", "",
-                  "receive timestamp written to the bag: node_clock (the node's clock, i.e. "
-                  "sim time under use_sim_time, as rosbag2 does) or system (wall clock)",
+                  "receive timestamp written to the bag: node_clock (the recorder's clock at "
+                  "reception, as rosbag2 does: under use_sim_time the sim time of the last "
+                  "/clock received before the message, else the DDS reception time) or "
+                  "system (the DDS reception time, wall clock, always)",
                   choices=STAMP_SOURCES),
+    ParameterSpec("intake", "str", "poll", "",
+                  "poll: a thread takes the serialized messages from the subscriptions every "
+                  "poll_period, bypassing the executor (light at kHz rates); executor: rclpy "
+                  "callbacks (the standard path, several times the CPU)",
+                  choices=("poll", "executor")),
+    ParameterSpec("poll_period", "float", 0.002, "s",
+                  "intake=poll: wall time between two takes from every subscription",
+                  min=0.0001, max=0.1),
     ParameterSpec("flush_period", "float", 0.5, "s",
                   "steady-clock period at which the open MCAP chunk is closed and written "
                   "and metadata.yaml is rewritten (bounds what a SIGKILL loses)",
