@@ -135,11 +135,25 @@ def test_paper_example_with_viscous_friction_in_the_plant_realigns_between_contr
 
 
 def test_errata5_slow_pd_gains_fail_with_friction_within_a_minute():
-    law = law_for(kp=4.0, kd=4.0, realign_kp=4.0, realign_kd=4.0)
-    r = pr_plant.run(law, Q0, (0.0, 0.0), 60.0, friction=(0.02, 0.02), substep=2.5e-4)
-    print(f"\n[slow PD kp = kd = 4, friction] phases: {r.phases}")
-    assert r.done_time is None
-    assert r.nonfinite == 0
+    """ERRATA 5 on the paper's scheme: ERRATA 2's amplitude verbatim (sin 2q2k at the
+    start, entered with a larger margin) and a re-alignment whenever q1 drifted, waiting
+    for the PD to settle. Slow PD (kp = kd = 4): not done within a minute; the same scheme
+    with the default (fast) gains is done in about half a minute. (With the law's own
+    refinements, projected state and deferred re-alignments, even kp = kd = 4 converges, in
+    about 50 s: see the report.)"""
+    paper = dict(amplitude_sine="start", entry_margin=0.5, realign_time_fraction=1e9)
+    slow = law_for(kp=4.0, kd=4.0, realign_kp=4.0, realign_kd=4.0, **paper)
+    r = pr_plant.run(slow, Q0, (0.0, 0.0), 60.0, friction=(0.02, 0.02), substep=2.5e-4)
+    print(f"\n[slow PD kp = kd = 4, friction, paper's scheme] phases: {r.phases}; T_k: "
+          f"{[round(it.period, 2) for it in slow.iterations[:6]]}")
+    assert r.done_time is None and r.nonfinite == 0
+    fast = law_for(**paper)
+    r2 = pr_plant.run(fast, Q0, (0.0, 0.0), 60.0, friction=(0.02, 0.02), substep=2.5e-4,
+                      stop_after_done=0.5)
+    print(f"[default gains, same scheme] done at {r2.done_time} s; T_k: "
+          f"{[round(it.period, 2) for it in fast.iterations[:6]]}")
+    assert r2.done_time is not None and r2.done_time < 40.0
+    assert slow.iterations[0].period > 3.0 * fast.iterations[0].period
 
 
 def test_default_parameters_pass_the_errata3_conditions():

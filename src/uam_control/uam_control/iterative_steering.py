@@ -219,7 +219,12 @@ class IterativeSteering:
         passive dynamics), and is cut short after it.
     realign_kp, realign_kd : float
         PD (19) gains of the re-alignment (fast: ERRATA 5; the errors are ~1 mm, so the
-        accelerations stay small).
+        accelerations stay small). Used below 5 cm of error; above, (kp, kd).
+    align_speed_limit : float
+        PD (19) is applied as ``a = kd (clip(kp/kd (q1d - q1), +-limit) - q1')``, i.e. as
+        is unless q1' would exceed the limit (m/s): a long alignment at full speed pumps
+        the passive joint (dq2' ~ int sin(2 q2) q1'^2 dt). With 2.5 m/s the paper's 1 m
+        alignment is limited only while the error exceeds 0.83 m (peak |a| 30 m/s^2).
     entry_margin : float
         Contraction starts at ``phi >= entry_margin * phi_d`` (ERRATA 4), in (0, 1).
     acceleration_limit : float, optional
@@ -238,6 +243,9 @@ class IterativeSteering:
     spin_speed : float
         Above this passive speed (rad/s) the transition brakes by making q1' follow
         ``kappa cos q2`` (a pulse would last only a fraction of a turn).
+    travel_speed : float
+        Least speed (rad/s) pulses aim for when a braking window still lies between the
+        passive joint and the region (the approach speed is set there).
     hold_tolerance, hold_velocity_tolerance : float, optional
         Leave hold beyond these; default 5x the goal tolerances.
     amplitude_sine : {"path", "start"}
@@ -268,12 +276,13 @@ class IterativeSteering:
                  align_velocity_tolerance: Optional[float] = None,
                  realign_tolerance: float = 1e-3, realign_velocity_tolerance: float = 1e-3,
                  realign_time_fraction: float = 0.5, realign_kp: float = 400.0,
-                 realign_kd: float = 40.0, entry_margin: float = 0.25,
+                 realign_kd: float = 40.0, align_speed_limit: float = 2.5,
+                 entry_margin: float = 0.25,
                  acceleration_limit: Optional[float] = None, excursion_limit: float = 2.0,
                  period_nominal: float = 2.0, period_min: float = 0.1,
                  period_max: float = 15.0, pulse_period: float = 1.5,
                  pulse_window: float = 0.5, coast_time_max: float = 30.0,
-                 spin_speed: float = 0.8,
+                 spin_speed: float = 0.8, travel_speed: float = 0.4,
                  hold_tolerance: Optional[float] = None,
                  hold_velocity_tolerance: Optional[float] = None,
                  amplitude_sine: str = "path", control_period: float = 0.001,
@@ -291,6 +300,10 @@ class IterativeSteering:
         # Settling time of the re-alignment PD to the align tolerances, ~6 / sqrt(kp)
         # when critically damped; used to decide whether a re-alignment fits.
         self._realign_duration = 6.0 / math.sqrt(self.realign_kp)
+        self.align_speed_limit = _positive("align_speed_limit", align_speed_limit)
+        # A PD phase that cannot reach the align tolerances (e.g. tick-level ripple while
+        # q2 spins) ends after this, once within the re-alignment tolerances.
+        self._pd_time_max = 20.0 / math.sqrt(self.kp)
         sc.validate_contraction_rates(eta1, eta2)
         self.eta1, self.eta2 = float(eta1), float(eta2)
         self.tolerance = _positive("tolerance", tolerance)
@@ -325,6 +338,7 @@ class IterativeSteering:
         self.pulse_window = pw
         self.coast_time_max = _positive("coast_time_max", coast_time_max)
         self.spin_speed = _positive("spin_speed", spin_speed)
+        self.travel_speed = _positive("travel_speed", travel_speed)
         self.hold_tolerance = _positive(
             "hold_tolerance", 5 * self.tolerance if hold_tolerance is None else hold_tolerance)
         self.hold_velocity_tolerance = _positive(
@@ -405,6 +419,12 @@ class IterativeSteering:
         self.speed_min = T1 / self.period_max
         self.speed_nominal = max(min(T1 / self.period_nominal, 0.6 * v_amax),
                                  1.5 * self.speed_min)
+        # Direct last leg, from the end of the III' braking window to the entry, at the
+        # approach speed; too long -> the reversal route (see _desired_velocity).
+        alpha = 0.5 * math.asin(self.pulse_window)
+        leg = math.pi / 2 + alpha + self.entry_margin * self.phi_d
+        app = min(max(self.speed_nominal, 2.0 * leg / self.coast_time_max), 0.8 * self.speed_max)
+        self._reverse_route = leg / app > self.coast_time_max
 
     # ------------------------------------------------------------------ public state
     def reset(self):
@@ -434,6 +454,7 @@ class IterativeSteering:
         self._cmd_c1 = self._cmd_c2 = 0.0
         self._coast_t0 = 0.0
         self._coast_need = 0.0
+        self._coast_target = 0.0
         self._spin_sign = 1.0
         self._spin_exit = 0.0
         self._gamma = 1.0
@@ -442,6 +463,7 @@ class IterativeSteering:
         self._coast_dist = 0.0
         self._coast_last = 0.0
         self._pd_deadline = math.inf
+        self._pd_t0 = 0.0
 
     @property
     def phase(self) -> str:
@@ -493,9 +515,35 @@ class IterativeSteering:
         return (abs(q1 - self.q1d) > self.realign_tolerance
                 or abs(v1) > self.realign_velocity_tolerance)
 
-    def _aligned(self, q1, v1):
+    def _aligned(self, q1, v1, realign=False):
+        if realign:
+            # A re-alignment only has to stop the drift: the planner works on the projected
+            # passive state, so a small q1 offset left over does not matter.
+            return (abs(q1 - self.q1d) < 0.25 * self.realign_tolerance
+                    and abs(v1) < 0.25 * self.realign_velocity_tolerance)
         return (abs(q1 - self.q1d) < self.align_tolerance
                 and abs(v1) < self.align_velocity_tolerance)
+
+    def _pd(self, q1, v1, realign):
+        """PD (19) toward q1d: the fast re-alignment gains for small errors, else (kp, kd)
+        with q1' limited to ``align_speed_limit``; |a| within the acceleration budget."""
+        e = self.q1d - q1
+        if realign and -0.05 < e < 0.05:
+            a = self.realign_kp * e - self.realign_kd * v1
+        else:
+            vr = self.kp / self.kd * e
+            lim = self.align_speed_limit
+            if vr > lim:
+                vr = lim
+            elif vr < -lim:
+                vr = -lim
+            a = self.kd * (vr - v1)
+        amax = self.acceleration_limit
+        if a > amax:
+            return amax
+        if a < -amax:
+            return -amax
+        return a
 
     def _finish_command(self, t, q1, q2, v1, w):
         rec = self._cmd
@@ -550,7 +598,8 @@ class IterativeSteering:
         phi, v = self._frame(p2, pw)
         if (misaligned and self._contracting and not passive_ok and v > 0.0
                 and 0.0 < phi < self.phi_d
-                and self._realign_duration > self.realign_time_fraction * (self.phi_d - phi) / v
+                and self._realign_duration > 0.5 * self.realign_time_fraction
+                * (self.phi_d - phi) / v
                 and abs(q1 - self.q1d) < 5.0 * self.realign_tolerance
                 and abs(v1) < 5.0 * self.realign_velocity_tolerance):
             # A re-alignment now would use up the time q2 needs to reach q2d. The q1
@@ -563,6 +612,7 @@ class IterativeSteering:
                 REALIGNMENT if self._aligned_once else ALIGNMENT)
             self._set_phase(t, phase, why)
             self._maneuver = PD
+            self._pd_t0 = t
             self._note = (why + "; " if why else "") + (
                 f"aligning q1: error {self.q1d - q1:.2e} m, q1' {v1:.2e} m/s")
             # q2 coasts meanwhile: do not use up the time it needs to reach q2d.
@@ -570,8 +620,7 @@ class IterativeSteering:
             if (self._contracting and not passive_ok and v > 0.0 and 0.0 < phi < self.phi_d
                     and abs(q1 - self.q1d) < 5.0 * self.realign_tolerance
                     and abs(v1) < 5.0 * self.realign_velocity_tolerance):
-                self._pd_deadline = t + max(self.realign_time_fraction * (self.phi_d - phi) / v,
-                                            2.0 * self._realign_duration)
+                self._pd_deadline = t + self.realign_time_fraction * (self.phi_d - phi) / v
             return
         self._aligned_once = True
         # Contraction (eqs. 20-22): inside the region, entered with the margin (ERRATA 4);
@@ -668,13 +717,42 @@ class IterativeSteering:
         self._cmd_c1 = s / k2 * amp                     # first-order passive coefficient
         self._cmd_c2 = s * c / (k2 * k2) * amp * amp    # second-order
 
-    def _target_speed(self, phi):
-        """Goal-frame speed a pulse aims for from ``phi``: the nominal approach speed,
-        raised so that the coast to the region entry takes at most half of
-        ``coast_time_max``, and capped by the acceleration budget (``0.8 speed_max``)."""
+    def _final_leg(self, phi):
+        """True when, moving forward from ``phi``, the passive joint can only coast into the
+        region (no braking window before the entry, or the reversal route's last leg)."""
+        if self._reverse_route:
+            return -math.pi / 2 <= phi < self.entry_margin * self.phi_d
+        return -math.pi / 2 - self._alpha_window <= phi < self.entry_margin * self.phi_d
+
+    def _approach_speed(self, phi):
+        """Speed for the last leg into the region: nominal, raised so that the coast takes
+        at most half of ``coast_time_max``, capped by the acceleration budget."""
         dist = (self.entry_margin * self.phi_d - phi) % _TWO_PI
         return min(max(self.speed_nominal, 2.0 * dist / self.coast_time_max),
                    0.8 * self.speed_max)
+
+    def _desired_velocity(self, phi, v):
+        """Goal-frame passive velocity the transition aims for at ``phi`` (moving at v).
+
+        Direct route: forward; the approach speed from the last braking window (III') on,
+        at least ``travel_speed`` before. Reversal route (goals so close to q2 = k pi that
+        the direct last leg, from III', would take longer than ``coast_time_max`` at the
+        approach speed): run past the goal, reverse in I', come back through q2 = k pi and
+        reverse again in IV' just below it, from where the last leg is short.
+        """
+        a = self._alpha_window
+        entry = self.entry_margin * self.phi_d
+        app = self._approach_speed(phi)
+        travel = max(app, self.travel_speed)
+        if not self._reverse_route:
+            return app if -math.pi + a <= phi < entry else travel
+        if v < 0.0:
+            return app if -math.pi / 2 + a < phi < math.pi / 2 else -travel
+        if -math.pi / 2 <= phi < entry:
+            return app
+        if entry <= phi <= math.pi / 2 - a:
+            return -travel
+        return travel
 
     def _plan_transition(self, t, q1, q2, v1, w, phi, v, why):
         """Coast into the region, or change the passive velocity (module doc)."""
@@ -682,26 +760,33 @@ class IterativeSteering:
         entry = self.entry_margin * self.phi_d
         notes = [why] if why else []
         # a) Heading for the region at an admissible speed: coast (the paper's transition).
-        if v > 0.0:
+        #    On the final leg coasting is the only way in, however long it takes.
+        if v > 0.0 and (not self._reverse_route or self._final_leg(phi)):
             dist = (entry - phi) % _TWO_PI
-            if self.speed_min <= v <= self.speed_max and dist / v <= self.coast_time_max:
-                self._maneuver = COAST_REGION
-                self._coast_t0 = t
-                self._coast_progress = 0.0
-                self._coast_dist = dist
-                self._coast_last = q2
-                self._note = "; ".join(notes + [f"coasting {dist:.3g} rad into the "
-                                                f"contraction region"])
+            if self.speed_min <= v <= self.speed_max and (
+                    dist / v <= self.coast_time_max or self._final_leg(phi)):
+                self._start_coast(t, q2, dist, notes + [f"coasting {dist:.3g} rad into the "
+                                                        f"contraction region"])
                 return
-        target = self._target_speed(phi)
+        target = self._desired_velocity(phi, v)
         dv = target - v
         need = 1.0 if dv > 0.0 else -1.0
+        if v * target > 0.0 and abs(dv) < 0.1 * abs(target):
+            # Already at the wanted velocity: coast on until it changes.
+            self._maneuver = COAST_WINDOW
+            self._coast_need = 0.0
+            self._coast_t0 = t
+            self._coast_target = target
+            self._note = "; ".join(notes + [f"coasting at the wanted passive velocity "
+                                            f"{self.sigma * target:.3g} rad/s"])
+            return
         # b) Spinning fast: brake with q1' synchronised to cos q2 (pulses are too short).
         if abs(v) >= self.spin_speed and need * v < 0.0:
             self._maneuver = SPIN
             self._coast_t0 = t
-            self._spin_sign = 1.0 if w > 0.0 else -1.0
-            self._spin_exit = max(target if v > 0.0 else 0.0, 0.5 * self.spin_speed)
+            self._spin_sign = 1.0 if w > 0.0 else -1.0      # to stop before reversing
+            self._spin_exit = max(abs(target) if v * target > 0.0 else 0.0,
+                                  0.5 * self.spin_speed)
             self._note = "; ".join(notes + [f"spin-down: q1' = kappa cos q2 until |q2'| < "
                                             f"{self._spin_exit:.3g} rad/s"])
             return
@@ -714,6 +799,7 @@ class IterativeSteering:
             self._maneuver = COAST_WINDOW
             self._coast_need = need
             self._coast_t0 = t
+            self._coast_target = target
             self._note = "; ".join(notes + [
                 f"coasting {dist:.3g} rad to where a pulse can "
                 f"{'raise' if need > 0 else 'lower'} the passive velocity"])
@@ -732,7 +818,15 @@ class IterativeSteering:
         else:
             avail = -1.0 if s2 > 0.0 else 1.0
         notes.append("passive joint (nearly) at rest: pulse to give it velocity")
-        self._start_pulse(t, q1, q2, v1, w, phi, v, avail * target - v, notes)
+        self._start_pulse(t, q1, q2, v1, w, phi, v, avail * abs(target) - v, notes)
+
+    def _start_coast(self, t, q2, dist, notes):
+        self._maneuver = COAST_REGION
+        self._coast_t0 = t
+        self._coast_progress = 0.0
+        self._coast_dist = dist
+        self._coast_last = q2
+        self._note = "; ".join(n for n in notes if n)
 
     def _distance_to_window(self, phi, v, need):
         """Angle to travel, in the direction of v, until ``-need sin 2phi >= window``."""
@@ -832,20 +926,30 @@ class IterativeSteering:
                     self._decide(t, q1, q2, v1, w)
                 else:
                     self._done_flag = self._at_goal(q1, q2, v1, w)
-            elif self._aligned(q1, v1):
+            elif self._aligned(q1, v1, self._phase is REALIGNMENT):
                 self._decide(t, q1, q2, v1, w, f"end of {self._phase}")
             elif t > self._pd_deadline:
                 self._decide(t, q1, q2, v1, w, f"{self._phase} cut short: q2 is closing in "
                              f"on q2d", skip_align=True)
+            elif t - self._pd_t0 > self._pd_time_max and not self._misaligned(q1, v1):
+                self._decide(t, q1, q2, v1, w, f"{self._phase} stopped after "
+                             f"{self._pd_time_max:.3g} s within the re-alignment tolerances "
+                             f"(q1 error {self.q1d - q1:.1e} m, q1' {v1:.1e} m/s)",
+                             skip_align=True)
         elif man is COAST_REGION:
             self._coast_progress += self.sigma * sc.wrap_angle(q2 - self._coast_last)
             self._coast_last = q2
             if (self._coast_progress >= self._coast_dist or self.sigma * w <= 0.0
-                    or t - self._coast_t0 > self.coast_time_max):
+                    or (t - self._coast_t0 > self.coast_time_max
+                        and not self._final_leg(self._frame(q2, w)[0]))):
                 self._decide(t, q1, q2, v1, w, "end of coast")
         elif man is COAST_WINDOW:
             phi, v = self._frame(q2, w)
-            if (-self._coast_need * math.sin(2.0 * phi) >= self.pulse_window
+            target = self._desired_velocity(phi, v)
+            tg0 = self._coast_target
+            if ((self._coast_need != 0.0
+                 and -self._coast_need * math.sin(2.0 * phi) >= self.pulse_window)
+                    or abs(target - tg0) > 0.1 * abs(tg0)
                     or t - self._coast_t0 > self.coast_time_max):
                 self._decide(t, q1, q2, v1, w, "end of coast")
         elif man is SPIN:
@@ -888,29 +992,22 @@ class IterativeSteering:
             else:
                 r2 = rv2 = _NAN
         elif man is PD:
-            if self._phase is REALIGNMENT:
-                a = self.realign_kp * (self.q1d - q1) - self.realign_kd * v1
-            else:
-                a = self.kp * (self.q1d - q1) - self.kd * v1
-            amax = self.acceleration_limit
-            if a > amax:
-                a = amax
-            elif a < -amax:
-                a = -amax
+            a = self._pd(q1, v1, self._phase is REALIGNMENT)
             r1, rv1 = self.q1d, 0.0
             if self._phase is HOLD:
                 r2, rv2 = self.q2d, 0.0
             else:
                 r2 = rv2 = _NAN
         elif man is SPIN:
-            # q1' -> g kappa cos q2 makes the projected q2' obey
-            # d/dt w~ = -cos(q2) q2' q1'/k2 = -kappa |q2'| cos^2(q2)/k2 (braking), with
-            # |q1 - q1d| <~ kappa/|q2'| and |a| <~ kappa |q2'|.
+            # q1' -> kappa cos q2 makes the projected q2' obey
+            # d/dt w~ = -cos(q2) q2' q1'/k2 = -kappa cos^2(q2) q2'/k2 (braking either way),
+            # with |q1 - q1d| <~ kappa/|q2'| and |a| <~ kappa |q2'|.
+            # A slow position loop (0.5 1/s) keeps q1 around q1d.
             aw = abs(w) if abs(w) > 1e-3 else 1e-3
-            kappa = min(0.4 * self.acceleration_limit / aw, 0.4 * self.excursion_limit * aw)
-            g = self._spin_sign * kappa
+            kappa = min(0.4 * self.acceleration_limit / aw, 0.25 * self.excursion_limit * aw)
+            g = kappa
             c, s_ = math.cos(q2), math.sin(q2)
-            a = -g * s_ * w + self.kd * (g * c - v1)
+            a = -g * s_ * w - 0.5 * v1 + self.kd * (g * c + 0.5 * (self.q1d - q1) - v1)
             amax = self.acceleration_limit
             if a > amax:
                 a = amax
@@ -920,14 +1017,16 @@ class IterativeSteering:
         else:
             # Coasting or waiting: the paper's a = 0. The PD term is 0 while q1 stays at
             # q1d (friction-free robot); with friction it keeps q1 from drifting.
-            a = self.kp * (self.q1d - q1) - self.kd * v1
-            amax = self.acceleration_limit
-            if a > amax:
-                a = amax
-            elif a < -amax:
-                a = -amax
+            a = self._pd(q1, v1, False)
             r1, rv1, r2, rv2 = self.q1d, 0.0, _NAN, _NAN
-        f = self.model.pfl_force(q2, v1, w, a)
+        # The effort is held for a tick: evaluate the PFL at mid-tick (O(dt^2) instead of
+        # O(dt) error, which matters when q2 spins and the centrifugal term turns).
+        h = 0.5 * self.control_period
+        if h > 0.0:
+            f = self.model.pfl_force(q2 + h * w, v1 + h * a,
+                                     w + h * math.sin(q2) * a / self.k2, a)
+        else:
+            f = self.model.pfl_force(q2, v1, w, a)
         note = self._note
         lim = self.effort_limit
         if f > lim or f < -lim:

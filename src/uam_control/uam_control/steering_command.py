@@ -74,7 +74,7 @@ P2_MAX = _extreme(P2_COEF)
 
 
 def shape(l: float) -> float:
-    """p(l) of eq. (20), 0 outside [0, 1]."""
+    """p(l) of eq. (20), 0 outside [0, 1] (printed correctly; ERRATA 2 gives its beta)."""
     if l <= 0.0 or l >= 1.0:
         return 0.0
     return _horner(P_COEF, l)
@@ -100,6 +100,9 @@ def steering_displacement(t: float, T: float, A: float) -> float:
 def average_acceleration(t: float, dt: float, T: float, A: float) -> float:
     """Mean of eq. (20) over ``[t, t + dt]`` (clipped to [0, T]) divided by ``dt``.
 
+    (Not an erratum: an implementation detail that keeps ERRATA 5's q1 drift from being
+    polluted by sampling.)
+
     Held for one control period ``dt`` (zero-order hold, as the simulator applies an
     effort), this makes the velocity at the end of every period, and so ``int a = 0``
     over the iteration, exact; plain sampling would leave an O(dt) residual velocity.
@@ -124,6 +127,8 @@ def iteration_period(q2d: float, q2k: float, q2k_dot: float, eta1: float) -> flo
     Meaningful (finite, > 0) only inside a contraction region
     (:func:`in_contraction_region`); ``q2d`` must be the representative of the goal angle
     that ``q2k`` is heading for (see :func:`to_goal_frame`). ``inf`` if ``q2k' = 0``.
+    On the true dynamics successive periods scale by ``rho1 / eta2`` (ERRATA 3,
+    :func:`period_ratio`); the paper's ``eta1 < eta2`` does not keep them from growing.
     """
     if q2k_dot == 0.0:
         return math.inf
@@ -289,7 +294,9 @@ def in_contraction_region(q2: float, q2_dot: float, q2d: float) -> bool:
     ``q2' > 0, q2d > q2, q2 in I or III`` or ``q2' < 0, q2d < q2, q2 in II or IV``;
     "q2 in I or III" is ``sin 2q2 > 0``. The law uses the stricter :func:`to_goal_frame`
     test (q2 and q2d in the same open quadrant, modulo 2 pi): q2 moves monotonically
-    toward q2d, so the whole way must keep the sign of sin 2q2.
+    toward q2d, so the whole way must keep the sign of sin 2q2. ERRATA 4: being inside is
+    not enough to start; near the boundary (``sin 2q2 -> 0``) ``A_k`` blows up and the
+    first iteration reverses q2', so enter with a margin.
     """
     s2 = math.sin(2.0 * q2)
     return (q2_dot > 0.0 and q2d > q2 and s2 > 0.0) or (q2_dot < 0.0 and q2d < q2 and s2 < 0.0)
