@@ -24,6 +24,9 @@ def main(args=None) -> None:
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     options = parser.parse_args(args)
+    # SIGTERM (a timeout, a CI job stop) must run the clean-up that stops the nodes.
+    import signal
+    signal.signal(signal.SIGTERM, _terminate)
 
     from uam_control.experiment_config import load_experiment
     try:
@@ -41,6 +44,10 @@ def main(args=None) -> None:
     except FileExistsError as error:
         print(f"experiment: --out: {error}", file=sys.stderr)
         sys.exit(2)
+    except KeyboardInterrupt:
+        print(f"experiment: interrupted; the nodes were stopped; partial bag in {out / 'bag'}",
+              file=sys.stderr)
+        sys.exit(130)
     run_data = load_run(out / "bag", experiment.robot)
     summary = summarize(experiment, run_data, outcome)
     figures = []
@@ -59,6 +66,10 @@ def main(args=None) -> None:
     progress(f"[{experiment.name}] outputs in {out}: bag/, summary.json"
              + (", " + ", ".join(summary["figures"]) if figures else ""))
     sys.exit(0 if summary["criteria_met"] else 1)
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def _plain(value):

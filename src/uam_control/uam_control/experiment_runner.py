@@ -35,6 +35,16 @@ PACKAGE_OF = {"sim_node": "uam_sim", "controller_node": "uam_control",
 FAULT_CODES = {"torque_loss": 1, "partial": 2, "stuck": 3}
 
 
+def _die_with_parent() -> None:
+    """In the child: get SIGINT when the runner dies, however it dies (Linux prctl)."""
+    try:
+        import ctypes
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGINT)
+    except OSError:
+        pass
+
+
 def install_dir() -> Path:
     """The colcon install tree the executables come from."""
     env = os.environ.get("UAM_INSTALL_DIR")
@@ -79,9 +89,14 @@ def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
         # safe; a law switch that plans (a DFL plan takes ~0.1-0.3 s) must not trip the
         # watchdog. A dead controller still engages it, after this long.
         sim.setdefault("command_timeout", 2.0)
+    # 1 kHz of /joint_states and /effort_command is what the figures and the fault
+    # detector need; /clock and the controller status at 100 Hz are plenty and halve
+    # the messages every node and the recorder handle.
+    sim.setdefault("clock_decimation", 10)
     controller = dict(experiment.nodes["controller_node"], robot=robot,
                       use_sim_time=True)
     controller.setdefault("wait_for_command", lockstep)
+    controller.setdefault("status_decimation", 10)
     supervisor = dict(experiment.nodes["supervisor_node"], robot=robot, use_sim_time=True)
     recorder = dict(experiment.nodes.get("recorder_node", {}), output_dir=str(bag_dir),
                     use_sim_time=True)
@@ -112,7 +127,7 @@ class Processes:
         proc = subprocess.Popen([str(executable(name)), "--ros-args", "--params-file",
                                  str(params_file)], stdout=log, stderr=subprocess.STDOUT,
                                 env=dict(os.environ, PYTHONUNBUFFERED="1"),
-                                start_new_session=True)
+                                start_new_session=True, preexec_fn=_die_with_parent)
         self.procs[name] = proc
         return proc
 

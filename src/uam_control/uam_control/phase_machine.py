@@ -140,6 +140,7 @@ class PhaseMachine:
     message: str = ""
     errors: Errors | None = None
     _within_since: float | None = None
+    _law_done: bool = False
     _law_started: float = 0.0
     _last_time: float = 0.0
 
@@ -194,6 +195,7 @@ class PhaseMachine:
         self.iteration = 0
         self._within_since = None
         self.phase = ALIGNMENT if law == "iterative_steering" else TRACKING
+        self._law_done = False
         self.message = f"{goal.kind} goal accepted: {law}"
         return [Action("command", request=self._request(law, t)),
                 Action("log", message=self.message)]
@@ -214,6 +216,7 @@ class PhaseMachine:
         if self.goal is None or law != self.active_law or self.phase in (DONE, FAULT):
             return
         self.iteration = int(iteration)
+        self._law_done = bool(goal_reached)
         mirrored = _MIRRORED.get(phase)
         if mirrored is not None:
             self.phase = mirrored
@@ -231,7 +234,9 @@ class PhaseMachine:
         within = bool(np.all(np.abs(e) <= g.position_tolerance) and
                       np.all(np.abs(v) <= g.velocity_tolerance))
         time_ok = g.kind != "track" or t >= g.accepted_at + g.duration - 1e-9
-        if within and time_ok:
+        # The law must agree that it is at its goal: a steering law passes through the
+        # tolerance band in mid-iteration, with the motion still going on.
+        if within and time_ok and self._law_done:
             if self._within_since is None:
                 self._within_since = t
             if t - self._within_since >= self.settle_time - 1e-9:
@@ -276,6 +281,7 @@ class PhaseMachine:
                         f"switching to {law}")
         request = self._request(law, t)
         self._within_since = None
+        self._law_done = False
         return [Action("command", request=request),
                 Action("log", message=self.message, level="error")]
 

@@ -96,6 +96,7 @@ class SupervisorNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_state_steady = None
         self._last_status_steady = None
+        self._last_command_time = -math.inf
         self._time = 0.0
         self._q = None
         self._qdot = None
@@ -194,6 +195,7 @@ class SupervisorNode(Node):
         self._apply(self.machine.on_state(t, q, qdot))
 
     def on_effort_command(self, msg: JointState) -> None:
+        self._last_command_time = max(self._last_command_time, to_seconds(msg.header.stamp))
         if self.faults is None:
             return
         effort = np.zeros(self.robot.n)
@@ -344,9 +346,13 @@ class SupervisorNode(Node):
         return age is not None and age <= self.params["state_timeout"]
 
     def _controller_ok(self) -> bool:
-        age = None if self._last_status_steady is None else \
-            self._steady_now() - self._last_status_steady
-        return age is not None and age <= self.params["controller_timeout"]
+        if self._last_status_steady is None:
+            return False
+        if self._steady_now() - self._last_status_steady > \
+                self.params["controller_steady_timeout"]:
+            return False
+        # Sim time went on without commands: the controller is not commanding.
+        return self._time - self._last_command_time <= self.params["controller_timeout"]
 
     def on_health_timer(self) -> None:
         now = self._steady_now()

@@ -32,12 +32,17 @@ def _fault_detection_specs() -> tuple[ParameterSpec, ...]:
 
 SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("robot", "str", "pr", "", "robot name in config/robots or a path"),
-    ParameterSpec("state_timeout", "float", 0.2, "s",
-                  "steady-clock time without /joint_states before the robot is declared lost",
+    ParameterSpec("state_timeout", "float", 0.5, "s",
+                  "steady-clock time without /joint_states before the robot is declared lost "
+                  "(a lockstep simulator re-publishes while it waits, every 0.1 s)",
                   min=0.001, max=60.0),
-    ParameterSpec("controller_timeout", "float", 0.5, "s",
+    ParameterSpec("controller_timeout", "float", 0.1, "s",
+                  "sim time the joint states may advance without an /effort_command before the "
+                  "controller is declared lost (in lockstep, time only advances without "
+                  "commands once the simulator's watchdog free-runs)", min=0.001, max=60.0),
+    ParameterSpec("controller_steady_timeout", "float", 5.0, "s",
                   "steady-clock time without /controller/status before the controller is "
-                  "declared lost", min=0.001, max=60.0),
+                  "declared lost (a frozen lockstep loop)", min=0.01, max=600.0),
     ParameterSpec("state_publish_rate", "float", 50.0, "Hz", "rate of /supervisor/state",
                   min=0.1, max=1000.0),
     ParameterSpec("goal.position_tolerance", "float", 1e-3, "m or rad",

@@ -88,6 +88,8 @@ class SimNode(Node):
         self.create_service(ResetSim, "/sim/reset", self.on_reset)
         self._state_msg = JointState(name=list(robot.joint_names))
         self._publish_lock = threading.Lock()
+        self._published = 0
+        self._clock_every = p["clock_decimation"]
         self._clock_msg = ClockMsg()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_every = p["diagnostics_period"]
@@ -127,7 +129,9 @@ class SimNode(Node):
 
     def _publish_state(self, state: StateSample) -> None:
         stamp = to_time(state.time)
-        if self.clock_pub is not None:
+        self._published += 1
+        if self.clock_pub is not None and self._published % self._clock_every == 1 % \
+                self._clock_every:
             self._clock_msg.clock = stamp
             self.clock_pub.publish(self._clock_msg)
         msg = self._state_msg

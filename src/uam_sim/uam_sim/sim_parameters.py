@@ -37,6 +37,9 @@ SIM_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "watchdog safe state: tau = -damping * qdot on actuated joints, clipped",
                   min=0.0, max=1e6),
     ParameterSpec("publish_clock", "bool", True, "", "publish /clock (sim time)"),
+    ParameterSpec("clock_decimation", "int", 1, "",
+                  "publish /clock with every N-th state (nodes time their work on the steady "
+                  "clock and the state stamps, so /clock may be coarser)", min=1, max=100000),
     ParameterSpec("position_noise", "float", 0.0, "m or rad",
                   "std of Gaussian noise added to published positions", min=0.0, max=1.0),
     ParameterSpec("velocity_noise", "float", 0.0, "m/s or rad/s",
