@@ -161,3 +161,28 @@ def test_default_parameters_pass_the_errata3_conditions():
     assert (law.eta1, law.eta2) == (0.2, 0.5)
     assert sc.check_contraction_rates(law.eta1, law.eta2) == []
     assert law.acceleration_limit * (1 + 1) <= 0.8 * LIMIT + 1e-9
+
+
+def test_paper_example_on_the_mujoco_simulator_engine():
+    """The same law on the stack's own simulator (uam_sim SimEngine, 1 ms steps, effort
+    held per step): an independent implementation of the plant."""
+    from uam_sim.engine import SimEngine
+    spec = load_robot("pr")
+    engine = SimEngine(spec, physics_dt=1e-3, friction=(0.02, 0.02))
+    engine.reset([Q0[0], Q0[1]], [0.0, 0.0])
+    law = law_for()
+    done = None
+    for i in range(60000):
+        out = law.update(i * 1e-3, engine.q.copy(), engine.qdot.copy())
+        assert np.all(np.isfinite(out.effort)) and abs(out.effort[0]) <= LIMIT
+        engine.set_command(out.effort)
+        engine.step(1)
+        if out.done and done is None:
+            done = i * 1e-3
+        if done is not None and i * 1e-3 - done > 2.0:
+            break
+    print(f"\n[MuJoCo engine, friction 0.02] done at {done} s; q {engine.q}, qdot {engine.qdot}")
+    assert done is not None and done < 60.0
+    assert abs(engine.q[0] - GOAL[0]) < 1e-3
+    assert abs(pr_plant.angle_error(engine.q[1], GOAL[1])) < 1e-3
+    assert np.all(np.abs(engine.qdot) < 1e-3)

@@ -121,6 +121,11 @@ _NAN = float("nan")
 _P_COEF, _P1_COEF, _P2_COEF = sc.P_COEF, sc.P1_COEF, sc.P2_COEF
 _Q_COEF, _DQ_COEF = sc.Q_COEF, sc.DQ_COEF
 _horner = sc._horner
+# Quintic rest-to-rest blends for the q1 correction merged into an iteration: h1 goes 0 -> 1
+# with zero slope and curvature at both ends; h2 has h2(1) = 0, h2'(1) = 1 (and zero
+# curvature at both ends), so X h1 + V h2 moves q1 by X and changes q1' by V / T.
+_H1, _H1D = (0.0, 0.0, 0.0, 10.0, -15.0, 6.0), (0.0, 0.0, 30.0, -60.0, 30.0)
+_H2, _H2D = (0.0, 0.0, 0.0, -4.0, 7.0, -3.0), (0.0, 0.0, -12.0, 28.0, -15.0)
 
 
 @dataclass
@@ -452,6 +457,7 @@ class IterativeSteering:
         self._cmd_amp = 0.0
         self._cmd_q1k = self._cmd_v1k = self._cmd_q2k = self._cmd_wk = 0.0
         self._cmd_c1 = self._cmd_c2 = 0.0
+        self._cmd_X = self._cmd_V = self._cmd_sk = 0.0
         self._coast_t0 = 0.0
         self._coast_need = 0.0
         self._coast_target = 0.0
@@ -689,6 +695,12 @@ class IterativeSteering:
             A_abs = cap
         A = sc.amplitude_sign(q2) * A_abs
         self._it_phi0, self._it_v0 = phi, v
+        # Merged re-alignment: the iteration also brings q1 from (q1k, q1k') to (q1d, 0)
+        # with a smooth quintic, so that no q1 offset is left for a final re-alignment
+        # (whose passive effect through unknown friction would come after the last
+        # iteration). Its first-order passive effect is the one the projection expects.
+        X = self.q1d - q1 - v1 * T
+        Vc = -v1 * T
         self._k += 1
         self._contracting = True
         dv_plan = -sc.BETA * A * A * s2 / (self.k2 * self.k2 * T)
@@ -699,14 +711,16 @@ class IterativeSteering:
             peak_acceleration=A_abs * sc.P_MAX / (T * T), in_hold=self._holding,
             note="; ".join(notes))
         self.iterations.append(rec)
-        self._begin_command(t, rec, T, A, q1, v1, q2, w)
+        self._begin_command(t, rec, T, A, q1, v1, q2, w, X, Vc)
         self._set_phase(t, HOLD if self._holding else CONTRACTION, why)
         self._maneuver = STEER
         self._note = "; ".join([n for n in [why] if n] + notes)
         return True, ""
 
-    def _begin_command(self, t, rec, T, amp, q1, v1, q2, w):
+    def _begin_command(self, t, rec, T, amp, q1, v1, q2, w, X=0.0, V=0.0):
         self._cmd = rec
+        self._cmd_X, self._cmd_V = X, V
+        self._cmd_sk = math.sin(q2) / self.k2
         self._cmd_t0 = t
         self._cmd_T = T
         self._cmd_amp = amp
@@ -985,10 +999,24 @@ class IterativeSteering:
             r1 = self._cmd_q1k + self._cmd_v1k * tau + amp * p2
             rv1 = self._cmd_v1k + amp / T * p1
             if man is STEER:
+                X, V = self._cmd_X, self._cmd_V
+                xc = xv = 0.0
+                if X != 0.0 or V != 0.0:
+                    xc = X * _horner(_H1, l) + V * _horner(_H2, l)
+                    xv = (X * _horner(_H1D, l) + V * _horner(_H2D, l)) / T
+                    if dt > 0.0:
+                        a += ((X * _horner(_H1D, l1) + V * _horner(_H2D, l1)) / T - xv) / dt
+                    elif l < 1.0:
+                        a += (X * (60.0 * l - 180.0 * l * l + 120.0 * l ** 3)
+                              + V * (-24.0 * l + 84.0 * l * l - 60.0 * l ** 3)) / (T * T)
+                    r1 += xc
+                    rv1 += xv
                 c2 = self._cmd_c2
+                sk = self._cmd_sk
                 r2 = (self._cmd_q2k + self._cmd_wk * tau + self._cmd_c1 * p2
-                      + c2 * _horner(_Q_COEF, l))
-                rv2 = (self._cmd_wk + self._cmd_c1 / T * p1 + c2 / T * _horner(_DQ_COEF, l))
+                      + c2 * _horner(_Q_COEF, l) + sk * xc)
+                rv2 = (self._cmd_wk + self._cmd_c1 / T * p1 + c2 / T * _horner(_DQ_COEF, l)
+                       + sk * xv)
             else:
                 r2 = rv2 = _NAN
         elif man is PD:
