@@ -26,7 +26,7 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("wait_for_command", "bool", False, "",
                   "answer no state before the first /controller/command (an experiment's "
                   "lockstep simulator then waits at t = 0 until the goal starts)"),
-    ParameterSpec("state_timeout", "float", 0.1, "s",
+    ParameterSpec("state_timeout", "float", 0.5, "s",
                   "steady-clock time without /joint_states before diagnostics report ERROR",
                   min=0.001, max=60.0),
     ParameterSpec("status_decimation", "int", 1, "",

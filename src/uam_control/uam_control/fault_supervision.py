@@ -3,14 +3,17 @@
 The supervisor learns of a fault only from ``/joint_states`` (positions and
 velocities; their effort field is not trusted: a failed drive need not report
 its own failure) and ``/effort_command``. The residual update for the state at
-``t_k`` needs the command held over ``[t_{k-1}, t_k]``, i.e. the command
-stamped ``t_{k-1}``. The two streams arrive independently, so states wait in
-a short queue until that command is there (or until a few newer states came:
-then the latest earlier command is taken, as a zero-order hold would).
+``t_k`` needs the command held over ``[t_{k-1}, t_k]``: the command answering
+state ``k - 1 - command_lag`` (lag 0 in lockstep, where the simulator steps
+only once that command is in; about 1 in realtime, where a command arrives
+during the period after its state). The two streams arrive independently, so
+states wait in a queue until that command is there.
 
-When no command covers an interval (the controller is silent and the
-simulator's watchdog brakes), the monitor is paused and restarted at the next
-covered state, so that the brake is not mistaken for a fault.
+A command is never guessed: with fast-changing efforts (a steering pulse
+changes by 10 N per ms) an older command in its place is a residual of that
+size, i.e. a false alarm. When the command for an interval does not come
+(the controller is silent and the simulator's watchdog brakes, or it was
+lost), the monitor is paused and restarted at the next covered state.
 
 Faults isolated within ``grouping_window`` of the first are handed over
 together: losing both distal actuators of the XYRR robot is one event that
@@ -36,13 +39,15 @@ class FaultSupervision:
     grouping_window : float
         s of sim time.
     max_command_gap : float
-        s; an interval whose covering command is older than this pauses the monitor.
+        s; kept for the record (commands are matched exactly by stamp).
     max_wait : int
-        States kept waiting for their command before the latest earlier one is used.
+        States kept waiting for their command before the interval is skipped.
+    command_lag : int
+        Intervals between a command's stamp and the interval it is held over.
     """
 
     def __init__(self, monitor: FaultMonitor, grouping_window: float = 0.02,
-                 max_command_gap: float = 0.01, max_wait: int = 3):
+                 max_command_gap: float = 0.01, max_wait: int = 50, command_lag: int = 0):
         self.monitor = monitor
         self.grouping_window = float(grouping_window)
         self.max_command_gap = float(max_command_gap)
@@ -51,6 +56,8 @@ class FaultSupervision:
         self._commands: dict[float, np.ndarray] = {}
         self._states: deque = deque()
         self._prev_time: float | None = None
+        self.command_lag = int(command_lag)
+        self._times: deque = deque(maxlen=self.command_lag + 1)  # last processed stamps
         self._running = False
         self.paused_samples = 0
         self.samples = 0
@@ -68,16 +75,6 @@ class FaultSupervision:
                 self._commands.pop(old, None)
             del self._command_times[:1000]
 
-    def _command_for(self, t_prev: float):
-        """The command held over the interval that started at ``t_prev`` (or None)."""
-        exact = self._commands.get(t_prev)
-        if exact is not None:
-            return exact
-        k = bisect.bisect_right(self._command_times, t_prev + 1e-9) - 1
-        if k < 0 or t_prev - self._command_times[k] > self.max_command_gap:
-            return None
-        return self._commands[self._command_times[k]]
-
     def on_state(self, t: float, q, qdot) -> list[FaultReport]:
         """Queue a state; process what can be processed; returns new fault reports."""
         last = self._states[-1][0] if self._states else self._prev_time
@@ -91,16 +88,16 @@ class FaultSupervision:
                 self._start(t_k, q_k, v_k)
                 self._states.popleft()
                 continue
-            command = self._commands.get(self._prev_time)
-            if command is None and len(self._states) <= self.max_wait:
+            key = self._times[0] if len(self._times) == self._times.maxlen else None
+            command = None if key is None else self._commands.get(key)
+            if command is None and key is not None and len(self._states) <= self.max_wait:
                 break  # wait for it
-            if command is None:
-                command = self._command_for(self._prev_time)
             self._states.popleft()
             if command is None:
                 self.paused_samples += 1
                 self._running = False
                 self._prev_time = t_k
+                self._times.append(t_k)
                 self._pending_restart = (t_k, q_k, v_k)
                 continue
             if not self._running:
@@ -108,6 +105,7 @@ class FaultSupervision:
             reports = self.monitor.update(t_k, q_k, v_k, command)
             self.samples += 1
             self._prev_time = t_k
+            self._times.append(t_k)
             new.extend(reports)
         for report in new:
             self.reports.append(report)
@@ -119,6 +117,7 @@ class FaultSupervision:
     def _start(self, t, q, qdot) -> None:
         self.monitor.observer.reset(t, q, qdot)
         self._prev_time = t
+        self._times.append(t)
         self._running = True
         self._pending_restart = (t, q, qdot)
 

@@ -213,7 +213,9 @@ class PhaseMachine:
     def on_controller_status(self, law: str, phase: str, iteration: int,
                              goal_reached: bool, t: float) -> None:
         """Mirror the law's phase while a goal runs."""
-        if self.goal is None or law != self.active_law or self.phase in (DONE, FAULT):
+        # Until the controller reports the law the supervisor asked for, its phases belong
+        # to the previous law (the switch after a fault takes a few ticks to land).
+        if self.goal is None or law != self.active_law or self.phase == DONE:
             return
         self.iteration = int(iteration)
         self._law_done = bool(goal_reached)

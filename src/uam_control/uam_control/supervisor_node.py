@@ -76,7 +76,7 @@ class SupervisorNode(Node):
             monitor = FaultMonitor(MuJoCoModel(believed), robot.joint_names, robot.actuated,
                                    robot.effort_limit, config)
             self.faults = FaultSupervision(monitor, p["fault_detection.grouping_window"],
-                                           p["fault_detection.max_command_gap"])
+                                           command_lag=p["fault_detection.command_lag"])
         self.command_pub = self.create_publisher(ControllerCommand, "/controller/command",
                                                  LATCHED_QOS)
         self.state_pub = self.create_publisher(SupervisorState, "/supervisor/state", STREAM_QOS)
@@ -97,6 +97,7 @@ class SupervisorNode(Node):
         self._last_state_steady = None
         self._last_status_steady = None
         self._last_command_time = -math.inf
+        self._last_command_steady = -math.inf
         self._time = 0.0
         self._q = None
         self._qdot = None
@@ -196,6 +197,7 @@ class SupervisorNode(Node):
 
     def on_effort_command(self, msg: JointState) -> None:
         self._last_command_time = max(self._last_command_time, to_seconds(msg.header.stamp))
+        self._last_command_steady = self._steady_now()
         if self.faults is None:
             return
         effort = np.zeros(self.robot.n)
@@ -351,8 +353,11 @@ class SupervisorNode(Node):
         if self._steady_now() - self._last_status_steady > \
                 self.params["controller_steady_timeout"]:
             return False
-        # Sim time went on without commands: the controller is not commanding.
-        return self._time - self._last_command_time <= self.params["controller_timeout"]
+        # Sim time went on without commands, and none came for a while: the controller is
+        # not commanding. (Either alone is not enough: a lockstep loop that waits stops both
+        # sim time and commands; a busy supervisor may see states before their commands.)
+        return not (self._time - self._last_command_time > self.params["controller_timeout"]
+                    and self._steady_now() - self._last_command_steady > 0.25)
 
     def on_health_timer(self) -> None:
         now = self._steady_now()

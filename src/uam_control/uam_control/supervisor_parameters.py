@@ -76,7 +76,8 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("fault_detection.grouping_window", "float", 0.02, "s",
                   "faults isolated within this of the first are handled together", min=0.0,
                   max=1.0),
-    ParameterSpec("fault_detection.max_command_gap", "float", 0.01, "s",
-                  "the detector pauses when no /effort_command covers a state interval "
-                  "longer than this (the controller is not commanding)", min=0.0, max=1.0),
+    ParameterSpec("fault_detection.command_lag", "int", 0, "state periods",
+                  "the command held over [t_k-1, t_k] answers state k-1-lag: 0 in lockstep, "
+                  "1 in realtime (a command lands during the period after its state)",
+                  min=0, max=10),
 ) + _fault_detection_specs()

@@ -62,6 +62,7 @@ class LoopStats:
     overruns: int = 0
     watchdog_trips: int = 0
     lockstep_waits: int = 0
+    duplicates: int = 0
 
 
 class SimLoop:
@@ -124,6 +125,12 @@ class SimLoop:
             try:
                 effort = validate_effort_command(self.engine.spec, names, efforts, stamp, now,
                                                  self.max_command_age)
+                if self.mode == "lockstep" and self._command_stamp is not None and \
+                        stamp == self._command_stamp:
+                    # The answer to a re-published state we already stepped on: nothing
+                    # to do, and nothing wrong with it.
+                    self.stats.duplicates += 1
+                    return None
                 if self.mode == "lockstep" and abs(stamp - now) > 0.25 * self.engine.physics_dt:
                     # In lockstep only the command for the current state counts.
                     raise CommandRejected(

@@ -251,7 +251,8 @@ class SimNode(Node):
                   "physics_steps": stats.steps, "commands_accepted": stats.accepted,
                   "watchdog_braking": braking, "watchdog_trips": stats.watchdog_trips,
                   "seconds_since_valid_command": -1.0 if age is None else age,
-                  "realtime_overruns": stats.overruns, "faults": ",".join(faults),
+                  "realtime_overruns": stats.overruns, "duplicate_commands": stats.duplicates,
+                  "faults": ",".join(faults),
                   "last_rejection": stats.last_rejection}
         for reason, count in self.loop.rejection_counts().items():
             values[f"rejected_{reason}"] = count

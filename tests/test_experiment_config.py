@@ -1,0 +1,67 @@
+"""Every experiment file validates; bad fields are refused by name."""
+
+import copy
+import glob
+import os
+
+import pytest
+import yaml
+
+from uam_control.experiment_config import experiment_from_document, load_experiment
+from uam_sim.parameters import ParameterError
+
+from conftest import CONFIG
+
+FILES = sorted(glob.glob(str(CONFIG / "experiments" / "*.yaml")))
+REQUIRED = {"pr_setpoint", "pr_setpoint_friction", "xyrr_dfl", "xyrr_tracking", "pr_fault",
+            "xyrr_fault"}
+
+
+def test_the_six_experiments_of_the_issue_exist():
+    assert REQUIRED <= {os.path.basename(f)[:-5] for f in FILES}
+
+
+@pytest.mark.parametrize("path", FILES, ids=os.path.basename)
+def test_experiment_file_validates_with_its_node_sections(path):
+    experiment = load_experiment(path)
+    assert experiment.robot.n == len(experiment["start.position"])
+    for fault in experiment.faults:
+        assert experiment.robot.actuated[experiment.robot.index(fault["joint"])]
+
+
+def document(name="pr_fault"):
+    with open(CONFIG / "experiments" / f"{name}.yaml") as stream:
+        return yaml.safe_load(stream)
+
+
+@pytest.mark.parametrize("path,value,field", [
+    (("experiment", "goal", "positions"), [0.0], "experiment.goal.positions"),
+    (("experiment", "goal", "positions"), [float("nan"), 0.0], "experiment.goal.positions"),
+    (("experiment", "goal", "action"), "wander", "experiment.goal.action"),
+    (("experiment", "duration"), -1.0, "experiment.duration"),
+    (("experiment", "faults", "joints"), ["q7"], "experiment.faults.joints[0]"),
+    (("experiment", "faults", "kinds"), ["melted"], "experiment.faults.kinds"),
+    (("experiment", "robot"), "nope", "experiment.robot"),
+    (("sim_node", "ros__parameters", "friction"), [float("inf"), 0.0], "sim_node.friction"),
+    (("sim_node", "ros__parameters", "mode"), "lockstep", "sim_node.mode"),
+    (("controller_node", "ros__parameters", "steering.eta2"), 1.5,
+     "controller_node.steering.eta2"),
+    (("supervisor_node", "ros__parameters", "bogus"), 1.0, "supervisor_node.bogus"),
+])
+def test_bad_field_is_refused_by_name(path, value, field):
+    doc = copy.deepcopy(document())
+    node = doc
+    for key in path[:-1]:
+        node = node.setdefault(key, {})
+    node[path[-1]] = value
+    with pytest.raises(ParameterError) as error:
+        experiment_from_document(doc)
+    assert error.value.name == field, error.value
+
+
+def test_a_fault_on_a_passive_joint_is_refused():
+    doc = copy.deepcopy(document("pr_fault"))
+    doc["experiment"]["robot"] = "pr"
+    with pytest.raises(ParameterError) as error:
+        experiment_from_document(doc)
+    assert "no actuator" in str(error.value)

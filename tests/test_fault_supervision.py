@@ -1,0 +1,104 @@
+"""The supervisor's fault pipeline: states and commands paired by stamp, never guessed."""
+
+import math
+import random
+
+import numpy as np
+import pytest
+
+from uam_control.controller_core import ControllerCore
+from uam_control.controller_parameters import CONTROLLER_PARAMETERS
+from uam_control.fault_detection import FaultDetectionConfig, FaultMonitor
+from uam_control.fault_supervision import FaultSupervision
+from uam_control.law_factory import make_law
+from uam_control.law_request import LawRequest
+from uam_control.models.mujoco_model import MuJoCoModel
+from uam_sim.engine import SimEngine
+from uam_sim.parameters import defaults
+from uam_sim.robot_spec import load_robot
+
+SETTINGS = defaults(CONTROLLER_PARAMETERS)
+
+
+def run_pr_full(fault_time=None, seconds=2.0):
+    """pr_full under computed torque along a 4 s quintic, sampled at 1 kHz in MuJoCo.
+
+    Returns the message streams the supervisor would see: states (t, q, qdot) and
+    commands (stamp, effort) where the command stamped t answers the state at t.
+    """
+    robot = load_robot("pr_full")
+    core = ControllerCore(robot, 1000.0, lambda r, e, req, t, q, v: make_law(
+        r, e, req, t, q, v, SETTINGS, 1e-3))
+    core.request_law(LawRequest("computed_torque", (0.0, math.pi / 4), duration=4.0))
+    sim = SimEngine(robot)
+    sim.reset([1.0, -math.pi / 4])
+    if fault_time is not None:
+        sim.inject_fault("q2", "torque_loss", at_time=fault_time)
+    states, commands = [], []
+    for _ in range(int(seconds * 1000)):
+        t, q, v = sim.time, sim.q, sim.qdot
+        states.append((t, q, v))
+        effort = core.on_state(t, q, v).effort
+        commands.append((t, effort))
+        sim.set_command(effort)
+        sim.step()
+    return robot, states, commands
+
+
+def supervision(robot, lag=0):
+    monitor = FaultMonitor(MuJoCoModel(robot), robot.joint_names, robot.actuated,
+                           robot.effort_limit, FaultDetectionConfig())
+    return FaultSupervision(monitor, grouping_window=0.02, command_lag=lag)
+
+
+@pytest.mark.timeout(120)
+def test_torque_loss_is_isolated_whatever_the_order_in_which_the_streams_arrive():
+    robot, states, commands = run_pr_full(fault_time=1.0)
+    rng = random.Random(4)
+    sup = supervision(robot)
+    # Interleave the two streams with random delays of up to 20 samples either way.
+    events = [(k + rng.uniform(0, 20), "state", s) for k, s in enumerate(states)]
+    events += [(k + rng.uniform(0, 20), "command", c) for k, c in enumerate(commands)]
+    reports = []
+    for _, kind, item in sorted(events, key=lambda e: e[0]):
+        if kind == "state":
+            reports += sup.on_state(*item)
+        else:
+            sup.on_command(*item)
+    assert [r.joint_name for r in reports] == ["q2"]
+    assert reports[0].kind == "torque_loss"
+    assert 1.0 <= reports[0].detection_time <= 1.05
+    assert sup.paused_samples == 0
+    group = sup.ready_group(reports[0].isolation_time + 0.03)
+    assert [r.joint_name for r in group] == ["q2"]
+    assert sup.ready_group(3.0) == []
+
+
+@pytest.mark.timeout(120)
+def test_no_fault_no_report_and_missing_commands_pause_instead_of_guessing():
+    robot, states, commands = run_pr_full(fault_time=None)
+    sup = supervision(robot)
+    dropped = {int(len(commands) * f) for f in (0.3, 0.31, 0.6)}
+    reports = []
+    for k, (state, command) in enumerate(zip(states, commands)):
+        reports += sup.on_state(*state)
+        if k not in dropped:
+            sup.on_command(*command)
+    # Drain the queue: a few more states after the end.
+    t_end = states[-1][0]
+    for j in range(1, 60):
+        reports += sup.on_state(t_end + j * 1e-3, states[-1][1], states[-1][2])
+    assert reports == []
+    assert 3 <= sup.paused_samples <= 3 + 60
+    assert np.max(np.abs(sup.monitor.residual)) < 0.1
+
+
+def test_a_repeated_state_is_ignored():
+    robot, states, commands = run_pr_full(seconds=0.05)
+    sup = supervision(robot)
+    for state, command in zip(states, commands):
+        sup.on_state(*state)
+        sup.on_state(*state)  # lockstep re-publication
+        sup.on_command(*command)
+    assert sup.samples == len(states) - 1  # the first state only starts the observer
+    assert sup.paused_samples == 0
