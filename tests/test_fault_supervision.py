@@ -56,9 +56,12 @@ def test_torque_loss_is_isolated_whatever_the_order_in_which_the_streams_arrive(
     robot, states, commands = run_pr_full(fault_time=1.0)
     rng = random.Random(4)
     sup = supervision(robot)
-    # Interleave the two streams with random delays of up to 20 samples either way.
-    events = [(k + rng.uniform(0, 20), "state", s) for k, s in enumerate(states)]
-    events += [(k + rng.uniform(0, 20), "command", c) for k, c in enumerate(commands)]
+    # Interleave the two streams with random delays of up to 20 samples either way; each
+    # stream stays in order (DDS delivers one topic in order), their interleaving does not.
+    def arrivals(n):
+        return sorted(k + rng.uniform(0, 20) for k in range(n))
+    events = [(a, "state", s) for a, s in zip(arrivals(len(states)), states)]
+    events += [(a, "command", c) for a, c in zip(arrivals(len(commands)), commands)]
     reports = []
     for _, kind, item in sorted(events, key=lambda e: e[0]):
         if kind == "state":
@@ -68,7 +71,7 @@ def test_torque_loss_is_isolated_whatever_the_order_in_which_the_streams_arrive(
     assert [r.joint_name for r in reports] == ["q2"]
     assert reports[0].kind == "torque_loss"
     assert 1.0 <= reports[0].detection_time <= 1.05
-    assert sup.paused_samples == 0
+    assert sup.paused_samples == 0 and sup.gaps == 0
     group = sup.ready_group(reports[0].isolation_time + 0.03)
     assert [r.joint_name for r in group] == ["q2"]
     assert sup.ready_group(3.0) == []
@@ -91,6 +94,18 @@ def test_no_fault_no_report_and_missing_commands_pause_instead_of_guessing():
     assert reports == []
     assert 3 <= sup.paused_samples <= 3 + 60
     assert np.max(np.abs(sup.monitor.residual)) < 0.1
+
+
+def test_lost_states_restart_the_observer_instead_of_integrating_over_the_gap():
+    robot, states, commands = run_pr_full(fault_time=None, seconds=1.0)
+    sup = supervision(robot)
+    for k, (state, command) in enumerate(zip(states, commands)):
+        if 400 <= k < 420:
+            continue  # 20 states lost (their commands still arrive)
+        sup.on_state(*state)
+        sup.on_command(*command)
+    assert sup.gaps == 1
+    assert np.max(np.abs(sup.monitor.residual)) < 1e-3
 
 
 def test_a_repeated_state_is_ignored():

@@ -39,9 +39,11 @@ from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from uam_sim.ros_parameters import declare_parameters
 from uam_sim.sim_node import to_seconds, to_time
 
+# A reliable KEEP_LAST writer drops what a slow reader (the supervisor, the recorder)
+# has not acknowledged once its history is full: 1000 = 1 s of commands at 1 kHz.
 STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-STATUS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+COMMAND_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+STATUS_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 

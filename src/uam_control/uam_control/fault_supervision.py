@@ -60,7 +60,9 @@ class FaultSupervision:
         self._times: deque = deque(maxlen=self.command_lag + 1)  # last processed stamps
         self._running = False
         self.paused_samples = 0
+        self.gaps = 0
         self.samples = 0
+        self._period: float | None = None  # smallest state interval seen
         self.reports: list[FaultReport] = []
         self._group: list[FaultReport] = []
         self._group_start: float | None = None
@@ -100,6 +102,14 @@ class FaultSupervision:
                 self._times.append(t_k)
                 self._pending_restart = (t_k, q_k, v_k)
                 continue
+            interval = t_k - self._prev_time
+            if self._running and self._period is not None and interval > 1.5 * self._period:
+                # States were lost in between: the commands held over the gap are unknown.
+                self.gaps += 1
+                self._start(t_k, q_k, v_k)
+                continue
+            if self._period is None or interval < self._period:
+                self._period = interval
             if not self._running:
                 self._start(*self._pending_restart)
             reports = self.monitor.update(t_k, q_k, v_k, command)

@@ -31,6 +31,10 @@ is clipped to ``effort_limit``.
     (``realign_kp``, ``realign_kd``), then back to contraction. q2 coasts meanwhile, so a
     re-alignment that would use more than ``realign_time_fraction`` of the time q2 needs
     to reach q2d is deferred (q1 offsets do not enter the reduced passive dynamics).
+    Besides, every contraction iteration carries a smooth quintic correction that brings
+    q1 from its sampled (q1k, q1k') to (q1d, 0) along with eq. (20), so no q1 offset is
+    left for after the last iteration (a re-alignment there would disturb q2' through the
+    unknown friction, ``dq2' ~ b2/J2 sin(q2) dq1 / k2``, after the last chance to fix it).
     All decisions use the *projected* passive state ``(q2 + sin(q2)(q1d - q1)/k2,
     q2' - sin(q2) q1'/k2)``, the state the passive joint will have once q1 is back at
     ``(q1d, 0)`` (first order of the reduced model), so re-aligning never surprises the

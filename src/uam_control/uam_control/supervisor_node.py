@@ -44,7 +44,7 @@ from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from uam_sim.ros_parameters import declare_parameters
 from uam_sim.sim_node import to_seconds, to_time
 
-STREAM_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 EVENT_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
@@ -393,7 +393,8 @@ class SupervisorNode(Node):
                   "joint_states_ok": states_ok, "controller_ok": controller_ok,
                   "failed_joints": ",".join(self.machine.failed),
                   "fdi_samples": self.faults.samples if self.faults else 0,
-                  "fdi_paused_samples": self.faults.paused_samples if self.faults else 0}
+                  "fdi_paused_samples": self.faults.paused_samples if self.faults else 0,
+                  "fdi_state_gaps": self.faults.gaps if self.faults else 0}
         self.diag_pub.publish(diagnostic_array(to_time(self._time), "uam_control: supervisor_node",
                                                self.robot.name, level, message, values))
 

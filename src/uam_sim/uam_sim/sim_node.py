@@ -37,8 +37,9 @@ FAULT_KINDS = {InjectFault.Request.TORQUE_LOSS: "torque_loss",
                InjectFault.Request.PARTIAL: "partial",
                InjectFault.Request.STUCK: "stuck"}
 
-#: Reliable and deep enough that a recorder at 1 kHz loses nothing.
-STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+#: Reliable and deep enough (1 s at 1 kHz) that a slow reader (recorder, supervisor)
+#: loses nothing: a KEEP_LAST writer drops what is not acknowledged once it is full.
+STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
