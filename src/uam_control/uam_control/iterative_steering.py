@@ -472,6 +472,7 @@ class IterativeSteering:
         self._coast_progress = 0.0
         self._coast_dist = 0.0
         self._coast_last = 0.0
+        self._coast_v0 = 0.0
         self._pd_deadline = math.inf
         self._pd_t0 = 0.0
 
@@ -784,7 +785,7 @@ class IterativeSteering:
             if self.speed_min <= v <= self.speed_max and (
                     dist / v <= self.coast_time_max or self._final_leg(phi)):
                 self._start_coast(t, q2, dist, notes + [f"coasting {dist:.3g} rad into the "
-                                                        f"contraction region"])
+                                                        f"contraction region"], v)
                 return
         target = self._desired_velocity(phi, v)
         dv = target - v
@@ -838,8 +839,9 @@ class IterativeSteering:
         notes.append("passive joint (nearly) at rest: pulse to give it velocity")
         self._start_pulse(t, q1, q2, v1, w, phi, v, avail * abs(target) - v, notes)
 
-    def _start_coast(self, t, q2, dist, notes):
+    def _start_coast(self, t, q2, dist, notes, v=0.0):
         self._maneuver = COAST_REGION
+        self._coast_v0 = v
         self._coast_t0 = t
         self._coast_progress = 0.0
         self._coast_dist = dist
@@ -957,7 +959,9 @@ class IterativeSteering:
         elif man is COAST_REGION:
             self._coast_progress += self.sigma * sc.wrap_angle(q2 - self._coast_last)
             self._coast_last = q2
+            # (re-plan as well when friction has slowed q2 by 30%: it may never arrive)
             if (self._coast_progress >= self._coast_dist or self.sigma * w <= 0.0
+                    or self.sigma * w < 0.7 * self._coast_v0
                     or (t - self._coast_t0 > self.coast_time_max
                         and not self._final_leg(self._frame(q2, w)[0]))):
                 self._decide(t, q1, q2, v1, w, "end of coast")
