@@ -98,7 +98,9 @@ def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
     controller.setdefault("wait_for_command", lockstep)
     controller.setdefault("status_decimation", 10)
     supervisor = dict(experiment.nodes["supervisor_node"], robot=robot, use_sim_time=True)
+    # In lockstep the command held over each step is known exactly.
     supervisor.setdefault("fault_detection.command_lag", 0 if lockstep else 1)
+    supervisor.setdefault("fault_detection.pairing_margin", 0.0 if lockstep else 1.5)
     recorder = dict(experiment.nodes.get("recorder_node", {}), output_dir=str(bag_dir),
                     use_sim_time=True)
     return {"recorder_node": recorder, "sim_node": sim, "controller_node": controller,

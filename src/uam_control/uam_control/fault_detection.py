@@ -511,11 +511,17 @@ class FaultMonitor:
         if t is not None:
             self.detector.update(t, np.zeros(self.detector.n), np.zeros(self.detector.n))
 
-    def update(self, t: float, q, qdot, tau_cmd) -> list[FaultReport]:
-        """One sample: ``tau_cmd`` is the command held over ``[t_prev, t]``."""
+    def update(self, t: float, q, qdot, tau_cmd, extra_scale=None) -> list[FaultReport]:
+        """One sample: ``tau_cmd`` is the command held over ``[t_prev, t]``.
+
+        ``extra_scale`` (shape (n,), N or N m) is added to the effort scale of the
+        relative threshold, e.g. for commands whose timing is known only to a step.
+        """
         u = np.clip(np.asarray(tau_cmd, dtype=float), -self.effort_limit, self.effort_limit)
         r = self.observer.update(t, q, qdot, u)
         scale = self.observer.effort_scale(u)
+        if extra_scale is not None:
+            scale = scale + extra_scale
         return self.detector.update(t, r, u, scale)
 
     @property

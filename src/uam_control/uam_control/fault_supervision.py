@@ -44,10 +44,16 @@ class FaultSupervision:
         States kept waiting for their command before the interval is skipped.
     command_lag : int
         Intervals between a command's stamp and the interval it is held over.
+    pairing_margin : float
+        When the timing of commands is known only to about a step (realtime), a
+        command misplaced by one step looks like a fault torque of the size of its
+        change ``|tau_k - tau_k-1|``; this many times that change (filtered like the
+        residual) is added to the thresholds. 0 in lockstep, where pairing is exact.
     """
 
     def __init__(self, monitor: FaultMonitor, grouping_window: float = 0.02,
-                 max_command_gap: float = 0.01, max_wait: int = 50, command_lag: int = 0):
+                 max_command_gap: float = 0.01, max_wait: int = 50, command_lag: int = 0,
+                 pairing_margin: float = 0.0):
         self.monitor = monitor
         self.grouping_window = float(grouping_window)
         self.max_command_gap = float(max_command_gap)
@@ -57,6 +63,8 @@ class FaultSupervision:
         self._states: deque = deque()
         self._prev_time: float | None = None
         self.command_lag = int(command_lag)
+        self.pairing_margin = float(pairing_margin)
+        self._last_command = None
         self._times: deque = deque(maxlen=self.command_lag + 1)  # last processed stamps
         self._running = False
         self.paused_samples = 0
@@ -112,7 +120,12 @@ class FaultSupervision:
                 self._period = interval
             if not self._running:
                 self._start(*self._pending_restart)
-            reports = self.monitor.update(t_k, q_k, v_k, command)
+            extra = None
+            if self.pairing_margin > 0.0 and self._last_command is not None:
+                relative = np.maximum(self.monitor.detector.relative, 1e-6)
+                extra = self.pairing_margin * np.abs(command - self._last_command) / relative
+            self._last_command = command
+            reports = self.monitor.update(t_k, q_k, v_k, command, extra)
             self.samples += 1
             self._prev_time = t_k
             self._times.append(t_k)
@@ -126,6 +139,7 @@ class FaultSupervision:
 
     def _start(self, t, q, qdot) -> None:
         self.monitor.observer.reset(t, q, qdot)
+        self._last_command = None
         self._prev_time = t
         self._times.append(t)
         self._running = True

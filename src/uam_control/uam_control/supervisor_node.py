@@ -76,7 +76,8 @@ class SupervisorNode(Node):
             monitor = FaultMonitor(MuJoCoModel(believed), robot.joint_names, robot.actuated,
                                    robot.effort_limit, config)
             self.faults = FaultSupervision(monitor, p["fault_detection.grouping_window"],
-                                           command_lag=p["fault_detection.command_lag"])
+                                           command_lag=p["fault_detection.command_lag"],
+                                           pairing_margin=p["fault_detection.pairing_margin"])
         self.command_pub = self.create_publisher(ControllerCommand, "/controller/command",
                                                  LATCHED_QOS)
         self.state_pub = self.create_publisher(SupervisorState, "/supervisor/state", STREAM_QOS)

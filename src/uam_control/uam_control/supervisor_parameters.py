@@ -76,8 +76,12 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("fault_detection.grouping_window", "float", 0.02, "s",
                   "faults isolated within this of the first are handled together", min=0.0,
                   max=1.0),
-    ParameterSpec("fault_detection.command_lag", "int", 0, "state periods",
-                  "the command held over [t_k-1, t_k] answers state k-1-lag: 0 in lockstep, "
-                  "1 in realtime (a command lands during the period after its state)",
+    ParameterSpec("fault_detection.command_lag", "int", 1, "state periods",
+                  "the command held over [t_k-1, t_k] answers state k-1-lag: 1 in realtime "
+                  "(a command lands during the period after its state), 0 in lockstep",
                   min=0, max=10),
+    ParameterSpec("fault_detection.pairing_margin", "float", 1.5, "",
+                  "thresholds grow by this times the (filtered) step change of the command, "
+                  "for commands whose timing is known to a step (realtime); 0 in lockstep",
+                  min=0.0, max=100.0),
 ) + _fault_detection_specs()

@@ -1,0 +1,162 @@
+"""The supervisor through ROS: goals refused by field, cancel to hold, lost nodes reported."""
+
+from __future__ import annotations
+
+import math
+import signal
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.action import ActionClient
+from sensor_msgs.msg import JointState
+
+from conftest import executable, wait_for
+from ros_helpers import RELIABLE, StateLog, diagnostic_values
+
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
+
+
+def start_stack(processes, robot="pr", mode="realtime", initial="[1.0, -0.7853981633974483]",
+                command_timeout="0.05"):
+    procs = {}
+    for package, name, params in (
+            ("uam_sim", "sim_node", [f"robot:={robot}", f"mode:={mode}",
+                                     f"initial_position:={initial}",
+                                     f"command_timeout:={command_timeout}"]),
+            ("uam_control", "controller_node", [f"robot:={robot}"]),
+            ("uam_control", "supervisor_node", [f"robot:={robot}",
+                                                "state_publish_rate:=20.0"])):
+        args = [executable(package, name), "--ros-args"]
+        for p in params:
+            args += ["-p", p]
+        procs[name] = processes.start(args, name=name)
+    for name, proc in procs.items():
+        assert wait_for(lambda: "is up" in processes.output(proc) or proc.poll() is not None,
+                        40), processes.output(proc)
+        assert proc.poll() is None, processes.output(proc)
+    return procs
+
+
+def send_goal(node, spin_until, action_type, name, goal, timeout=30.0):
+    client = ActionClient(node, action_type, name)
+    assert spin_until(client.server_is_ready, 30)
+    sent = client.send_goal_async(goal)
+    assert spin_until(sent.done, 20)
+    handle = sent.result()
+    assert handle.accepted
+    return client, handle
+
+
+def result_of(spin_until, handle, timeout=30.0):
+    future = handle.get_result_async()
+    assert spin_until(future.done, timeout)
+    return future.result().result
+
+
+def test_bad_goals_end_at_once_with_success_false_and_a_message_naming_the_field(
+        processes, ros_node):
+    from uam_msgs.action import Regulate, TrackTrajectory
+    node, spin_until = ros_node
+    start_stack(processes)
+    states = StateLog()
+    node.create_subscription(JointState, "/joint_states", states, RELIABLE)
+    assert spin_until(lambda: len(states.msgs) > 20, 20)
+    cases = [
+        (Regulate, "/regulate", Regulate.Goal(positions=[math.nan, 0.0]), "positions"),
+        (Regulate, "/regulate", Regulate.Goal(positions=[math.inf, 0.0]), "positions"),
+        (Regulate, "/regulate", Regulate.Goal(positions=[0.0]), "positions"),
+        (Regulate, "/regulate", Regulate.Goal(joint_names=["q1", "wrist"],
+                                              positions=[0.0, 0.0]), "joint_names[1]"),
+        (Regulate, "/regulate", Regulate.Goal(positions=[99.0, 0.0]), "unreachable"),
+        (Regulate, "/regulate", Regulate.Goal(positions=[0.0, 0.0], timeout=-1.0), "timeout"),
+        (TrackTrajectory, "/track", TrackTrajectory.Goal(positions=[0.0, 0.0], duration=0.0),
+         "duration"),
+        (TrackTrajectory, "/track", TrackTrajectory.Goal(positions=[0.0, 0.0], duration=5.0),
+         "/regulate"),
+    ]
+    before = states.positions[-1].copy()
+    for action_type, name, goal, needle in cases:
+        _, handle = send_goal(node, spin_until, action_type, name, goal)
+        result = result_of(spin_until, handle)
+        assert not result.success, needle
+        assert needle in result.message, (needle, result.message)
+    # Nothing moved: the controller was never told to run anything.
+    assert spin_until(lambda: False, 0.3) is False
+    assert max(abs(a - b) for a, b in zip(states.positions[-1], before)) < 1e-9
+
+
+def test_cancel_brings_the_robot_to_a_hold_of_the_actuated_joint(processes, ros_node):
+    from uam_msgs.action import Regulate
+    from uam_msgs.msg import ControllerStatus, SupervisorState
+    node, spin_until = ros_node
+    start_stack(processes)
+    status, supervisor = [], []
+    node.create_subscription(ControllerStatus, "/controller/status", status.append, RELIABLE)
+    node.create_subscription(SupervisorState, "/supervisor/state", supervisor.append, RELIABLE)
+    _, handle = send_goal(node, spin_until, Regulate, "/regulate",
+                          Regulate.Goal(positions=[0.0, math.pi / 4]))
+    assert spin_until(lambda: status and status[-1].law == "iterative_steering", 20)
+    assert spin_until(lambda: False, 1.0) is False
+    cancel = handle.cancel_goal_async()
+    assert spin_until(cancel.done, 10)
+    result = result_of(spin_until, handle)
+    assert not result.success and "cancel" in result.message
+    assert spin_until(lambda: status and status[-1].law == "hold", 10)
+    assert spin_until(lambda: supervisor and supervisor[-1].phase == "hold", 10)
+    assert spin_until(lambda: abs(status[-1].feedback_velocity[0]) < 1e-2, 10)
+
+
+def test_a_killed_controller_engages_the_sim_watchdog_and_the_supervisor_reports_it(
+        processes, ros_node):
+    from uam_msgs.action import Regulate
+    from uam_msgs.msg import SupervisorState
+    node, spin_until = ros_node
+    procs = start_stack(processes, command_timeout="0.05")
+    states, diagnostics, supervisor = StateLog(), [], []
+    node.create_subscription(JointState, "/joint_states", states, RELIABLE)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, RELIABLE)
+    node.create_subscription(SupervisorState, "/supervisor/state", supervisor.append, RELIABLE)
+    _, handle = send_goal(node, spin_until, Regulate, "/regulate",
+                          Regulate.Goal(positions=[0.0, math.pi / 4]))
+    assert spin_until(lambda: len(states.msgs) > 1500 and abs(states.velocities[-1][0]) > 0.05,
+                      20)
+    killed_at = states.times[-1]
+    procs["controller_node"].send_signal(signal.SIGKILL)
+
+    def sim_braking():
+        return any(d.status[0].name == "uam_sim: sim_node" and
+                   diagnostic_values(d).get("watchdog_braking") == "True" for d in diagnostics)
+
+    assert spin_until(sim_braking, 10)
+    # This test node may be behind on the 1 kHz states: take them up to well after the kill.
+    assert spin_until(lambda: states.times[-1] > killed_at + 0.3, 10)
+    braked = [m for m in states.msgs[-3000:] if m.header.stamp.sec + m.header.stamp.nanosec
+              * 1e-9 > killed_at and m.effort[0] * m.velocity[0] < 0]
+    after = [(round(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 - killed_at, 4),
+              m.effort[0], m.velocity[0]) for m in states.msgs[-3000:]
+             if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > killed_at]
+    assert braked, f"no braking effort after the controller died: {after[::50][:20]}"
+    first = braked[0].header.stamp.sec + braked[0].header.stamp.nanosec * 1e-9
+    assert first - killed_at <= 2 * 0.05 + 0.02
+    result = result_of(spin_until, handle, timeout=20)
+    assert not result.success and "lost controller" in result.message
+    assert spin_until(lambda: supervisor and not supervisor[-1].controller_ok and
+                      supervisor[-1].phase == "fault", 10)
+
+
+def test_lost_joint_states_are_reported_by_the_supervisor(processes, ros_node):
+    from uam_msgs.msg import SupervisorState
+    node, spin_until = ros_node
+    procs = start_stack(processes)
+    supervisor, diagnostics = [], []
+    node.create_subscription(SupervisorState, "/supervisor/state", supervisor.append, RELIABLE)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, RELIABLE)
+    assert spin_until(lambda: supervisor and supervisor[-1].joint_states_ok, 20)
+    procs["sim_node"].send_signal(signal.SIGKILL)
+    assert spin_until(lambda: not supervisor[-1].joint_states_ok, 10)
+
+    def reported():
+        return any(d.status[0].name == "uam_control: supervisor_node" and
+                   d.status[0].level == b"\x02" for d in diagnostics)
+
+    assert spin_until(reported, 10)
