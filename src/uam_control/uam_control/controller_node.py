@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import math
 import sys
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -41,7 +42,9 @@ from uam_sim.sim_node import to_seconds, to_time
 
 # A reliable KEEP_LAST writer drops what a slow reader (the supervisor, the recorder)
 # has not acknowledged once its history is full: 1000 = 1 s of commands at 1 kHz.
-STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# Depth 1: a control loop wants the newest state, never a queue of old ones (a backlog
+# would be answered with commands that are stale on arrival).
+STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 COMMAND_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 STATUS_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -91,6 +94,8 @@ class ControllerNode(Node):
         self._last_watchdog = math.inf
         self._state_timed_out = False
         self._effort_msg = JointState()
+        self._command_robot = None
+        self._command_index = []
         self._commanded = not p["wait_for_command"]
         self._index = None  # state name order -> robot order, cached
         self.create_timer(0.01, self.on_watchdog_timer, clock=self._steady)
@@ -156,12 +161,12 @@ class ControllerNode(Node):
         qdot = np.asarray(msg.velocity, dtype=float)
         if q.shape != (self.robot.n,) or qdot.shape != (self.robot.n,):
             raise ValueError(f"position/velocity: expected {self.robot.n} values")
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qdot))):
+        if not math.isfinite(float(q.sum() + qdot.sum())):  # one check for NaN and inf
             raise ValueError("position/velocity: not finite")
         return q[order], qdot[order]
 
     def on_state(self, msg: JointState) -> None:
-        self._last_state_steady = self._steady.now().nanoseconds * 1e-9
+        self._last_state_steady = time.monotonic()
         if not self._commanded:
             return
         try:
@@ -178,11 +183,14 @@ class ControllerNode(Node):
             if note:
                 self.get_logger().error(f"t = {t:.3f} s: {note}")
         effective = self.core.effective
+        if effective is not self._command_robot:
+            self._command_robot = effective
+            self._command_index = [int(i) for i in effective.actuated_indices]
+            self._effort_msg.name = [self.robot.joint_names[i] for i in self._command_index]
         cmd = self._effort_msg
         cmd.header.stamp = msg.header.stamp
-        actuated = effective.actuated_indices
-        cmd.name = [self.robot.joint_names[i] for i in actuated]
-        cmd.effort = [float(tick.effort[i]) for i in actuated]
+        effort = tick.effort
+        cmd.effort = [float(effort[i]) for i in self._command_index]
         self.effort_pub.publish(cmd)
         if self.core.law_name != self._law_seen:
             self._law_seen = self.core.law_name
@@ -225,7 +233,7 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------ health
     def on_watchdog_timer(self) -> None:
-        now = self._steady.now().nanoseconds * 1e-9
+        now = time.monotonic()
         late = now - self._last_watchdog > 0.05
         self._last_watchdog = now
         if late:

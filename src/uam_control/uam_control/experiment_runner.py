@@ -218,7 +218,7 @@ def run(experiment: Experiment, out: Path, progress=print) -> RunOutcome:
 def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float) -> None:
     import rclpy
     from rclpy.action import ActionClient
-    from sensor_msgs.msg import JointState
+    from rosgraph_msgs.msg import Clock
 
     from uam_msgs.action import Regulate, TrackTrajectory
     from uam_msgs.srv import InjectFault
@@ -230,10 +230,11 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
     executor.add_node(node)
     latest = {"t": 0.0}
 
-    def on_state(msg):
-        latest["t"] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    def on_clock(msg):
+        latest["t"] = msg.clock.sec + msg.clock.nanosec * 1e-9
 
-    node.create_subscription(JointState, "/joint_states", on_state, 10)
+    # /clock (decimated) rather than the 1 kHz states: the runner only needs the time.
+    node.create_subscription(Clock, "/clock", on_clock, 10)
 
     def spin_until(predicate, timeout):
         deadline = time.monotonic() + timeout

@@ -9,11 +9,18 @@ only once that command is in; about 1 in realtime, where a command arrives
 during the period after its state). The two streams arrive independently, so
 states wait in a queue until that command is there.
 
-A command is never guessed: with fast-changing efforts (a steering pulse
-changes by 10 N per ms) an older command in its place is a residual of that
-size, i.e. a false alarm. When the command for an interval does not come
-(the controller is silent and the simulator's watchdog brakes, or it was
-lost), the monitor is paused and restarted at the next covered state.
+Lockstep (lag 0): a command is never guessed. With fast-changing efforts (a
+steering pulse changes by 10 N per ms) an older command in its place is a
+residual of that size, i.e. a false alarm. When the command for an interval
+does not come (the controller is silent and the simulator's watchdog brakes,
+or it was lost), the monitor is paused and restarted at the next covered state.
+
+Realtime (lag >= 1): which command the simulator held over an interval is
+known only to a step or two (it applies a command when it lands; a busy
+controller skips states). The latest command stamped at or before the
+expected one is taken (within ``max_command_gap``), after a short wait, and
+the thresholds grow by ``pairing_margin`` times the command's step change, the
+size of the residual a misplaced command makes.
 
 Faults isolated within ``grouping_window`` of the first are handed over
 together: losing both distal actuators of the XYRR robot is one event that
@@ -39,7 +46,7 @@ class FaultSupervision:
     grouping_window : float
         s of sim time.
     max_command_gap : float
-        s; kept for the record (commands are matched exactly by stamp).
+        s; realtime: the oldest command that may stand in for a missing one.
     max_wait : int
         States kept waiting for their command before the interval is skipped.
     command_lag : int
@@ -85,6 +92,13 @@ class FaultSupervision:
                 self._commands.pop(old, None)
             del self._command_times[:1000]
 
+    def _latest_before(self, stamp: float):
+        """The newest command stamped at or before ``stamp``, within max_command_gap."""
+        k = bisect.bisect_right(self._command_times, stamp + 1e-9) - 1
+        if k < 0 or stamp - self._command_times[k] > self.max_command_gap:
+            return None
+        return self._commands[self._command_times[k]]
+
     def on_state(self, t: float, q, qdot) -> list[FaultReport]:
         """Queue a state; process what can be processed; returns new fault reports."""
         last = self._states[-1][0] if self._states else self._prev_time
@@ -100,8 +114,11 @@ class FaultSupervision:
                 continue
             key = self._times[0] if len(self._times) == self._times.maxlen else None
             command = None if key is None else self._commands.get(key)
-            if command is None and key is not None and len(self._states) <= self.max_wait:
+            wait = self.max_wait if self.command_lag == 0 else min(self.max_wait, 3)
+            if command is None and key is not None and len(self._states) <= wait:
                 break  # wait for it
+            if command is None and key is not None and self.command_lag > 0:
+                command = self._latest_before(key)
             self._states.popleft()
             if command is None:
                 self.paused_samples += 1

@@ -76,6 +76,7 @@ class SupervisorNode(Node):
             monitor = FaultMonitor(MuJoCoModel(believed), robot.joint_names, robot.actuated,
                                    robot.effort_limit, config)
             self.faults = FaultSupervision(monitor, p["fault_detection.grouping_window"],
+                                           max_command_gap=p["fault_detection.max_command_gap"],
                                            command_lag=p["fault_detection.command_lag"],
                                            pairing_margin=p["fault_detection.pairing_margin"])
         self.command_pub = self.create_publisher(ControllerCommand, "/controller/command",

@@ -76,6 +76,9 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("fault_detection.grouping_window", "float", 0.02, "s",
                   "faults isolated within this of the first are handled together", min=0.0,
                   max=1.0),
+    ParameterSpec("fault_detection.max_command_gap", "float", 0.01, "s",
+                  "realtime: a missing command may be stood in for by one at most this "
+                  "older", min=0.0, max=1.0),
     ParameterSpec("fault_detection.command_lag", "int", 1, "state periods",
                   "the command held over [t_k-1, t_k] answers state k-1-lag: 1 in realtime "
                   "(a command lands during the period after its state), 0 in lockstep",
