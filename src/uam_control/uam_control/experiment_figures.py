@@ -477,7 +477,8 @@ def residuals(ctx):
             name = robot.joint_names[i]
             t, ri, ti = sv.t[inside], r[inside, i], thr[inside, i]
             ax.plot(t, ri, color="C3" if name in injected else "C0", lw=1.1,
-                    label="residual r")
+                    marker="." if window is not None else None, ms=3,
+                    label="residual r (supervisor samples)")
             if np.isfinite(ti).any():
                 ax.plot(t, ti, color="k", ls="--", lw=0.9, label="\u00b1 threshold")
                 ax.plot(t, -ti, color="k", ls="--", lw=0.9)
