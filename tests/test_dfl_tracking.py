@@ -336,17 +336,4 @@ def test_from_spec_builds_a_working_law():
     assert law.name == "dfl_tracking"
 
 
-def test_per_tick_compute_time(plan, tracking_run):
-    """Target: < 150 us p99 on an idle core (reported; asserted loosely: shared CI cores)."""
-    _, log = tracking_run
-    law = DFLTracking(MODEL, plan)
-    dts = []
-    for t, x, _ in log[:5000]:
-        t0 = _time.perf_counter()
-        law.update(t, x[:4], x[4:])
-        dts.append(_time.perf_counter() - t0)
-    dts = np.array(dts) * 1e6
-    med, p99 = np.median(dts), np.percentile(dts, 99)
-    print(f"\nper-tick update: median {med:.0f} us, p99 {p99:.0f} us, max {dts.max():.0f} us")
-    assert med < 150.0
-    assert p99 < 1000.0
+# Per-tick compute time is measured by bench/bench_laws.py, not asserted in a unit test.

@@ -101,6 +101,9 @@ def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
     # In lockstep the command held over each step is known exactly.
     supervisor.setdefault("fault_detection.command_lag", 0 if lockstep else 1)
     supervisor.setdefault("fault_detection.pairing_margin", 0.0 if lockstep else 1.5)
+    # Below the simulator's watchdog timeout, so that the stretches it braked are skipped.
+    supervisor.setdefault("fault_detection.stall_guard",
+                          0.8 * sim.get("command_timeout", 0.05))
     recorder = dict(experiment.nodes.get("recorder_node", {}), output_dir=str(bag_dir),
                     use_sim_time=True)
     return {"recorder_node": recorder, "sim_node": sim, "controller_node": controller,

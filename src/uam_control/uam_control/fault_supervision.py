@@ -22,6 +22,11 @@ expected one is taken (within ``max_command_gap``), after a short wait, and
 the thresholds grow by ``pairing_margin`` times the command's step change, the
 size of the residual a misplaced command makes.
 
+A controller stall (no command for longer than the simulator's watchdog
+timeout, judged by the supervisor's own receive times) means the simulator
+braked meanwhile: the states from the last command before the stall to a
+little after the next one are not fed to the monitor (``stall_guard``).
+
 Faults isolated within ``grouping_window`` of the first are handed over
 together: losing both distal actuators of the XYRR robot is one event that
 leaves a robot with a controller, two separate events do not.
@@ -30,6 +35,7 @@ leaves a robot with a controller, two separate events do not.
 from __future__ import annotations
 
 import bisect
+import math
 from collections import deque
 
 import numpy as np
@@ -52,15 +58,16 @@ class FaultSupervision:
     command_lag : int
         Intervals between a command's stamp and the interval it is held over.
     pairing_margin : float
-        When the timing of commands is known only to about a step (realtime), a
-        command misplaced by one step looks like a fault torque of the size of its
-        change ``|tau_k - tau_k-1|``; this many times that change (filtered like the
-        residual) is added to the thresholds. 0 in lockstep, where pairing is exact.
+        When the timing of commands is known only to a few steps (realtime), the
+        command taken may not be the one held: the fault torque it fakes is at most
+        the spread of the last five commands; this many times that spread (filtered
+        like the residual) is added to the thresholds. 0 in lockstep (exact pairing).
     """
 
     def __init__(self, monitor: FaultMonitor, grouping_window: float = 0.02,
                  max_command_gap: float = 0.01, max_wait: int = 50, command_lag: int = 0,
-                 pairing_margin: float = 0.0):
+                 pairing_margin: float = 0.0, stall_guard: float = math.inf,
+                 stall_resume: float = 0.02):
         self.monitor = monitor
         self.grouping_window = float(grouping_window)
         self.max_command_gap = float(max_command_gap)
@@ -71,7 +78,12 @@ class FaultSupervision:
         self._prev_time: float | None = None
         self.command_lag = int(command_lag)
         self.pairing_margin = float(pairing_margin)
-        self._last_command = None
+        self.stall_guard = float(stall_guard)
+        self.stall_resume = float(stall_resume)
+        self._last_receive: float | None = None
+        self._last_stamp: float | None = None
+        self.stalls: list[tuple[float, float]] = []  # sim-time windows not monitored
+        self._recent: deque = deque(maxlen=5)  # realtime: the commands that may be in force
         self._times: deque = deque(maxlen=self.command_lag + 1)  # last processed stamps
         self._running = False
         self.paused_samples = 0
@@ -82,8 +94,18 @@ class FaultSupervision:
         self._group: list[FaultReport] = []
         self._group_start: float | None = None
 
-    def on_command(self, stamp: float, effort: np.ndarray) -> None:
-        """A commanded effort vector (robot order, 0 on unnamed joints) stamped ``stamp``."""
+    def on_command(self, stamp: float, effort: np.ndarray, received: float | None = None) -> None:
+        """A commanded effort vector (robot order, 0 on unnamed joints) stamped ``stamp``.
+
+        ``received`` is the steady-clock receive time in s (for stall detection).
+        """
+        if received is not None:
+            if self._last_receive is not None and self._last_stamp is not None and \
+                    received - self._last_receive > self.stall_guard:
+                self.stalls.append((self._last_stamp, stamp + self.stall_resume))
+            self._last_receive = received
+            self._last_stamp = stamp if self._last_stamp is None else max(self._last_stamp,
+                                                                           stamp)
         if stamp not in self._commands:
             bisect.insort(self._command_times, stamp)
         self._commands[stamp] = np.asarray(effort, dtype=float)
@@ -91,6 +113,11 @@ class FaultSupervision:
             for old in self._command_times[:1000]:
                 self._commands.pop(old, None)
             del self._command_times[:1000]
+
+    def _in_stall(self, t: float) -> bool:
+        while self.stalls and self.stalls[0][1] < t - 1.0:
+            self.stalls.pop(0)  # long past
+        return any(start < t <= end for start, end in self.stalls)
 
     def _latest_before(self, stamp: float):
         """The newest command stamped at or before ``stamp``, within max_command_gap."""
@@ -119,6 +146,8 @@ class FaultSupervision:
                 break  # wait for it
             if command is None and key is not None and self.command_lag > 0:
                 command = self._latest_before(key)
+            if command is not None and self._in_stall(t_k):
+                command = None  # the simulator may have braked: do not judge this interval
             self._states.popleft()
             if command is None:
                 self.paused_samples += 1
@@ -138,10 +167,14 @@ class FaultSupervision:
             if not self._running:
                 self._start(*self._pending_restart)
             extra = None
-            if self.pairing_margin > 0.0 and self._last_command is not None:
+            self._recent.append(command)
+            if self.pairing_margin > 0.0 and len(self._recent) > 1:
+                # Any of the last few commands may be the one the simulator held: the
+                # residual a misplaced one makes is at most their spread.
+                recent = np.array(self._recent)
+                spread = recent.max(axis=0) - recent.min(axis=0)
                 relative = np.maximum(self.monitor.detector.relative, 1e-6)
-                extra = self.pairing_margin * np.abs(command - self._last_command) / relative
-            self._last_command = command
+                extra = self.pairing_margin * spread / relative
             reports = self.monitor.update(t_k, q_k, v_k, command, extra)
             self.samples += 1
             self._prev_time = t_k
@@ -156,7 +189,7 @@ class FaultSupervision:
 
     def _start(self, t, q, qdot) -> None:
         self.monitor.observer.reset(t, q, qdot)
-        self._last_command = None
+        self._recent.clear()
         self._prev_time = t
         self._times.append(t)
         self._running = True

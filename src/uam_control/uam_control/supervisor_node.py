@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -25,6 +26,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 
 from uam_control.fault_detection import FAULT_DETECTION_PARAMETERS, FaultDetectionConfig, \
     FaultMonitor
@@ -78,12 +80,15 @@ class SupervisorNode(Node):
             self.faults = FaultSupervision(monitor, p["fault_detection.grouping_window"],
                                            max_command_gap=p["fault_detection.max_command_gap"],
                                            command_lag=p["fault_detection.command_lag"],
-                                           pairing_margin=p["fault_detection.pairing_margin"])
+                                           pairing_margin=p["fault_detection.pairing_margin"],
+                                           stall_guard=p["fault_detection.stall_guard"])
         self.command_pub = self.create_publisher(ControllerCommand, "/controller/command",
                                                  LATCHED_QOS)
         self.state_pub = self.create_publisher(SupervisorState, "/supervisor/state", STREAM_QOS)
         self.fault_pub = self.create_publisher(ActuatorFault, "/faults", EVENT_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", STREAM_QOS)
+        self.progress_pub = self.create_publisher(Header, "/supervisor/progress", STREAM_QOS)
+        self._next_progress = -math.inf
         self.create_subscription(JointState, "/joint_states", self.on_state, STREAM_QOS)
         self.create_subscription(JointState, "/effort_command", self.on_effort_command,
                                  STREAM_QOS)
@@ -191,11 +196,20 @@ class SupervisorNode(Node):
         self._time, self._q, self._qdot = t, q, qdot
         if self.faults is not None:
             for report in self.faults.on_state(t, q, qdot):
-                self._publish_fault(report)
+                self.get_logger().error(f"FAULT: {report.message()}")
             group = self.faults.ready_group(t)
             if group:
+                # One event: the law that takes over is the one for all of them together.
                 self._apply(self.machine.on_fault([r.joint_name for r in group], t))
+                for report in group:
+                    self._publish_fault(report, self.machine.active_law)
         self._apply(self.machine.on_state(t, q, qdot))
+        if t >= self._next_progress:
+            # Tell a lockstep simulator how far the supervisor is (it waits if we lag).
+            self._next_progress = t + self.params["progress_period"]
+            progress = Header()
+            progress.stamp = msg.header.stamp
+            self.progress_pub.publish(progress)
 
     def on_effort_command(self, msg: JointState) -> None:
         self._last_command_time = max(self._last_command_time, to_seconds(msg.header.stamp))
@@ -206,7 +220,7 @@ class SupervisorNode(Node):
         for name, value in zip(msg.name, msg.effort):
             if name in self.robot.joint_names:
                 effort[self.robot.joint_names.index(name)] = value
-        self.faults.on_command(to_seconds(msg.header.stamp), effort)
+        self.faults.on_command(to_seconds(msg.header.stamp), effort, time.monotonic())
 
     def on_status(self, msg: ControllerStatus) -> None:
         self._last_status_steady = self._steady_now()
@@ -218,21 +232,16 @@ class SupervisorNode(Node):
             err = np.nan_to_num(np.asarray(msg.error_position, dtype=float))
             self._max_output_error = max(self._max_output_error, float(np.max(np.abs(err))))
 
-    def _publish_fault(self, report) -> None:
+    def _publish_fault(self, report, new_law: str) -> None:
         msg = ActuatorFault(joint_name=report.joint_name, kind=KIND_CODES[report.kind],
                             onset_time=report.onset_time, detection_time=report.detection_time,
                             residual=report.residual, threshold=report.threshold,
                             delivered_fraction=(report.delivered_fraction
                                                 if math.isfinite(report.delivered_fraction)
                                                 else 0.0),
-                            message=report.message())
+                            new_law=new_law, message=report.message())
         msg.header.stamp = to_time(report.isolation_time)
-        from uam_control.law_selection import law_for
-        remaining = self.robot.with_passive(list(self.machine.failed) + [report.joint_name])
-        kind = self.machine.goal.kind if self.machine.goal is not None else "regulate"
-        msg.new_law = law_for(kind, remaining) or "hold"
         self.fault_pub.publish(msg)
-        self.get_logger().error(f"FAULT: {report.message()}")
 
     # ------------------------------------------------------------ actions
     def on_goal_request(self, goal_request) -> GoalResponse:

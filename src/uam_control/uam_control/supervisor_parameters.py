@@ -45,6 +45,9 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "declared lost (a frozen lockstep loop)", min=0.01, max=600.0),
     ParameterSpec("state_publish_rate", "float", 50.0, "Hz", "rate of /supervisor/state",
                   min=0.1, max=1000.0),
+    ParameterSpec("progress_period", "float", 0.005, "s",
+                  "sim-time period of /supervisor/progress (std_msgs/Header: the sim time "
+                  "processed), which a lockstep simulator waits on", min=0.0005, max=10.0),
     ParameterSpec("goal.position_tolerance", "float", 1e-3, "m or rad",
                   "default per-joint position tolerance of a goal", min=0.0,
                   exclusive_min=True),
@@ -76,6 +79,10 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("fault_detection.grouping_window", "float", 0.02, "s",
                   "faults isolated within this of the first are handled together", min=0.0,
                   max=1.0),
+    ParameterSpec("fault_detection.stall_guard", "float", 0.04, "s",
+                  "a gap between two /effort_command arrivals longer than this (steady clock; "
+                  "keep it below the simulator's command_timeout) means the simulator may "
+                  "have braked: that stretch is not judged", min=0.001, max=600.0),
     ParameterSpec("fault_detection.max_command_gap", "float", 0.01, "s",
                   "realtime: a missing command may be stood in for by one at most this "
                   "older", min=0.0, max=1.0),

@@ -38,9 +38,10 @@ def run_node(make_node: Callable[[], Node], args: Optional[Sequence[str]] = None
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RCLError:
-        # SIGINT shuts the context down under the executor's feet; only an error
-        # while the context is still valid is a real failure.
+    except (RCLError, RuntimeError):
+        # SIGINT shuts the context down under the executor's feet (a take on a dead
+        # subscription raises RCLError or pybind's RuntimeError); only an error while
+        # the context is still valid is a real failure.
         if rclpy.ok():
             raise
     except StartupError as error:

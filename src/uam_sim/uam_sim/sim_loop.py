@@ -63,6 +63,8 @@ class LoopStats:
     watchdog_trips: int = 0
     lockstep_waits: int = 0
     duplicates: int = 0
+    supervisor_waits: int = 0
+    supervisor_timeouts: int = 0
 
 
 class SimLoop:
@@ -81,13 +83,17 @@ class SimLoop:
     rng : numpy.random.Generator
     steady : callable
         Steady clock in s (``time.monotonic``); injectable for tests.
+    supervisor_lag, supervisor_timeout : float
+        Lockstep: how far (s of sim time) the sim may run ahead of the supervisor's
+        reported progress, and how long (steady s) it waits for a silent one.
     """
 
     def __init__(self, engine: SimEngine, steps_per_publish: int, mode: str,
                  command_timeout: float, max_command_age: float, brake_damping: float,
                  resend_period: float = 0.1, position_noise: float = 0.0,
                  velocity_noise: float = 0.0, rng: np.random.Generator | None = None,
-                 steady: Callable[[], float] = time.monotonic):
+                 steady: Callable[[], float] = time.monotonic,
+                 supervisor_lag: float = float("inf"), supervisor_timeout: float = 1.0):
         self.engine = engine
         self.steps = steps_per_publish
         self.period = steps_per_publish * engine.physics_dt
@@ -108,6 +114,13 @@ class SimLoop:
         self._command_stamp: float | None = None      # stamp of the command in force
         self.braking = False
         self._last_publish_steady = -float("inf")
+        self.supervisor_lag = supervisor_lag
+        self.supervisor_timeout = supervisor_timeout
+        self._supervisor_stamp: float | None = None
+        self._supervisor_seen_steady = -float("inf")
+        self._supervisor_gone = False
+        self._step_pending = False
+        self._pending_since = 0.0
 
     # ------------------------------------------------------------ commands
     def on_command(self, names, efforts, stamp: float,
@@ -148,10 +161,54 @@ class SimLoop:
                 self.engine.brake(None)
                 self.braking = False
             if self.mode == "lockstep" and not self._stop.is_set():
-                state = self._advance()
+                if self._supervisor_lags():
+                    self.stats.supervisor_waits += 1
+                    self._step_pending = True  # stepped by on_supervisor_progress
+                    self._pending_since = self.steady()
+                else:
+                    state = self._advance()
             self._wake.notify_all()
         if state is not None and publish is not None:
             self._publish(publish, state)
+        return None
+
+    # ------------------------------------------------------------ supervisor sync
+    def _supervisor_lags(self) -> bool:
+        """Lockstep: would the next step put the sim too far ahead of the supervisor?
+
+        The supervisor reports the sim time it has processed; while it is more than
+        ``supervisor_lag`` behind, the step waits, so that its decisions (a law switch
+        after a fault) land within that much sim time whatever the machine load. A
+        supervisor that never reported, or stopped for ``supervisor_timeout`` (steady),
+        is not waited for.
+        """
+        if self._supervisor_stamp is None or self._supervisor_gone:
+            return False
+        return self.engine.time - self._supervisor_stamp > self.supervisor_lag
+
+    def on_supervisor_progress(self, stamp: float,
+                               publish: Callable[[StateSample], None] | None = None) -> None:
+        """The supervisor has processed the states up to ``stamp`` (s of sim time)."""
+        state = None
+        with self.lock:
+            self._supervisor_stamp = stamp if self._supervisor_stamp is None else max(
+                self._supervisor_stamp, stamp)
+            self._supervisor_seen_steady = self.steady()
+            if self._supervisor_gone:
+                self._supervisor_gone = False
+            if self._step_pending and not self._supervisor_lags() and not self._stop.is_set():
+                self._step_pending = False
+                state = self._advance()
+        if state is not None and publish is not None:
+            self._publish(publish, state)
+
+    def _release_if_supervisor_gone(self) -> StateSample | None:
+        """Lock held: stop waiting for a supervisor that went quiet; returns a new state."""
+        if self._step_pending and self.steady() - self._pending_since > self.supervisor_timeout:
+            self._supervisor_gone = True
+            self.stats.supervisor_timeouts += 1
+            self._step_pending = False
+            return self._advance()
         return None
 
     def rejection_counts(self) -> dict[str, int]:
@@ -160,8 +217,8 @@ class SimLoop:
     # ------------------------------------------------------------ watchdog
     def _check_watchdog(self) -> None:
         """Engage the brake when valid commands stopped (lock held)."""
-        if self.braking or self._last_valid_steady is None:
-            return
+        if self.braking or self._last_valid_steady is None or self._step_pending:
+            return  # (a step waiting for the supervisor has its command: time stands still)
         if self.steady() - self._last_valid_steady > self.command_timeout:
             self.engine.brake(self.brake_damping)
             self.braking = True
@@ -235,6 +292,11 @@ class SimLoop:
         while not self._stop.is_set():
             state = None
             with self.lock:
+                released = self._release_if_supervisor_gone()
+            if released is not None:
+                self._publish(publish, released)
+                continue
+            with self.lock:
                 self._check_watchdog()
                 if self.braking:
                     state = self._advance()
@@ -269,6 +331,7 @@ class SimLoop:
             if clear_faults:
                 self.engine.clear_faults()
             self._command_stamp = None
+            self._step_pending = False
             self._last_publish_steady = -float("inf")  # lockstep: publish the new state now
             self._wake.notify_all()
 

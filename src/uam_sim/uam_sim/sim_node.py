@@ -22,6 +22,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 
 from uam_msgs.srv import InjectFault, ResetSim
 from uam_sim.engine import SimEngine
@@ -79,12 +80,17 @@ class SimNode(Node):
                             resend_period=p["lockstep_resend_period"],
                             position_noise=p["position_noise"],
                             velocity_noise=p["velocity_noise"],
-                            rng=np.random.default_rng(p["noise_seed"]))
+                            rng=np.random.default_rng(p["noise_seed"]),
+                            supervisor_lag=p["lockstep_supervisor_lag"],
+                            supervisor_timeout=p["lockstep_supervisor_timeout"])
         self.state_pub = self.create_publisher(JointState, "/joint_states", STATE_QOS)
         self.clock_pub = (self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
                           if p["publish_clock"] else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self.create_subscription(JointState, "/effort_command", self.on_command, COMMAND_QOS)
+        if p["mode"] == "lockstep":
+            self.create_subscription(Header, "/supervisor/progress", self.on_supervisor_progress,
+                                     COMMAND_QOS)
         self.create_service(InjectFault, "/sim/inject_fault", self.on_inject_fault)
         self.create_service(ResetSim, "/sim/reset", self.on_reset)
         self._state_msg = JointState(name=list(robot.joint_names))
@@ -152,6 +158,9 @@ class SimNode(Node):
         if problem is not None:
             self.get_logger().warn(f"rejected /effort_command: {problem}",
                                    throttle_duration_sec=1.0)
+
+    def on_supervisor_progress(self, msg: Header) -> None:
+        self.loop.on_supervisor_progress(to_seconds(msg.stamp), self.publish_state)
 
     def on_inject_fault(self, request, response):
         response.success = False
@@ -253,6 +262,8 @@ class SimNode(Node):
                   "watchdog_braking": braking, "watchdog_trips": stats.watchdog_trips,
                   "seconds_since_valid_command": -1.0 if age is None else age,
                   "realtime_overruns": stats.overruns, "duplicate_commands": stats.duplicates,
+                  "supervisor_waits": stats.supervisor_waits,
+                  "supervisor_timeouts": stats.supervisor_timeouts,
                   "faults": ",".join(faults),
                   "last_rejection": stats.last_rejection}
         for reason, count in self.loop.rejection_counts().items():

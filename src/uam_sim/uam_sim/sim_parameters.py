@@ -50,6 +50,13 @@ SIM_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("lockstep_resend_period", "float", 0.1, "s",
                   "lockstep: while waiting, re-publish the current state this often (steady)",
                   min=0.001, max=10.0),
+    ParameterSpec("lockstep_supervisor_lag", "float", 0.01, "s",
+                  "lockstep: a step waits while the supervisor's reported progress "
+                  "(/supervisor/progress) is more than this behind, so that its decisions "
+                  "land within this much sim time whatever the machine load", min=0.0),
+    ParameterSpec("lockstep_supervisor_timeout", "float", 1.0, "s",
+                  "lockstep: stop waiting for a supervisor silent this long (steady clock)",
+                  min=0.01, max=600.0),
     ParameterSpec("viewer", "bool", False, "", "open the MuJoCo viewer (needs a display)"),
 )
 
