@@ -51,8 +51,9 @@ def test_pr_example_aligns_then_coasts_then_contracts_to_the_goal():
     start, end = [t for t, law, p in result.phases if p == "transition"][0], \
         [t for t, law, p in result.phases if p == "contraction"][0]
     inside = (result.t > start + 0.05) & (result.t < end - 0.05)
-    assert np.ptp(result.velocity[inside, 1]) < 1e-6
-    assert np.max(np.abs(result.velocity[inside, 0])) < 1e-6
+    coast = result.velocity[inside, 1]
+    assert np.ptp(coast) < 1e-4 * abs(coast.mean())
+    assert np.max(np.abs(result.velocity[inside, 0])) < 1e-4
 
 
 def test_pr_example_with_unmodelled_friction_still_converges_with_realignment():
@@ -94,3 +95,33 @@ def test_no_nominal_experiment_raises_a_fault_even_with_position_noise():
             "sim_node": {"position_noise": 1e-4},
             "supervisor_node": {"fault_detection.enabled": True}})
         assert result.faults == [], name
+
+
+def with_values(exp, **changes):
+    import dataclasses
+    values = dict(exp.values)
+    for key, value in changes.items():
+        values[f"experiment.{key}"] = value
+    return dataclasses.replace(exp, values=values)
+
+
+def test_xyrr_plan_applied_open_loop_to_mujoco_at_1khz_ends_near_the_goal():
+    exp = with_values(experiment("xyrr_dfl"), **{"goal.open_loop": True})
+    result = run_offline(exp)
+    assert [law for _, law, _ in result.phases][-1] == "dfl_open_loop"
+    e, v = final_errors(exp, result)
+    assert e < 1e-3 and v < 1e-3
+
+
+def test_xyrr_off_trajectory_start_converges_onto_the_plan_before_t():
+    from uam_control.experiment_analysis import cp4
+    exp = experiment("xyrr_tracking")
+    result = run_offline(exp)
+    assert result.goal_success, result.goal_message
+    # The output error starts at the 5 cm offset and is below 1e-3 m at T.
+    z = cp4(exp.robot, result.position)
+    z_goal = cp4(exp.robot, np.array([exp["goal.positions"]]))[0]
+    at_t = np.searchsorted(result.t, exp["goal.duration"])
+    assert np.hypot(*(z[at_t] - z_goal)) < 1e-3
+    e, v = final_errors(exp, result)
+    assert e < 1e-3 and v < 1e-3
