@@ -44,6 +44,10 @@ class StateLog:
     def velocities(self):
         return np.array([list(m.velocity) for m in self.msgs])
 
+    @property
+    def efforts(self):
+        return np.array([list(m.effort) for m in self.msgs])
+
 
 def diagnostic_values(msg) -> dict:
     return {kv.key: kv.value for status in msg.status for kv in status.values}

@@ -44,3 +44,13 @@ def test_experiment_runner_prints_usage_with_help():
                          capture_output=True, text=True, timeout=30)
     assert out.returncode == 0, out.stderr
     assert "--out" in out.stdout
+
+
+def test_launch_file_is_installed_and_starts_the_four_nodes():
+    import ast
+    from conftest import INSTALL
+    path = INSTALL / "uam_control" / "share" / "uam_control" / "launch" / "uam.launch.py"
+    tree = ast.parse(path.read_text())
+    executables = {kw.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
+                   for kw in node.keywords if kw.arg == "executable"}
+    assert executables == {"sim_node", "controller_node", "supervisor_node", "recorder_node"}

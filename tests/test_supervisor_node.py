@@ -112,15 +112,15 @@ def test_a_killed_controller_engages_the_sim_watchdog_and_the_supervisor_reports
     from uam_msgs.msg import SupervisorState
     node, spin_until = ros_node
     procs = start_stack(processes, command_timeout="0.05")
-    states, diagnostics, supervisor = StateLog(), [], []
+    states, commands, diagnostics, supervisor = StateLog(), StateLog(), [], []
     node.create_subscription(JointState, "/joint_states", states, RELIABLE)
+    node.create_subscription(JointState, "/effort_command", commands, RELIABLE)
     node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, RELIABLE)
     node.create_subscription(SupervisorState, "/supervisor/state", supervisor.append, RELIABLE)
     _, handle = send_goal(node, spin_until, Regulate, "/regulate",
                           Regulate.Goal(positions=[0.0, math.pi / 4]))
-    assert spin_until(lambda: len(states.msgs) > 1500 and abs(states.velocities[-1][0]) > 0.05,
-                      20)
-    killed_at = states.times[-1]
+    assert spin_until(lambda: len(commands.msgs) > 1000 and
+                      abs(states.velocities[-1][0]) > 0.05, 30)
     procs["controller_node"].send_signal(signal.SIGKILL)
 
     def sim_braking():
@@ -128,16 +128,15 @@ def test_a_killed_controller_engages_the_sim_watchdog_and_the_supervisor_reports
                    diagnostic_values(d).get("watchdog_braking") == "True" for d in diagnostics)
 
     assert spin_until(sim_braking, 10)
-    # This test node may be behind on the 1 kHz states: take them up to well after the kill.
-    assert spin_until(lambda: states.times[-1] > killed_at + 0.3, 10)
-    braked = [m for m in states.msgs[-3000:] if m.header.stamp.sec + m.header.stamp.nanosec
-              * 1e-9 > killed_at and m.effort[0] * m.velocity[0] < 0]
-    after = [(round(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 - killed_at, 4),
-              m.effort[0], m.velocity[0]) for m in states.msgs[-3000:]
-             if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > killed_at]
-    assert braked, f"no braking effort after the controller died: {after[::50][:20]}"
-    first = braked[0].header.stamp.sec + braked[0].header.stamp.nanosec * 1e-9
-    assert first - killed_at <= 2 * 0.05 + 0.02
+    # This node may lag the 1 kHz streams: drain them to well after the last command, whose
+    # stamp (sim time) is when the controller stopped.
+    assert spin_until(lambda: states.times[-1] > commands.times[-1] + 0.5, 20)
+    last_command = commands.times[-1]
+    damping = 20.0  # sim_node's brake_damping default
+    braked = [t for t, e, v in zip(states.times, states.efforts[:, 0], states.velocities[:, 0])
+              if t > last_command and abs(v) > 1e-3 and abs(e + damping * v) < 1e-6]
+    assert braked, "no braking effort after the controller died"
+    assert braked[0] - last_command <= 2 * 0.05 + 0.002
     result = result_of(spin_until, handle, timeout=20)
     assert not result.success and "lost controller" in result.message
     assert spin_until(lambda: supervisor and not supervisor[-1].controller_ok and

@@ -13,6 +13,8 @@
     <exec_depend>diagnostic_msgs</exec_depend>
     <exec_depend>uam_msgs</exec_depend>
     <exec_depend>uam_sim</exec_depend>
+    <exec_depend>launch</exec_depend>
+    <exec_depend>launch_ros</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

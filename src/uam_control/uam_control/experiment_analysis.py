@@ -192,6 +192,10 @@ def summarize(experiment: Experiment, run: RunData, outcome) -> dict:
                      "goal": {"action": experiment["goal.action"], "positions": goal.tolist(),
                               "success": outcome.goal_success, "message": outcome.goal_message},
                      "wall_time_s": outcome.wall_time, "runner_error": outcome.error,
+                     "goal_wall_time_s": outcome.goal_wall_time,
+                     "goal_sim_time_s": outcome.goal_sim_time,
+                     "sim_seconds_per_wall_second": outcome.goal_sim_time /
+                     outcome.goal_wall_time if outcome.goal_wall_time > 0 else float("nan"),
                      "exit_codes": outcome.exit_codes, "message_counts": run.counts}
     if len(s) == 0:
         summary["criteria"] = {"states recorded": False}

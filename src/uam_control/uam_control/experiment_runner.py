@@ -74,6 +74,8 @@ class RunOutcome:
     exit_codes: dict = field(default_factory=dict)
     timed_out: bool = False
     error: str = ""
+    goal_wall_time: float = float("nan")   # s of wall time from goal sent to its result
+    goal_sim_time: float = float("nan")    # s of sim time at the result
 
 
 def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
@@ -291,6 +293,7 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
                 progress(f"[{experiment.name}] t = {latest['t']:7.2f} s  phase "
                          f"{fb.phase:12s}{extra}  |error| {fb.error_norm:.2e}")
 
+        goal_sent = time.monotonic()
         send = client.send_goal_async(goal, feedback_callback=on_feedback)
         if not spin_until(send.done, 30) or not send.result().accepted:
             raise RuntimeError("the goal was not accepted")
@@ -299,6 +302,8 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
         spin_until(lambda: result_future.done() or latest["t"] > experiment["duration"] or
                    time.monotonic() - started > wall_budget, wall_budget)
         if result_future.done():
+            outcome.goal_wall_time = time.monotonic() - goal_sent
+            outcome.goal_sim_time = latest["t"]
             result = result_future.result().result
             outcome.goal_success = bool(result.success)
             outcome.goal_message = result.message

@@ -6,6 +6,7 @@ destroyed, the context is shut down and the process exits 0.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from typing import Callable, Optional, Sequence
@@ -33,7 +34,7 @@ def run_node(make_node: Callable[[], Node], args: Optional[Sequence[str]] = None
     code = 0
     try:
         node = make_node()
-        executor = executor_factory()
+        executor = _executor_from_environment(executor_factory)
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -55,6 +56,22 @@ def run_node(make_node: Callable[[], Node], args: Optional[Sequence[str]] = None
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def _executor_from_environment(default):
+    """``UAM_EXECUTOR`` = single (default), multi or events (rclpy.experimental.EventsExecutor).
+
+    An environment variable rather than a parameter: the executor exists before the node's
+    parameters do, and the benchmark compares them on the same stack.
+    """
+    choice = os.environ.get("UAM_EXECUTOR", "").lower()
+    if choice == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    if choice == "multi":
+        from rclpy.executors import MultiThreadedExecutor
+        return MultiThreadedExecutor(num_threads=2)
+    return default()
 
 
 class StartupError(RuntimeError):

@@ -63,6 +63,8 @@ class LoopStats:
     watchdog_trips: int = 0
     lockstep_waits: int = 0
     duplicates: int = 0
+    periods: int = 0             # published periods stepped
+    on_time_periods: int = 0     # ... whose command answered the state they started from
     supervisor_waits: int = 0
     supervisor_timeouts: int = 0
 
@@ -243,6 +245,11 @@ class SimLoop:
         return StateSample(self.engine.time, q, qdot, self.engine.applied_effort)
 
     def _advance(self) -> StateSample:
+        # On time: the command in force answers the state this step starts from.
+        if self._command_stamp is not None and \
+                abs(self._command_stamp - self.engine.time) <= 0.25 * self.engine.physics_dt:
+            self.stats.on_time_periods += 1
+        self.stats.periods += 1
         self.engine.step(self.steps)
         self.stats.steps += self.steps
         return self.sample()

@@ -263,6 +263,7 @@ class SimNode(Node):
                   "seconds_since_valid_command": -1.0 if age is None else age,
                   "realtime_overruns": stats.overruns, "duplicate_commands": stats.duplicates,
                   "supervisor_waits": stats.supervisor_waits,
+                  "periods": stats.periods, "on_time_periods": stats.on_time_periods,
                   "supervisor_timeouts": stats.supervisor_timeouts,
                   "faults": ",".join(faults),
                   "last_rejection": stats.last_rejection}

@@ -1,0 +1,124 @@
+"""The floors every figure is compared to: MuJoCo's raw step rate and a bare rclpy ping-pong.
+
+* ``mujoco_step_rate``: ``mj_step`` of the robot's model in a tight loop (steps/s).
+* ``ping_pong``: two processes, the same message (``sensor_msgs/JointState`` of the robot),
+  executor and QoS (reliable, depth 1) as the lockstep loop; one publishes, the other answers,
+  one message in flight: the round trip is the floor of a lockstep period through DDS.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import Children, percentiles  # noqa: E402
+
+RESPONDER = textwrap.dedent("""
+    import os, rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    rclpy.init()
+    node = rclpy.create_node('pong')
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(JointState, '/bench/pong', qos)
+    def on_ping(msg):
+        msg.effort = [0.0]
+        pub.publish(msg)
+    node.create_subscription(JointState, '/bench/ping', on_ping, qos)
+    if os.environ.get('UAM_EXECUTOR') == 'events':
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+    else:
+        executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(node)
+    print('pong is up', flush=True)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    rclpy.try_shutdown()
+""")
+
+
+def mujoco_step_rate(robot_name: str, seconds: float = 2.0) -> float:
+    import mujoco
+
+    from uam_sim.mjcf import build_mjcf
+    from uam_sim.robot_spec import load_robot
+
+    model = mujoco.MjModel.from_xml_string(build_mjcf(load_robot(robot_name)))
+    data = mujoco.MjData(model)
+    data.qvel[:] = 0.3
+    count = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for _ in range(1000):
+            mujoco.mj_step(model, data)
+        count += 1000
+    return count / (time.perf_counter() - start)
+
+
+def ping_pong(children: Children, executor: str = "single", count: int = 3000) -> dict:
+    """Round trip of one JointState through another process, one in flight at a time."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    env = {"UAM_EXECUTOR": executor}
+    proc = children.start([sys.executable, "-c", RESPONDER], f"pong_{executor}", env=env)
+    children.wait_up(proc)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("ping", context=context)
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(JointState, "/bench/ping", qos)
+    got = []
+    node.create_subscription(JointState, "/bench/pong", lambda m: got.append(m), qos)
+    if executor == "events":
+        from rclpy.experimental import EventsExecutor
+        exe = EventsExecutor(context=context)
+    else:
+        exe = rclpy.executors.SingleThreadedExecutor(context=context)
+    exe.add_node(node)
+    msg = JointState(name=["q1", "q2"], position=[0.0, 0.0], velocity=[0.0, 0.0],
+                     effort=[0.0, 0.0])
+    deadline = time.monotonic() + 20
+    while pub.get_subscription_count() == 0 or node.count_publishers("/bench/pong") == 0:
+        exe.spin_once(timeout_sec=0.05)
+        if time.monotonic() > deadline:
+            raise RuntimeError("ping-pong peers did not match")
+    rtts = []
+    for k in range(count + 100):
+        msg.header.stamp.nanosec = k
+        got.clear()
+        start = time.perf_counter()
+        pub.publish(msg)
+        while not got:
+            exe.spin_once(timeout_sec=0.5)
+            if time.perf_counter() - start > 2.0:
+                break
+        if got and k >= 100:  # warm-up excluded
+            rtts.append(time.perf_counter() - start)
+    exe.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=context)
+    children.stop_all()
+    children.procs.clear()
+    stats = percentiles(rtts, 1e6)
+    stats["floor_steps_per_second"] = 1e6 / stats["p50"]
+    stats["lost"] = count - len(rtts)
+    return stats
+
+
+if __name__ == "__main__":
+    from common import isolate
+    isolate()
+    kids = Children(Path("log") / "bench_floors")
+    print({"pr": mujoco_step_rate("pr"), "xyrr": mujoco_step_rate("xyrr")})
+    print(ping_pong(kids, os.environ.get("UAM_EXECUTOR", "single")))
