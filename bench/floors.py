@@ -39,7 +39,8 @@ RESPONDER = textwrap.dedent("""
     executor.add_node(node)
     print('pong is up', flush=True)
     try:
-        executor.spin()
+        while rclpy.ok():  # EventsExecutor.spin() delivers nothing here; spin_once() works
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     rclpy.try_shutdown()

@@ -34,9 +34,15 @@ def run_node(make_node: Callable[[], Node], args: Optional[Sequence[str]] = None
     code = 0
     try:
         node = make_node()
-        executor = _executor_from_environment(executor_factory)
+        executor, events = _executor_from_environment(executor_factory)
         executor.add_node(node)
-        executor.spin()
+        if events:
+            # rclpy 7.1's EventsExecutor.spin() was seen here to burn a core and deliver
+            # nothing; its spin_once() works.
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+        else:
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (RCLError, RuntimeError):
@@ -67,11 +73,11 @@ def _executor_from_environment(default):
     choice = os.environ.get("UAM_EXECUTOR", "").lower()
     if choice == "events":
         from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
+        return EventsExecutor(), True
     if choice == "multi":
         from rclpy.executors import MultiThreadedExecutor
-        return MultiThreadedExecutor(num_threads=2)
-    return default()
+        return MultiThreadedExecutor(num_threads=2), False
+    return default(), False
 
 
 class StartupError(RuntimeError):
