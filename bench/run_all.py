@@ -168,7 +168,8 @@ def print_table(r: dict) -> None:
         cpu = ", ".join(f"{k.replace('_node', '')} {100 * v:.0f}%"
                         for k, v in x["cpu_fraction_per_node"].items())
         on = x["on_time_fraction"]
-        print(f"  {e:6s}: {x['achieved_rate_hz']:6.1f} states/s, on time "
+        rate = x["achieved_rate_hz"] or float("nan")
+        print(f"  {e:6s}: {rate:6.1f} states/s, on time "
               f"{'n/a' if on is None else f'{100 * on:.2f}%'}, latency p50 {lat.get('p50', 0):.0f}"
               f" us p99 {lat.get('p99', 0):.0f} us max {lat.get('max', 0):.0f} us; CPU {cpu}")
     if "robustness" in r:

@@ -32,9 +32,8 @@ from uam_control.fault_detection import FAULT_DETECTION_PARAMETERS, FaultDetecti
     FaultMonitor
 from uam_control.fault_supervision import FaultSupervision
 from uam_control.goal_validation import validate_goal
-from uam_control.law_factory import make_law, model_robot
+from uam_control.law_factory import controller_model, make_law
 from uam_control.law_request import LawError
-from uam_control.models.mujoco_model import MuJoCoModel
 from uam_control.phase_machine import PhaseMachine
 from uam_control.supervisor_parameters import SUPERVISOR_PARAMETERS
 from uam_sim.engine import SimEngine
@@ -124,7 +123,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
         config = FaultDetectionConfig.from_parameters(
             {k: (v[0] if isinstance(v, list) and len(v) == 1 else v)
              for k, v in sup_p.items() if k in names}).validated(robot.n)
-        monitor = FaultMonitor(MuJoCoModel(model_robot(robot, sup_p)), robot.joint_names,
+        monitor = FaultMonitor(controller_model(robot, sup_p), robot.joint_names,
                                robot.actuated, robot.effort_limit, config)
         faults = FaultSupervision(monitor, sup_p["fault_detection.grouping_window"],
                                   command_lag=0, pairing_margin=0.0)

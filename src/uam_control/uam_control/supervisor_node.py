@@ -32,9 +32,8 @@ from uam_control.fault_detection import FAULT_DETECTION_PARAMETERS, FaultDetecti
     FaultMonitor
 from uam_control.fault_supervision import FaultSupervision
 from uam_control.goal_validation import validate_goal
-from uam_control.law_factory import model_robot
+from uam_control.law_factory import controller_model
 from uam_control.law_request import LawError
-from uam_control.models.mujoco_model import MuJoCoModel
 from uam_control.phase_machine import FAULT, PhaseMachine
 from uam_control.supervisor_parameters import SUPERVISOR_PARAMETERS
 from uam_msgs.action import Regulate, TrackTrajectory
@@ -74,9 +73,10 @@ class SupervisorNode(Node):
                                     regulate_dfl_duration=p["regulate_dfl_duration"])
         self.faults = None
         if p["fault_detection.enabled"]:
-            believed = model_robot(robot, p)
-            monitor = FaultMonitor(MuJoCoModel(believed), robot.joint_names, robot.actuated,
-                                   robot.effort_limit, config)
+            # The controller's closed forms (checked against MuJoCo's model in the tests):
+            # ~4 us per sample instead of ~40 us for the generic model.
+            monitor = FaultMonitor(controller_model(robot, p), robot.joint_names,
+                                   robot.actuated, robot.effort_limit, config)
             self.faults = FaultSupervision(monitor, p["fault_detection.grouping_window"],
                                            max_command_gap=p["fault_detection.max_command_gap"],
                                            command_lag=p["fault_detection.command_lag"],

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -116,6 +116,8 @@ class SimLoop:
         self._command_stamp: float | None = None      # stamp of the command in force
         self.braking = False
         self._last_publish_steady = -float("inf")
+        self._published_at: deque = deque(maxlen=64)   # (stamp, steady) of recent states
+        self.latencies: deque = deque(maxlen=1_000_000)  # s, state published -> command in
         self.supervisor_lag = supervisor_lag
         self.supervisor_timeout = supervisor_timeout
         self._supervisor_stamp: float | None = None
@@ -158,6 +160,7 @@ class SimLoop:
             self.engine.set_command(effort)
             self._command_stamp = stamp
             self._last_valid_steady = self.steady()
+            self._record_latency(stamp, self._last_valid_steady)
             self.stats.accepted += 1
             if self.braking:
                 self.engine.brake(None)
@@ -212,6 +215,16 @@ class SimLoop:
             self._step_pending = False
             return self._advance()
         return None
+
+    def _record_latency(self, stamp: float, now: float) -> None:
+        """State-to-command latency: publication of the state stamped ``stamp`` to the
+        arrival of its command, both on this process's steady clock (s)."""
+        for t, published in reversed(self._published_at):
+            if abs(t - stamp) <= 0.25 * self.engine.physics_dt:
+                self.latencies.append(now - published)
+                return
+            if t < stamp:
+                return
 
     def rejection_counts(self) -> dict[str, int]:
         return {reason: self.stats.rejected.get(reason, 0) for reason in REASONS}
@@ -328,6 +341,7 @@ class SimLoop:
         publish(state)
         self.stats.published += 1
         self._last_publish_steady = self.steady()
+        self._published_at.append((state.time, self._last_publish_steady))
 
     # ------------------------------------------------------------ services
     def reset(self, q, qdot, reset_time: bool, clear_faults: bool) -> None:

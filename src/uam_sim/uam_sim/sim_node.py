@@ -264,6 +264,8 @@ class SimNode(Node):
                   "realtime_overruns": stats.overruns, "duplicate_commands": stats.duplicates,
                   "supervisor_waits": stats.supervisor_waits,
                   "periods": stats.periods, "on_time_periods": stats.on_time_periods,
+                  "latency_p50_ms": 1e3 * float(np.median(list(self.loop.latencies)[-1000:]))
+                  if self.loop.latencies else -1.0,
                   "supervisor_timeouts": stats.supervisor_timeouts,
                   "faults": ",".join(faults),
                   "last_rejection": stats.last_rejection}
@@ -284,11 +286,16 @@ class SimNode(Node):
     def close(self) -> None:
         self.loop.stop()
         self._thread.join(timeout=1.0)
+        if self.params["latency_log"]:
+            np.save(self.params["latency_log"], np.array(self.loop.latencies))
         if self.viewer is not None:
             self.viewer.close()
 
 
 def main(args=None):
+    # The loop thread must get the GIL back at once when its period is due, not after the
+    # default 5 ms switch interval.
+    sys.setswitchinterval(2e-4)
     sys.exit(run_node(SimNode, args))
 
 

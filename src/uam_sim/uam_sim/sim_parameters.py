@@ -57,6 +57,9 @@ SIM_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("lockstep_supervisor_timeout", "float", 1.0, "s",
                   "lockstep: stop waiting for a supervisor silent this long (steady clock)",
                   min=0.01, max=600.0),
+    ParameterSpec("latency_log", "str", "", "",
+                  "on shutdown, write the state-to-command latencies (s, one per accepted "
+                  "command) to this .npy file (benchmarks)"),
     ParameterSpec("viewer", "bool", False, "", "open the MuJoCo viewer (needs a display)"),
 )
 

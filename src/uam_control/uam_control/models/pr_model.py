@@ -134,6 +134,20 @@ class PRModel:
         return np.array([-self.h2 * math.cos(float(q[1])) * w * w + self.b1 * float(qdot[0]),
                          self.b2 * w])
 
+    def momentum_terms(self, q, qdot):
+        """``(M, C qdot, g, C^T qdot)`` for the generalized-momentum observer.
+
+        ``C^T qdot = dT/dq`` (Lagrange; T the kinetic energy), here
+        ``(0, -m2 d2 cos(q2) q1' q2')``; no gravity. Friction is not included (the
+        observer is given its own).
+        """
+        q2, v1, v2 = float(q[1]), float(qdot[0]), float(qdot[1])
+        s2, c2 = math.sin(q2), math.cos(q2)
+        m12 = -self.h2 * s2
+        inertia = np.array([[self.M11, m12], [m12, self.J2]])
+        coriolis = np.array([-self.h2 * c2 * v2 * v2, 0.0])
+        return inertia, coriolis, np.zeros(2), np.array([0.0, -self.h2 * c2 * v1 * v2])
+
     def forward_dynamics(self, q, qdot, tau) -> np.ndarray:
         """``qddot = M^{-1} (tau - h)`` for efforts ``tau = (tau_1, tau_2)``, shape (2,).
 

@@ -223,6 +223,29 @@ class XYRRModel:
             [bx4, by4, b34 + J4, J4],
         ])
 
+    def momentum_terms(self, q, qdot):
+        """``(B, C qdot, g, C^T qdot)`` for the generalized-momentum observer, joint coordinates.
+
+        ``C^T qdot = dT/dq`` (Lagrange), T the kinetic energy; with ``w4 = q3' + q4'``
+        (the absolute rate of link 4)::
+
+            dT/dq3 = -x' (h3 c3 q3' + h4 c4 w4) - y' (h3 s3 q3' + h4 s4 w4)
+            dT/dq4 = -h4 w4 (x' c4 + y' s4) - h4 l3 sin(q4) q3' w4
+
+        No gravity; friction is not included (the observer is given its own).
+        """
+        q3 = float(q[2])
+        th4 = q3 + float(q[3])
+        xd, yd, w3, w4r = (float(v) for v in qdot)
+        w4 = w3 + w4r
+        s3, c3, s4, c4 = math.sin(q3), math.cos(q3), math.sin(th4), math.cos(th4)
+        h3, h4 = self.h3, self.h4
+        ct3 = -xd * (h3 * c3 * w3 + h4 * c4 * w4) - yd * (h3 * s3 * w3 + h4 * s4 * w4)
+        ct4 = -h4 * w4 * (xd * c4 + yd * s4) - h4 * self.l3 * math.sin(float(q[3])) * w3 * w4
+        friction = np.asarray(self.friction, dtype=float) * np.asarray(qdot, dtype=float)
+        return (self.inertia(q), self.bias(q, qdot) - friction, np.zeros(4),
+                np.array([0.0, 0.0, ct3, ct4]))
+
     def bias(self, q, qdot) -> np.ndarray:
         """Velocity (Coriolis/centrifugal) and friction terms ``c(q, qdot)``.
 
