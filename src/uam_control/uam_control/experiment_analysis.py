@@ -18,6 +18,7 @@ import numpy as np
 from uam_control.bag_io import read_bag, stamp_seconds
 from uam_control.experiment_config import Experiment
 from uam_control.phase_machine import position_error
+from uam_control.xyrr_kinematics import cp4  # noqa: F401 (re-exported for the figures)
 from uam_sim.robot_spec import RobotSpec
 
 KIND_NAMES = {0: "unknown", 1: "torque_loss", 2: "partial", 3: "stuck"}
@@ -288,16 +289,6 @@ def _xyrr_rotation(position: np.ndarray) -> float:
     """Rotation of link 4 (absolute angle q3 + q4) from start to end, degrees (+: ccw)."""
     absolute = np.unwrap(position[:, 2] + position[:, 3])
     return float(np.degrees(absolute[-1] - absolute[0]))
-
-
-def cp4(robot: RobotSpec, q: np.ndarray) -> np.ndarray:
-    """CP4 = (x, y) + l3 e3 + k4 e4 of the XYRR robot (eq. 12), q of shape (k, 4)."""
-    l3 = robot.link_length[2]
-    k4 = robot.centre_of_percussion(3)
-    th3 = q[:, 2]
-    th4 = q[:, 2] + q[:, 3]
-    return np.stack([q[:, 0] + l3 * np.cos(th3) + k4 * np.cos(th4),
-                     q[:, 1] + l3 * np.sin(th3) + k4 * np.sin(th4)], axis=1)
 
 
 def output_errors(run: RunData):

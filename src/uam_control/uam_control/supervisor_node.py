@@ -36,6 +36,7 @@ from uam_control.law_factory import controller_model
 from uam_control.law_request import LawError
 from uam_control.phase_machine import FAULT, PhaseMachine
 from uam_control.supervisor_parameters import SUPERVISOR_PARAMETERS
+from uam_control.xyrr_kinematics import cp4
 from uam_msgs.action import Regulate, TrackTrajectory
 from uam_msgs.msg import ActuatorFault, ControllerCommand, ControllerStatus, SupervisorState
 from uam_sim.node_main import StartupError, run_node
@@ -227,10 +228,21 @@ class SupervisorNode(Node):
         self._status_seen = msg
         self.machine.on_controller_status(msg.law, msg.phase, msg.iteration, msg.goal_reached,
                                           to_seconds(msg.header.stamp))
-        if len(msg.reference_position) == self.robot.n and self._active is not None:
-            # The flat-output error of DFL is not in the status; the joint error is.
-            err = np.nan_to_num(np.asarray(msg.error_position, dtype=float))
-            self._max_output_error = max(self._max_output_error, float(np.max(np.abs(err))))
+        error = self._output_error(msg)
+        if error is not None and self._active is not None:
+            self._max_output_error = max(self._max_output_error, float(np.hypot(*error)))
+
+    def _output_error(self, status):
+        """z_d - z of the flat outputs (CP4 of the XYRR robot, eq. 12), m; for other robots
+        the error of the first two joints. None without a reference."""
+        ref = np.asarray(status.reference_position, dtype=float)
+        q = np.asarray(status.feedback_position, dtype=float)
+        if ref.shape != (self.robot.n,) or q.shape != ref.shape or not np.all(np.isfinite(ref)):
+            return None
+        if self.robot.structure == "xyrr":
+            z = cp4(self.robot, np.vstack([ref, q]))
+            return z[0] - z[1]
+        return (ref - q)[:2]
 
     def _publish_fault(self, report, new_law: str) -> None:
         msg = ActuatorFault(joint_name=report.joint_name, kind=KIND_CODES[report.kind],
@@ -346,9 +358,12 @@ class SupervisorNode(Node):
         else:
             feedback.time_from_start = self._time - self._accepted_at
             status = self._status_seen
-            if status is not None and len(status.error_position) == self.robot.n:
-                feedback.output_error = [float(v) for v in
-                                         np.nan_to_num(np.asarray(status.error_position))[:2]]
+            error = None if status is None else self._output_error(status)
+            if error is not None:
+                feedback.output_error = [float(v) for v in error]
+                feedback.error_norm = float(np.hypot(*error))
+            handle.publish_feedback(feedback)
+            return
         if m.errors is not None:
             feedback.error_norm = m.errors.norm
         handle.publish_feedback(feedback)
