@@ -30,6 +30,10 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
     from uam_msgs.action import Regulate
 
     env = {"UAM_EXECUTOR": executor}
+    bag_dir = Path(bag_dir or Path(children.log_dir) / f"bench_bag_{executor}")
+    if bag_dir.exists():
+        import shutil
+        shutil.rmtree(bag_dir)
     latency_file = Path(children.log_dir) / f"latency_{executor}.npy"
     latency_file.unlink(missing_ok=True)
     nodes = {
@@ -41,7 +45,7 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
         "supervisor_node": [executable("uam_control", "supervisor_node"), "--ros-args",
                             "-p", "robot:=pr"],
         "recorder_node": [executable("uam_control", "recorder_node"), "--ros-args",
-                          "-p", f"output_dir:={bag_dir or Path('log') / 'bench_bag'}"],
+                          "-p", f"output_dir:={bag_dir}"],
     }
     procs = {name: children.start(argv, f"{name}_{executor}", env=env)
              for name, argv in nodes.items()}

@@ -64,6 +64,47 @@ def lockstep(name: str, executor: str, out_dir: Path) -> dict:
             "goal_sim_time_s": summary.get("goal_sim_time_s")}
 
 
+def floors_section(children) -> dict:
+    step_rate = {r: floors.mujoco_step_rate(r) for r in ("pr", "xyrr")}
+    pingpong = {e: floors.ping_pong(children, e) for e in ("single", "events")}
+    return {"mujoco_steps_per_second": step_rate, "ping_pong_us": pingpong}
+
+
+def laws_section() -> dict:
+    from uam_control.offline_runner import run_offline
+    no_fault = {"faults.joints": [], "faults.kinds": [], "faults.at_times": [],
+                "faults.fractions": [], "criteria.expected_faults": []}
+    runs = {"iterative_steering": run_offline(experiment("pr_setpoint")),
+            "dfl_tracking": run_offline(experiment("xyrr_dfl")),
+            # the fully actuated robot with no fault: computed torque all along
+            "computed_torque": run_offline(experiment("pr_fault", **no_fault))}
+    return {law: percentiles(res.compute_times, 1e6) for law, res in runs.items()}
+
+
+def offline_section(results) -> dict:
+    runs = {}
+    for label, overrides in (("with_fault_detection", {}),
+                             ("without_fault_detection",
+                              {"supervisor_node": {"fault_detection.enabled": False}})):
+        res = offline("pr_setpoint", overrides=overrides, record_every=10)
+        runs[label] = {"sim_s": res.sim_time, "wall_s": res.wall_time,
+                       "realtime_factor": res.sim_time / res.wall_time,
+                       "goal_success": res.goal_success}
+    floor = results["floors"]["mujoco_steps_per_second"]["pr"] / 1000.0
+    for run in runs.values():
+        run["ratio_to_mujoco_floor"] = run["realtime_factor"] / floor
+    return runs | {"mujoco_floor_realtime_factor": floor}
+
+
+def lockstep_section(results, log_dir) -> dict:
+    out = {}
+    for e in ("single", "events"):
+        out[e] = lockstep("pr_setpoint", e, log_dir)
+        floor = results["floors"]["ping_pong_us"][e]["floor_steps_per_second"]
+        out[e]["ratio_to_ping_pong_floor"] = out[e]["steps_per_second"] / floor
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", default=str(HERE / "results.json"))
@@ -76,65 +117,30 @@ def main(argv=None) -> int:
     results = {"ros_domain_id": domain, "machine": {"cpus": os.cpu_count(),
                                                     "load_average_at_start": os.getloadavg()},
                "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+    sections = [("floors", lambda: floors_section(children)),
+                ("compute_time_per_tick_us", laws_section),
+                ("offline_runner_pr_setpoint", lambda: offline_section(results)),
+                ("lockstep_pr_setpoint", lambda: lockstep_section(results, log_dir)),
+                ("realtime_1khz", lambda: {e: realtime_loop.run(
+                    children, 5.0 if args.quick else 30.0, e) for e in ("single", "events")})]
+    if not args.quick:
+        sections.append(("robustness", lambda: robustness_sweep.sweep(str(CONFIG))))
     try:
-        print("floors ...", flush=True)
-        step_rate = {r: floors.mujoco_step_rate(r) for r in ("pr", "xyrr")}
-        pingpong = {e: floors.ping_pong(children, e) for e in ("single", "events")}
-        results["floors"] = {"mujoco_steps_per_second": step_rate, "ping_pong_us": pingpong}
-
-        print("control laws (offline) ...", flush=True)
-        laws = {}
-        for law, name, kw in (("iterative_steering", "pr_setpoint", {}),
-                              ("dfl_tracking", "xyrr_dfl", {}),
-                              ("computed_torque", "pr_fault", {})):
-            exp_kw = {}
-            if law == "computed_torque":  # the fully actuated robot, no fault
-                from uam_control.offline_runner import run_offline
-                res = run_offline(experiment(name, **{"faults.joints": [], "faults.kinds": [],
-                                                      "faults.at_times": [],
-                                                      "faults.fractions": [],
-                                                      "criteria.expected_faults": []}))
-            else:
-                res = offline(name, **exp_kw)
-            laws[law] = percentiles(res.compute_times, 1e6)
-        results["compute_time_per_tick_us"] = laws
-
-        print("offline runner ...", flush=True)
-        runs = {}
-        for label, overrides in (("with_fault_detection", {}),
-                                 ("without_fault_detection",
-                                  {"supervisor_node": {"fault_detection.enabled": False}})):
-            res = offline("pr_setpoint", overrides=overrides, record_every=10)
-            runs[label] = {"sim_s": res.sim_time, "wall_s": res.wall_time,
-                           "realtime_factor": res.sim_time / res.wall_time,
-                           "goal_success": res.goal_success}
-        floor_factor = step_rate["pr"] / 1000.0
-        for run in runs.values():
-            run["ratio_to_mujoco_floor"] = run["realtime_factor"] / floor_factor
-        results["offline_runner_pr_setpoint"] = runs | {"mujoco_floor_realtime_factor":
-                                                        floor_factor}
-
-        print("lockstep through the nodes ...", flush=True)
-        ls = {}
-        for e in ("single", "events"):
-            ls[e] = lockstep("pr_setpoint", e, log_dir)
-            ls[e]["ratio_to_ping_pong_floor"] = (ls[e]["steps_per_second"] /
-                                                 pingpong[e]["floor_steps_per_second"])
-        results["lockstep_pr_setpoint"] = ls
-
-        print("realtime closed loop ...", flush=True)
-        seconds = 5.0 if args.quick else 30.0
-        rt = {e: realtime_loop.run(children, seconds, e, log_dir / f"rt_bag_{e}")
-              for e in ("single", "events")}
-        results["realtime_1khz"] = rt
-
-        if not args.quick:
-            print("robustness sweep (offline) ...", flush=True)
-            results["robustness"] = robustness_sweep.sweep(str(CONFIG))
+        for name, section in sections:
+            print(f"{name} ...", flush=True)
+            try:
+                results[name] = section()
+            except Exception as error:  # noqa: BLE001 - keep the other figures
+                results[name] = {"error": f"{type(error).__name__}: {error}"}
+                print(f"  {name} failed: {error}", flush=True)
+            write_json(Path(args.out), results)  # partial results survive a later failure
     finally:
         children.stop_all()
     write_json(Path(args.out), results)
-    print_table(results)
+    try:
+        print_table(results)
+    except (KeyError, TypeError) as error:  # a failed section: its error is in the JSON
+        print(f"(table incomplete: {error!r}; see {args.out})")
     print(f"wrote {args.out}")
     return 0
 

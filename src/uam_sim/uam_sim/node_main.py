@@ -45,15 +45,15 @@ def run_node(make_node: Callable[[], Node], args: Optional[Sequence[str]] = None
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except StartupError as error:  # first: it is a RuntimeError too
+        print(f"[{error.node_name}] cannot start: {error}", file=sys.stderr, flush=True)
+        code = 1
     except (RCLError, RuntimeError):
         # SIGINT shuts the context down under the executor's feet (a take on a dead
         # subscription raises RCLError or pybind's RuntimeError); only an error while
         # the context is still valid is a real failure.
         if rclpy.ok():
             raise
-    except StartupError as error:
-        print(f"[{error.node_name}] cannot start: {error}", file=sys.stderr, flush=True)
-        code = 1
     finally:
         if node is not None:
             close = getattr(node, "close", None)
