@@ -36,11 +36,12 @@ class Children:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.procs = []
 
-    def start(self, argv, name: str, env=None):
+    def start(self, argv, name: str, env=None, nice: int = 0):
         full = dict(os.environ, PYTHONUNBUFFERED="1", **(env or {}))
         out = open(self.log_dir / f"{name}.log", "wb")
         proc = subprocess.Popen([str(a) for a in argv], stdout=out, stderr=subprocess.STDOUT,
-                                env=full, start_new_session=True)
+                                env=full, start_new_session=True,
+                                preexec_fn=(lambda: os.nice(nice)) if nice else None)
         proc.name = name
         proc.log_path = self.log_dir / f"{name}.log"
         self.procs.append(proc)

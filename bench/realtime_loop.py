@@ -21,7 +21,9 @@ from common import Children, cpu_seconds, executable, percentiles  # noqa: E402
 
 
 def run(children: Children, seconds: float = 30.0, executor: str = "single",
-        bag_dir: Path | None = None) -> dict:
+        bag_dir: Path | None = None, nice_background: int = 0) -> dict:
+    """``nice_background``: niceness of the supervisor and the recorder (off the control
+    path), so that the scheduler serves the simulator and the controller first."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.action import ActionClient
@@ -47,7 +49,9 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
         "recorder_node": [executable("uam_control", "recorder_node"), "--ros-args",
                           "-p", f"output_dir:={bag_dir}"],
     }
-    procs = {name: children.start(argv, f"{name}_{executor}", env=env)
+    background = ("supervisor_node", "recorder_node")
+    procs = {name: children.start(argv, f"{name}_{executor}", env=env,
+                                  nice=nice_background if name in background else 0)
              for name, argv in nodes.items()}
     for proc in procs.values():
         children.wait_up(proc)
@@ -96,7 +100,7 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
     latencies = np.load(latency_file) if latency_file.exists() else np.zeros(0)
     latencies = latencies[len(latencies) // 10:]  # past the start-up
     return {
-        "executor": executor, "wall_s": wall,
+        "executor": executor, "nice_background": nice_background, "wall_s": wall,
         "achieved_rate_hz": rate,
         "on_time_fraction": on_time,
         "late_fraction": None if on_time is None else 1.0 - on_time,
