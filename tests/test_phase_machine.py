@@ -53,20 +53,34 @@ def test_regulation_of_pr_starts_in_alignment_and_mirrors_the_steering_phases():
 
 
 def test_goal_succeeds_only_when_within_tolerance_long_enough_and_the_law_is_done():
-    m = PhaseMachine(load_robot("pr"), settle_time=0.2)
+    m = PhaseMachine(load_robot("pr"), settle_time=0.2, long_settle_time=5.0)
     m.start_goal(goal(), 0.0)
     at_goal = np.array(GOAL_PR)
     m.on_controller_status("iterative_steering", CONTRACTION, 5, False, 10.0)
-    # Inside the tolerance band in mid-iteration: not done yet.
+    # Inside the tolerance band in mid-iteration, the law not done: no success yet...
     for t in np.arange(10.0, 10.5, 0.01):
         assert finishes(m.on_state(t, at_goal + 5e-4, np.zeros(2))) == []
-    m.on_controller_status("iterative_steering", "hold", 5, True, 10.5)
-    assert finishes(m.on_state(10.5, at_goal, np.zeros(2))) == []
-    done = finishes(m.on_state(10.71, at_goal, np.zeros(2)))
+    # ... and leaving the band restarts the count.
+    assert finishes(m.on_state(10.5, at_goal + 5e-3, np.zeros(2))) == []
+    m.on_controller_status("iterative_steering", "hold", 5, True, 10.6)
+    assert finishes(m.on_state(10.6, at_goal, np.zeros(2))) == []
+    assert finishes(m.on_state(10.7, at_goal, np.zeros(2))) == []
+    done = finishes(m.on_state(10.81, at_goal, np.zeros(2)))
     assert len(done) == 1 and done[0].success
     assert m.phase == DONE
     m.after_done()
     assert m.phase == HOLD
+
+
+def test_a_law_that_never_calls_itself_done_succeeds_after_the_long_settle_time():
+    m = PhaseMachine(load_robot("pr"), settle_time=0.2, long_settle_time=5.0)
+    m.start_goal(goal(), 0.0)
+    m.on_controller_status("iterative_steering", CONTRACTION, 30, False, 20.0)
+    noisy = np.array(GOAL_PR) + 3e-4
+    for t in np.arange(20.0, 24.9, 0.1):
+        assert finishes(m.on_state(t, noisy, np.zeros(2))) == []
+    done = finishes(m.on_state(25.01, noisy, np.zeros(2)))
+    assert len(done) == 1 and done[0].success
 
 
 def test_hinge_errors_count_modulo_two_pi():

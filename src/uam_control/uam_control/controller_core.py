@@ -25,6 +25,7 @@ import numpy as np
 from uam_control.basic_laws import BrakeLaw
 from uam_control.control_law import ControlLaw, ControlOutput
 from uam_control.law_request import LawRequest, validate_request
+from uam_control.position_filter import PositionFilter
 from uam_sim.robot_spec import RobotSpec
 
 LawFactory = Callable[[RobotSpec, RobotSpec, LawRequest, float, np.ndarray, np.ndarray],
@@ -74,15 +75,20 @@ class ControllerCore:
         Damping of the fallback brake, N s/m or N m s/rad.
     clock : callable
         Wall clock for compute times (``time.perf_counter``).
+    position_filter_bandwidth : float
+        rad/s of the complementary filter the laws see positions through
+        (:mod:`uam_control.position_filter`); 0: raw measurements.
     """
 
     def __init__(self, robot: RobotSpec, control_rate: float, factory: LawFactory,
-                 brake_damping: float = 20.0, clock: Callable[[], float] = _time.perf_counter):
+                 brake_damping: float = 20.0, clock: Callable[[], float] = _time.perf_counter,
+                 position_filter_bandwidth: float = 0.0):
         self.robot = robot
         self.period = 1.0 / float(control_rate)
         self.factory = factory
         self.brake_damping = float(brake_damping)
         self.clock = clock
+        self.position_filter = PositionFilter(position_filter_bandwidth)
         self.effective = robot
         self.request = LawRequest("idle")
         self.law: ControlLaw | None = None
@@ -129,6 +135,7 @@ class ControllerCore:
         """
         if self._last is not None and stamp == self._last.stamp:
             return self._last
+        q = self.position_filter(stamp, q, qdot)
         if self._pending is not None:
             request, self._pending = self._pending, None
             try:

@@ -64,7 +64,8 @@ class ControllerNode(Node):
         period = 1.0 / p["control_rate"]
         factory = functools.partial(self._build_law, settings=p, control_period=period)
         self.core = ControllerCore(robot, p["control_rate"], factory,
-                                   brake_damping=p["brake.damping"])
+                                   brake_damping=p["brake.damping"],
+                                   position_filter_bandwidth=p["position_filter_bandwidth"])
         try:
             goal = tuple(p["goal_position"])
             if goal:

@@ -23,6 +23,9 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
                   min=0.0, exclusive_min=True, max=1000.0),
     ParameterSpec("passive_joints", "str_list", [], "",
                   "joints to treat as passive on top of the robot's own (failed actuators)"),
+    ParameterSpec("position_filter_bandwidth", "float", 50.0, "rad/s",
+                  "the laws see positions through a complementary filter with the measured "
+                  "velocities of this bandwidth (encoder noise); 0: raw positions", min=0.0),
     ParameterSpec("wait_for_command", "bool", False, "",
                   "answer no state before the first /controller/command (an experiment's "
                   "lockstep simulator then waits at t = 0 until the goal starts)"),

@@ -113,8 +113,10 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
         return make_law(r, effective, request, t, q, qdot, ctl_p, 1.0 / ctl_p["control_rate"])
 
     core = ControllerCore(robot, ctl_p["control_rate"], factory,
-                          brake_damping=ctl_p["brake.damping"])
+                          brake_damping=ctl_p["brake.damping"],
+                          position_filter_bandwidth=ctl_p["position_filter_bandwidth"])
     machine = PhaseMachine(robot, settle_time=sup_p["goal.settle_time"],
+                           long_settle_time=sup_p["goal.long_settle_time"],
                            regulate_duration=sup_p["regulate_duration"],
                            regulate_dfl_duration=sup_p["regulate_dfl_duration"])
     faults = None

@@ -120,7 +120,11 @@ class PhaseMachine:
     robot : RobotSpec
         The robot as built.
     settle_time : float
-        s of sim time the errors must stay within tolerance before ``done``.
+        s of sim time the errors must stay within tolerance before ``done`` (with the
+        law reporting that it is at its goal).
+    long_settle_time : float
+        s of sim time within tolerance that count as ``done`` even if the law does not
+        say so (noisy measurements).
     regulate_duration : float
         T of the rest-to-rest quintic computed torque follows for a regulate goal, s.
     regulate_dfl_duration : float
@@ -129,6 +133,7 @@ class PhaseMachine:
 
     robot: RobotSpec
     settle_time: float = 0.2
+    long_settle_time: float = 5.0
     regulate_duration: float = 4.0
     regulate_dfl_duration: float = 10.0
     phase: str = IDLE
@@ -236,12 +241,15 @@ class PhaseMachine:
         within = bool(np.all(np.abs(e) <= g.position_tolerance) and
                       np.all(np.abs(v) <= g.velocity_tolerance))
         time_ok = g.kind != "track" or t >= g.accepted_at + g.duration - 1e-9
-        # The law must agree that it is at its goal: a steering law passes through the
-        # tolerance band in mid-iteration, with the motion still going on.
-        if within and time_ok and self._law_done:
+        # The law must agree that it is at its goal (a steering law passes through the
+        # tolerance band in mid-iteration, with the motion still going on), unless the
+        # errors stayed within the tolerance for much longer (sensor noise can keep a law
+        # from calling itself done at its own, tighter, tolerance).
+        if within and time_ok:
             if self._within_since is None:
                 self._within_since = t
-            if t - self._within_since >= self.settle_time - 1e-9:
+            settle = self.settle_time if self._law_done else self.long_settle_time
+            if t - self._within_since >= settle - 1e-9:
                 self.phase = DONE
                 self.message = (f"goal reached at t = {t:.3f} s: |e| = "
                                 f"{np.max(np.abs(e)):.2e}, |v| = {np.max(np.abs(v)):.2e}")

@@ -70,6 +70,7 @@ class SupervisorNode(Node):
         self.robot = robot
         self.params = p
         self.machine = PhaseMachine(robot, settle_time=p["goal.settle_time"],
+                                    long_settle_time=p["goal.long_settle_time"],
                                     regulate_duration=p["regulate_duration"],
                                     regulate_dfl_duration=p["regulate_dfl_duration"])
         self.faults = None

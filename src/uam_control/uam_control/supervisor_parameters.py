@@ -60,6 +60,9 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "default /track timeout = duration + this", min=0.0),
     ParameterSpec("goal.settle_time", "float", 0.2, "s",
                   "errors must stay within tolerance this long before success", min=0.0),
+    ParameterSpec("goal.long_settle_time", "float", 5.0, "s",
+                  "within tolerance this long counts as success even if the law does not "
+                  "report done (noisy measurements)", min=0.0),
     ParameterSpec("regulate_duration", "float", 4.0, "s",
                   "/regulate by computed torque: motion time of its rest-to-rest quintic",
                   min=0.0, exclusive_min=True),
