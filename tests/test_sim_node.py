@@ -238,9 +238,8 @@ def test_fault_and_reset_services_reject_bad_requests_naming_the_field_and_chang
     ok = call(node, spin_until, ResetSim, "/sim/reset",
               ResetSim.Request(positions=[-1.0, 2.0], velocities=[0.0, 0.5]))
     assert ok.success, ok.message
-    n = len(states.msgs)
-    assert spin_until(lambda: len(states.msgs) > n + 20, 10)
-    assert abs(states.msgs[-1].position[0] - (-1.0)) < 1e-3
+    # (This node may still be taking states published before the reset: wait for a new one.)
+    assert spin_until(lambda: abs(states.msgs[-1].position[0] - (-1.0)) < 1e-3, 10)
     assert states.msgs[-1].velocity[1] != 0.0
 
     fault = call(node, spin_until, InjectFault, "/sim/inject_fault",

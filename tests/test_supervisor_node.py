@@ -119,8 +119,9 @@ def test_a_killed_controller_engages_the_sim_watchdog_and_the_supervisor_reports
     node.create_subscription(SupervisorState, "/supervisor/state", supervisor.append, RELIABLE)
     _, handle = send_goal(node, spin_until, Regulate, "/regulate",
                           Regulate.Goal(positions=[0.0, math.pi / 4]))
-    assert spin_until(lambda: len(commands.msgs) > 1000 and
-                      abs(states.velocities[-1][0]) > 0.05, 30)
+    # Kill during the alignment (q1 moving fast for ~2 s after the goal starts).
+    assert spin_until(lambda: len(commands.msgs) > 300 and
+                      any(abs(m.velocity[0]) > 0.05 for m in states.msgs[-100:]), 30)
     procs["controller_node"].send_signal(signal.SIGKILL)
 
     def sim_braking():

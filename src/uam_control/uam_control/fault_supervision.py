@@ -114,6 +114,16 @@ class FaultSupervision:
                 self._commands.pop(old, None)
             del self._command_times[:1000]
 
+    def law_switched(self, t: float, settle: float = 0.05) -> None:
+        """A new law starts at sim time ``t``: its first command is a step.
+
+        In realtime the step's timing is known only to a few periods, and a step of tens
+        of newtons misplaced by two periods is a residual of several: the stretch
+        ``(t, t + settle]`` is not judged. (Lockstep pairs exactly: nothing to do.)
+        """
+        if self.command_lag > 0:
+            self.stalls.append((t, t + settle))
+
     def _in_stall(self, t: float) -> bool:
         while self.stalls and self.stalls[0][1] < t - 1.0:
             self.stalls.pop(0)  # long past

@@ -160,6 +160,8 @@ class SupervisorNode(Node):
                                 plan_start=list(request.plan_start))
         msg.header.stamp = to_time(self._time)
         self.command_pub.publish(msg)
+        if self.faults is not None:
+            self.faults.law_switched(self._time)
         self.get_logger().info(f"controller command #{request.sequence}: {request.law}"
                                + (f" to {np.round(request.goal, 6).tolist()}" if request.goal
                                   else ""))
