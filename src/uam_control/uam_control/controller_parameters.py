@@ -73,6 +73,9 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("steering.velocity_tolerance", "float", 2e-5, "m/s or rad/s",
                   "steering: done when every velocity is below this",
                   min=0.0, exclusive_min=True),
+    ParameterSpec("steering.adapt_k2", "bool", True, "",
+                  "steering: estimate k2 online from the passive joint's response "
+                  "(robust to a model off by 10 %); false: the model's k2, as in the paper"),
     ParameterSpec("dfl.pole", "float", 2.0, "1/s",
                   "tracking law (18): all poles of each error chain at -pole", min=0.0,
                   exclusive_min=True, max=1000.0),

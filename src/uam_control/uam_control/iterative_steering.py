@@ -273,6 +273,16 @@ class IterativeSteering:
         Prism range; a command whose planned excursion leaves it has its amplitude reduced.
     boundary_margin : float
         How far a goal on a quadrant boundary is moved inside (rad).
+    adapt_k2 : bool
+        Estimate k2 online from the passive joint's response (default False: the model's
+        k2, as in the paper). For this robot ``q2'' = sin(q2) q1'' / k2`` holds exactly
+        (no gravity, no passive friction), so over each interval between two decisions
+        ``dq2' = (1/k2) int sin(q2) a dt`` with the commanded ``a``; 1/k2 is the
+        least-squares fit over the intervals whose predicted ``|dq2'|`` exceeds 0.01
+        rad/s and that had no saturated tick, kept within [0.5, 2] of the model's. It
+        absorbs the model's error on k2 and on the PFL gain (a mass or inertia off by
+        10 % shifts k2 by up to 18 %: the contractions then miss q2d and the planner
+        loops).
     name : str
         Law name.
     """
@@ -296,7 +306,7 @@ class IterativeSteering:
                  hold_velocity_tolerance: Optional[float] = None,
                  amplitude_sine: str = "path", control_period: float = 0.001,
                  q1_limits=None, boundary_margin: float = 0.02,
-                 name: str = "iterative_steering"):
+                 adapt_k2: bool = False, name: str = "iterative_steering"):
         self.model = model
         self.name = str(name)
         g = np.asarray(goal, dtype=float).reshape(-1)
@@ -390,7 +400,8 @@ class IterativeSteering:
         self.S, self.sigma, self.phi_d = S, sigma, phi_d
         self.q2d = S + sigma * phi_d           # the goal actually regulated to
         self.q2d_requested = q2d
-        self.k2 = model.k2
+        self.k2 = self.k2_model = float(model.k2)
+        self.adapt_k2 = bool(adapt_k2)
         self.rho1 = sc.position_contraction_factor(self.eta1, self.eta2)
         self._alpha_window = 0.5 * math.asin(self.pulse_window)
         self._plan_speeds()
@@ -475,6 +486,7 @@ class IterativeSteering:
         self._coast_v0 = 0.0
         self._pd_deadline = math.inf
         self._pd_t0 = 0.0
+        self._reset_k2_estimate()
 
     @property
     def phase(self) -> str:
@@ -492,6 +504,36 @@ class IterativeSteering:
     def phase_times(self):
         """``[(phase, start, end), ...]`` in order (end None for the current phase)."""
         return [(p.phase, p.start, p.end) for p in self.phases]
+
+    # ------------------------------------------------------------------ k2 estimate
+    def _reset_k2_estimate(self):
+        if self.k2 != self.k2_model:
+            self.k2 = self.k2_model
+            self._plan_speeds()
+        self._k2_sxx = self._k2_sxy = 0.0  # sums of X^2 and X Y over the intervals
+        self._k2_intervals = 0
+        self._seg_x = 0.0                  # X = int sin(q2) a dt since the last decision
+        self._seg_w0 = None                # q2' at the last decision
+        self._seg_ok = True                # no saturated tick in the interval
+
+    def _close_k2_interval(self, w):
+        """End the interval at a decision; returns a note when the estimate moved."""
+        x, w0, ok = self._seg_x, self._seg_w0, self._seg_ok
+        self._seg_x, self._seg_w0, self._seg_ok = 0.0, w, True
+        if not self.adapt_k2 or w0 is None or not ok or abs(x) / self.k2_model < 0.01:
+            return ""
+        self._k2_sxx += x * x
+        self._k2_sxy += x * (w - w0)
+        self._k2_intervals += 1
+        if not self._k2_sxy > 0.0:
+            return ""
+        k2 = min(max(self._k2_sxx / self._k2_sxy, 0.5 * self.k2_model), 2.0 * self.k2_model)
+        if abs(k2 - self.k2) <= 1e-3 * self.k2:
+            return ""
+        old, self.k2 = self.k2, k2
+        self._plan_speeds()
+        return (f"k2 = {k2:.4g} m estimated from the passive response over "
+                f"{self._k2_intervals} interval(s) (was {old:.4g}, model {self.k2_model:.4g})")
 
     # ------------------------------------------------------------------ helpers
     def _set_phase(self, t, phase, note=""):
@@ -588,6 +630,9 @@ class IterativeSteering:
         projected passive state (:meth:`_projected`)."""
         self._done_flag = False
         notes = [why] if why else []
+        k2_note = self._close_k2_interval(w)
+        if k2_note:
+            notes.append(k2_note)
         p2, pw = self._projected(q1, q2, v1, w)
         e2 = abs(sc.wrap_angle(p2 - self.q2d))
         passive_ok = e2 < self.tolerance and abs(pw) < self.velocity_tolerance
@@ -1063,11 +1108,14 @@ class IterativeSteering:
                                      w + h * math.sin(q2) * a / self.k2, a)
         else:
             f = self.model.pfl_force(q2, v1, w, a)
+        if self.adapt_k2:
+            self._seg_x += math.sin(q2 + h * w) * a * self.control_period
         note = self._note
         lim = self.effort_limit
         if f > lim or f < -lim:
             f = lim if f > 0.0 else -lim
             self.saturated_ticks += 1
+            self._seg_ok = False
             note = (note + "; " if note else "") + "effort saturated"
         if f > self.peak_effort or -f > self.peak_effort:
             self.peak_effort = abs(f)

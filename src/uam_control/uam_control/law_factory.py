@@ -96,7 +96,8 @@ def make_law(robot: RobotSpec, effective: RobotSpec, request: LawRequest, time: 
                 tolerance=settings["steering.tolerance"],
                 velocity_tolerance=settings["steering.velocity_tolerance"],
                 effort_limit=float(limit[0]), control_period=control_period,
-                q1_limits=(float(robot.position_min[0]), float(robot.position_max[0])))
+                q1_limits=(float(robot.position_min[0]), float(robot.position_max[0])),
+                adapt_k2=settings.get("steering.adapt_k2", True))
         except ValueError as error:
             raise LawError("steering", str(error)) from error
     if law in ("dfl_tracking", "dfl_open_loop"):
