@@ -23,11 +23,11 @@ PLANT_K2 = (pr_plant.I2 + pr_plant.M2 * pr_plant.D2 ** 2) / (pr_plant.M2 * pr_pl
 SUB = 2.5e-4
 
 
-def regulate(model, adapt, duration):
+def regulate(model, adapt, duration, friction=(0.0, 0.0)):
     law = IterativeSteering(model, GOAL, effort_limit=100.0, q1_limits=(-10.0, 10.0),
                             adapt_k2=adapt)
-    run = pr_plant.run(law, Q0, (0.0, 0.0), duration, substep=SUB, effort_limit=100.0,
-                       stop_after_done=1.0)
+    run = pr_plant.run(law, Q0, (0.0, 0.0), duration, friction=friction, substep=SUB,
+                       effort_limit=100.0, stop_after_done=1.0)
     return law, run
 
 
@@ -76,3 +76,13 @@ def test_with_the_exact_model_the_estimate_changes_nothing():
     assert reached(run_exact) and reached(run_plain)
     assert len(exact.iterations) == len(plain.iterations)
     assert run_exact.done_time == pytest.approx(run_plain.done_time, abs=0.05)
+
+
+def test_unmodelled_friction_is_told_apart_from_a_wrong_k2():
+    # b1 = b2 = 0.02 in the plant only: friction slows q2 during the alignment, which a
+    # one-parameter fit would read as a 9 % larger k2; the coasts separate the two.
+    law, run = regulate(PRModel(), adapt=True, duration=80.0, friction=(0.02, 0.02))
+    assert reached(run), run.phases
+    assert law.k2 == pytest.approx(PLANT_K2, rel=0.01)
+    j2 = pr_plant.I2 + pr_plant.M2 * pr_plant.D2 ** 2
+    assert -law.passive_friction_estimate == pytest.approx(0.02 / j2, rel=0.15)

@@ -95,7 +95,8 @@ def test_cancel_brings_the_robot_to_a_hold_of_the_actuated_joint(processes, ros_
     node.create_subscription(SupervisorState, "/supervisor/state", supervisor.append, RELIABLE)
     _, handle = send_goal(node, spin_until, Regulate, "/regulate",
                           Regulate.Goal(positions=[0.0, math.pi / 4]))
-    assert spin_until(lambda: status and status[-1].law == "iterative_steering", 20)
+    assert spin_until(lambda: status and status[-1].law == "iterative_steering", 20), \
+        "\n".join(processes.output(p) for p, _ in processes.procs)
     assert spin_until(lambda: False, 1.0) is False
     cancel = handle.cancel_goal_async()
     assert spin_until(cancel.done, 10)

@@ -20,6 +20,8 @@ import time as _time
 from dataclasses import dataclass
 from typing import Callable
 
+import math
+
 import numpy as np
 
 from uam_control.basic_laws import BrakeLaw
@@ -164,7 +166,7 @@ class ControllerCore:
         try:
             output = self.law.update(stamp, q, qdot)
             effort = np.asarray(output.effort, dtype=float)
-            if effort.shape != (self.robot.n,) or not np.all(np.isfinite(effort)):
+            if effort.shape != (self.robot.n,) or not math.isfinite(effort.sum()):
                 raise ValueError(f"law {self.request.law} returned a bad effort {effort!r}")
         except Exception as error:  # noqa: BLE001 - the robot must get a safe command
             output = BrakeLaw(self.effective.actuated, self.brake_damping,
@@ -173,8 +175,8 @@ class ControllerCore:
             effort = output.effort
         compute = self.clock() - started
         limit = self.effective.effort_limit
-        clipped = np.clip(effort, -limit, limit)
-        saturated = bool(np.any(clipped != effort))
+        clipped = np.minimum(np.maximum(effort, -limit), limit)
+        saturated = bool((clipped != effort).any())
         self.ticks += 1
         self.compute_time_max = max(self.compute_time_max, compute)
         if compute > self.period:

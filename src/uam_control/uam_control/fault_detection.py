@@ -517,7 +517,8 @@ class FaultMonitor:
         ``extra_scale`` (shape (n,), N or N m) is added to the effort scale of the
         relative threshold, e.g. for commands whose timing is known only to a step.
         """
-        u = np.clip(np.asarray(tau_cmd, dtype=float), -self.effort_limit, self.effort_limit)
+        u = np.minimum(np.maximum(np.asarray(tau_cmd, dtype=float), -self.effort_limit),
+                       self.effort_limit)
         r = self.observer.update(t, q, qdot, u)
         scale = self.observer.effort_scale(u)
         if extra_scale is not None:

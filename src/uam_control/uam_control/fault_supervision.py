@@ -24,8 +24,11 @@ size of the residual a misplaced command makes.
 
 A controller stall (no command for longer than the simulator's watchdog
 timeout, judged by the supervisor's own receive times) means the simulator
-braked meanwhile: the states from the last command before the stall to a
-little after the next one are not fed to the monitor (``stall_guard``).
+braked meanwhile: the states from the last command before the stall to
+``stall_resume`` (0.1 s) after the next one are not fed to the monitor
+(``stall_guard``). The margin is that long because a controller that has just
+come back from a stall may answer with commands the simulator finds stale (it
+keeps braking) for a few more periods.
 
 Faults isolated within ``grouping_window`` of the first are handed over
 together: losing both distal actuators of the XYRR robot is one event that
@@ -67,7 +70,7 @@ class FaultSupervision:
     def __init__(self, monitor: FaultMonitor, grouping_window: float = 0.02,
                  max_command_gap: float = 0.01, max_wait: int = 50, command_lag: int = 0,
                  pairing_margin: float = 0.0, stall_guard: float = math.inf,
-                 stall_resume: float = 0.02):
+                 stall_resume: float = 0.1):
         self.monitor = monitor
         self.grouping_window = float(grouping_window)
         self.max_command_gap = float(max_command_gap)

@@ -277,12 +277,14 @@ class IterativeSteering:
         Estimate k2 online from the passive joint's response (default False: the model's
         k2, as in the paper). For this robot ``q2'' = sin(q2) q1'' / k2`` holds exactly
         (no gravity, no passive friction), so over each interval between two decisions
-        ``dq2' = (1/k2) int sin(q2) a dt`` with the commanded ``a``; 1/k2 is the
-        least-squares fit over the intervals whose predicted ``|dq2'|`` exceeds 0.01
-        rad/s and that had no saturated tick, kept within [0.5, 2] of the model's. It
-        absorbs the model's error on k2 and on the PFL gain (a mass or inertia off by
-        10 % shifts k2 by up to 18 %: the contractions then miss q2d and the planner
-        loops).
+        ``dq2' = (1/k2) int sin(q2) a dt`` with the commanded ``a``, plus
+        ``-(b2/J2) int q2' dt`` with passive friction (and a prism-friction term the PFL
+        does not cancel); 1/k2 and the friction terms are a regularised least-squares
+        fit over the excited intervals without a saturated tick (``passive_friction_
+        estimate`` holds ``-b2/J2``), k2 kept within [0.5, 2] of the model's. It absorbs
+        the model's error on k2 and on the PFL gain (a mass or inertia off by 10 %
+        shifts k2 by up to 18 %: the contractions then miss q2d and the planner loops),
+        and friction does not bias it.
     name : str
         Law name.
     """
@@ -510,30 +512,54 @@ class IterativeSteering:
         if self.k2 != self.k2_model:
             self.k2 = self.k2_model
             self._plan_speeds()
-        self._k2_sxx = self._k2_sxy = 0.0  # sums of X^2 and X Y over the intervals
+        # Regularised least squares of dq2' = g X + c Z + d W over the intervals between
+        # decisions: g = 1/k2, c = -b2/J2 (passive friction), d = the prism friction the
+        # PFL does not cancel, seen through the coupling. The prior (g0 = 1/k2_model,
+        # c = d = 0) counts as a weak measurement: prior std 30 % of g0 and 0.05 1/s for
+        # c and d, against a measurement std of 1e-3 rad/s per interval; it decides only
+        # the directions the intervals have not excited yet (one alignment alone cannot
+        # tell a smaller 1/k2 from friction; the coasts that follow can).
+        g0 = 1.0 / self.k2_model
+        self._k2_prior = np.array([g0, 0.0, 0.0])
+        self._k2_weight = np.diag([(1e-3 / (0.3 * g0)) ** 2, (1e-3 / 0.05) ** 2,
+                                   (1e-3 / 0.05) ** 2])
+        self._k2_A = self._k2_weight.copy()
+        self._k2_b = self._k2_weight @ self._k2_prior
         self._k2_intervals = 0
+        self.passive_friction_estimate = 0.0   # c = -b2/J2, 1/s
         self._seg_x = 0.0                  # X = int sin(q2) a dt since the last decision
+        self._seg_z = 0.0                  # Z = int q2' dt
+        self._seg_wq = 0.0                 # W = int sin(q2) q1' dt
         self._seg_w0 = None                # q2' at the last decision
         self._seg_ok = True                # no saturated tick in the interval
 
     def _close_k2_interval(self, w):
         """End the interval at a decision; returns a note when the estimate moved."""
-        x, w0, ok = self._seg_x, self._seg_w0, self._seg_ok
-        self._seg_x, self._seg_w0, self._seg_ok = 0.0, w, True
-        if not self.adapt_k2 or w0 is None or not ok or abs(x) / self.k2_model < 0.01:
+        x, z, wq, w0, ok = self._seg_x, self._seg_z, self._seg_wq, self._seg_w0, self._seg_ok
+        self._seg_x = self._seg_z = self._seg_wq = 0.0
+        self._seg_w0, self._seg_ok = w, True
+        if (not self.adapt_k2 or w0 is None or not ok
+                or (abs(x) / self.k2_model < 0.01 and abs(z) < 0.05)):
             return ""
-        self._k2_sxx += x * x
-        self._k2_sxy += x * (w - w0)
+        phi = np.array([x, z, wq])
+        self._k2_A += np.outer(phi, phi)
+        self._k2_b += phi * (w - w0)
         self._k2_intervals += 1
-        if not self._k2_sxy > 0.0:
+        try:
+            g, c, _ = np.linalg.solve(self._k2_A, self._k2_b)
+        except np.linalg.LinAlgError:
             return ""
-        k2 = min(max(self._k2_sxx / self._k2_sxy, 0.5 * self.k2_model), 2.0 * self.k2_model)
+        if not (math.isfinite(g) and g > 0.0):
+            return ""
+        self.passive_friction_estimate = float(c)
+        k2 = min(max(1.0 / g, 0.5 * self.k2_model), 2.0 * self.k2_model)
         if abs(k2 - self.k2) <= 1e-3 * self.k2:
             return ""
         old, self.k2 = self.k2, k2
         self._plan_speeds()
         return (f"k2 = {k2:.4g} m estimated from the passive response over "
-                f"{self._k2_intervals} interval(s) (was {old:.4g}, model {self.k2_model:.4g})")
+                f"{self._k2_intervals} interval(s) (was {old:.4g}, model {self.k2_model:.4g}; "
+                f"passive damping {-c:.2g} 1/s)")
 
     # ------------------------------------------------------------------ helpers
     def _set_phase(self, t, phase, note=""):
@@ -1109,7 +1135,11 @@ class IterativeSteering:
         else:
             f = self.model.pfl_force(q2, v1, w, a)
         if self.adapt_k2:
-            self._seg_x += math.sin(q2 + h * w) * a * self.control_period
+            dt = self.control_period
+            sm = math.sin(q2 + h * w)
+            self._seg_x += sm * a * dt
+            self._seg_z += w * dt
+            self._seg_wq += sm * v1 * dt
         note = self._note
         lim = self.effort_limit
         if f > lim or f < -lim:

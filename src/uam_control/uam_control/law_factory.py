@@ -11,9 +11,18 @@ from typing import Any, Mapping
 
 import numpy as np
 
+# Every law's module is imported here, when the controller starts: imported at the first
+# request instead, iterative_steering alone took 140 ms, a stall long enough for the
+# simulator's watchdog to brake while the supervisor judged the commands it never applied.
 from uam_control.basic_laws import BrakeLaw, HoldLaw, IdleLaw
 from uam_control.computed_torque import ComputedTorque
+from uam_control.dfl.rest_to_rest_plan import PlanError
+from uam_control.dfl.tracking_law import DFLTracking
+from uam_control.iterative_steering import IterativeSteering
 from uam_control.law_request import LawError, LawRequest
+from uam_control.models.pr_model import PRModel
+from uam_control.models.xyrr_model import XYRRModel
+from uam_control.rest_to_rest_quintic import rest_to_rest_quintic
 from uam_sim.robot_spec import RobotSpec
 
 
@@ -31,9 +40,7 @@ def controller_model(robot: RobotSpec, settings: Mapping[str, Any]):
     """Closed-form model (inertia, bias) of the robot's structure, as the controller knows it."""
     believed = model_robot(robot, settings)
     if robot.structure == "pr":
-        from uam_control.models.pr_model import PRModel
         return PRModel.from_spec(believed)
-    from uam_control.models.xyrr_model import XYRRModel
     return XYRRModel.from_spec(believed)
 
 
@@ -77,7 +84,6 @@ def make_law(robot: RobotSpec, effective: RobotSpec, request: LawRequest, time: 
         reference = None
         if request.duration > 0.0:
             # A rest-to-rest motion of the requested duration instead of a step.
-            from uam_control.rest_to_rest_quintic import rest_to_rest_quintic
             unwrapped = np.array(goal)
             for i, is_hinge in enumerate(angular):
                 if is_hinge:  # go the short way round
@@ -88,7 +94,6 @@ def make_law(robot: RobotSpec, effective: RobotSpec, request: LawRequest, time: 
                               tolerance=settings["computed_torque.tolerance"],
                               reference=reference)
     if law == "iterative_steering":
-        from uam_control.iterative_steering import IterativeSteering
         try:
             return IterativeSteering(
                 model, goal, kp=settings["steering.kp"], kd=settings["steering.kd"],
@@ -101,8 +106,6 @@ def make_law(robot: RobotSpec, effective: RobotSpec, request: LawRequest, time: 
         except ValueError as error:
             raise LawError("steering", str(error)) from error
     if law in ("dfl_tracking", "dfl_open_loop"):
-        from uam_control.dfl.rest_to_rest_plan import PlanError
-        from uam_control.dfl.tracking_law import DFLTracking
         # From a moving state (a switch after a fault) the compensator end values are
         # searched: the defaults are tuned for the paper's rest-to-rest example.
         moving = not request.plan_start and bool(np.any(np.asarray(qdot, dtype=float) != 0.0))

@@ -72,9 +72,20 @@ def _vector(field: str, value, n: int) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (n,):
         raise ValueError(f"{field}: expected shape ({n},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    # One sum is cheaper than isfinite().all() at 1 kHz; only a non-finite sum (a NaN or
+    # inf, or an overflow of huge finite values) needs the element-wise check.
+    if not math.isfinite(arr.sum()) and not np.all(np.isfinite(arr)):
         raise ValueError(f"{field}: must be finite, got {arr.tolist()}")
     return arr
+
+
+def _solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``M^-1 b`` for a small SPD inertia matrix; 2 x 2 in closed form (10x cheaper)."""
+    if M.shape == (2, 2):
+        a, c, d = M[0, 0], M[0, 1], M[1, 1]
+        det = a * d - c * c
+        return np.array([(d * b[0] - c * b[1]) / det, (a * b[1] - c * b[0]) / det])
+    return np.linalg.solve(M, b)
 
 
 class MomentumObserver:
@@ -240,5 +251,5 @@ class MomentumObserver:
         """
         tau = _vector("tau", tau, self.n)
         M = self.inertia
-        qdd = np.linalg.solve(M, tau - self.coriolis)
+        qdd = _solve(M, tau - self.coriolis)
         return np.abs(M * qdd[None, :]).sum(axis=1) + np.abs(self.coriolis)

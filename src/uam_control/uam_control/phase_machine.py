@@ -19,6 +19,7 @@ met, failed, or must change law.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -102,12 +103,17 @@ class Errors:
                                float(self.velocity @ self.velocity)))
 
 
+@functools.lru_cache(maxsize=64)
+def _hinges(joint_types: tuple) -> np.ndarray:
+    return np.array([i for i, kind in enumerate(joint_types) if kind == "hinge"], dtype=int)
+
+
 def position_error(robot: RobotSpec, goal, q) -> np.ndarray:
-    """goal - q, with hinge errors wrapped to (-pi, pi]."""
+    """goal - q, with hinge errors wrapped to [-pi, pi)."""
     e = np.asarray(goal, dtype=float) - np.asarray(q, dtype=float)
-    for i, kind in enumerate(robot.joint_types):
-        if kind == "hinge":
-            e[i] = (e[i] + math.pi) % (2.0 * math.pi) - math.pi
+    hinges = _hinges(tuple(robot.joint_types))
+    if hinges.size:
+        e[hinges] = (e[hinges] + math.pi) % (2.0 * math.pi) - math.pi
     return e
 
 
@@ -238,8 +244,8 @@ class PhaseMachine:
         e = position_error(self.robot, g.position, q)
         v = -np.asarray(qdot, dtype=float)
         self.errors = Errors(e, v)
-        within = bool(np.all(np.abs(e) <= g.position_tolerance) and
-                      np.all(np.abs(v) <= g.velocity_tolerance))
+        within = bool((np.abs(e) <= g.position_tolerance).all() and
+                      (np.abs(v) <= g.velocity_tolerance).all())
         time_ok = g.kind != "track" or t >= g.accepted_at + g.duration - 1e-9
         # The law must agree that it is at its goal (a steering law passes through the
         # tolerance band in mid-iteration, with the motion still going on), unless the

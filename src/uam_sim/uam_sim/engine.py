@@ -41,6 +41,8 @@ def _vector(field: str, value, n: int) -> np.ndarray:
         raise ValueError(f"{field}: expected {n} numbers, got {value!r}") from None
     if arr.shape != (n,):
         raise ValueError(f"{field}: expected shape ({n},), got {arr.shape}")
+    if math.isfinite(arr.sum()):
+        return arr  # (one sum instead of an element-wise check: the 1 kHz path)
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
         raise ValueError(f"{field}[{bad[0]}]: must be finite, got {arr[bad[0]]!r}")

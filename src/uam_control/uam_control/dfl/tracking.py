@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import expm  # at import: lazily, its first call took ~200 ms
 
 __all__ = ["TrackingGains", "tracking_input", "DEFAULT_POLE"]
 
@@ -104,7 +105,6 @@ class TrackingGains:
 
     def transition(self, dt: float) -> np.ndarray:
         """``expm(A_i dt)`` for both outputs, shape (2, 6, 6): the exact error flow."""
-        from scipy.linalg import expm
         return np.stack([expm(self.closed_loop_matrix(i) * float(dt)) for i in range(2)])
 
     @property
