@@ -54,3 +54,18 @@ def test_launch_file_is_installed_and_starts_the_four_nodes():
     executables = {kw.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
                    for kw in node.keywords if kw.arg == "executable"}
     assert executables == {"sim_node", "controller_node", "supervisor_node", "recorder_node"}
+
+
+@pytest.mark.timeout(60)
+def test_env_sh_puts_the_executables_on_path_once_however_often_it_is_sourced():
+    from conftest import REPO
+    script = ("source env.sh >/dev/null 2>&1; source env.sh >/dev/null 2>&1; "
+              "command -v experiment sim_node controller_node supervisor_node recorder_node; "
+              "echo \"$PATH\" | tr ':' '\\n' | grep -c '/install/uam_control/lib/uam_control$'")
+    out = subprocess.run(["bash", "-c", script], cwd=REPO, capture_output=True, text=True,
+                         timeout=30)
+    lines = out.stdout.split()
+    assert len(lines) == 6, out.stdout + out.stderr
+    assert lines[0].endswith("install/uam_control/lib/uam_control/experiment")
+    assert lines[1].endswith("install/uam_sim/lib/uam_sim/sim_node")
+    assert lines[-1] == "1"

@@ -226,6 +226,7 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
     from rosgraph_msgs.msg import Clock
 
     from uam_msgs.action import Regulate, TrackTrajectory
+    from uam_msgs.msg import SupervisorState
     from uam_msgs.srv import InjectFault
 
     context = rclpy.Context()
@@ -240,6 +241,12 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
 
     # /clock (decimated) rather than the 1 kHz states: the runner only needs the time.
     node.create_subscription(Clock, "/clock", on_clock, 10)
+    supervisor_sees_states = [False]
+
+    def on_supervisor_state(msg):
+        supervisor_sees_states[0] = supervisor_sees_states[0] or bool(msg.joint_states_ok)
+
+    node.create_subscription(SupervisorState, "/supervisor/state", on_supervisor_state, 10)
 
     def spin_until(predicate, timeout):
         deadline = time.monotonic() + timeout
@@ -269,6 +276,10 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
         client = ActionClient(node, action_type, f"/{kind}")
         if not spin_until(client.server_is_ready, 30):
             raise RuntimeError(f"/{kind} action server is not available")
+        # A goal sent before the supervisor has a joint state is refused ("the robot's
+        # state is unknown"): the action server can be up before the first state lands.
+        if not spin_until(lambda: supervisor_sees_states[0], 30):
+            raise RuntimeError("the supervisor reports no /joint_states")
         if kind == "regulate":
             goal = Regulate.Goal(positions=list(experiment["goal.positions"]),
                                  position_tolerance=experiment["goal.position_tolerance"],
