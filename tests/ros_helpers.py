@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -28,9 +30,16 @@ class StateLog:
 
     def __init__(self):
         self.msgs = []
+        self.received = []  # steady receive time of each message, s
 
     def __call__(self, msg):
         self.msgs.append(msg)
+        self.received.append(time.monotonic())
+
+    def longest_silence(self, after: float) -> float:
+        """Longest gap between two receptions later than ``after`` (steady s)."""
+        r = np.array([t for t in self.received if t >= after])
+        return float(np.max(np.diff(r))) if len(r) > 1 else 0.0
 
     @property
     def times(self):

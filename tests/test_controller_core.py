@@ -134,3 +134,68 @@ def test_hold_keeps_the_actuated_joint_where_it_was_when_the_law_started():
         sim.set_command(core.on_state(sim.time, sim.q, sim.qdot).effort)
         sim.step()
     assert abs(sim.q[0] - 0.3) < 1e-3 and abs(sim.qdot[0]) < 1e-3
+
+
+def test_in_the_background_a_slow_build_does_not_hold_up_the_answers():
+    import threading
+    import time
+
+    spec = load_robot("pr_full")
+    release = threading.Event()
+    old, new = CountingLaw([3.0, 4.0]), CountingLaw([5.0, 6.0])
+
+    def slow_factory(robot, effective, request, t, q, qdot):
+        if request.law == "idle":    # what runs until the first law is built
+            return CountingLaw([0.0, 0.0])
+        if request.law == "hold":
+            return old
+        release.wait(10.0)  # a plan search that takes as long as the test wants
+        return new
+
+    core = ControllerCore(spec, 1000.0, slow_factory, build_in_background=True)
+    core.request_law(LawRequest("hold"))
+    ticks = [core.on_state(k * 1e-3, np.zeros(2), np.zeros(2)) for k in range(5)]
+    while core.building:        # even the first law is built in the background
+        time.sleep(0.001)
+    # q2's actuator failed: the new law is for the P_a R_u robot.
+    core.request_law(LawRequest("brake", passive_joints=("q2",)))
+    started = time.perf_counter()
+    ticks = [core.on_state(k * 1e-3, np.zeros(2), np.zeros(2)) for k in range(5, 50)]
+    assert time.perf_counter() - started < 1.0  # answered while the build waits
+    assert core.building == "brake" and core.law is old
+    # The running law answers within the new robot's limits: nothing on the failed joint.
+    assert all(t.effort[1] == 0.0 and t.effort[0] == 3.0 for t in ticks)
+    release.set()
+    while core.building:
+        time.sleep(0.001)
+    tick = core.on_state(0.050, np.zeros(2), np.zeros(2))
+    assert core.law is new and core.law_name == "brake"
+    assert list(tick.effort) == [5.0, 0.0]
+    assert "built in the background" in core.last_note
+
+
+def test_in_the_background_a_refused_build_leaves_the_running_law():
+    import time
+
+    spec = load_robot("pr")
+    old = CountingLaw([1.0, 0.0])
+
+    def failing(robot, effective, request, t, q, qdot):
+        if request.law == "idle":
+            return CountingLaw([0.0, 0.0])
+        if request.law == "hold":
+            return old
+        raise ValueError("goal_position: unreachable")
+
+    core = ControllerCore(spec, 1000.0, failing, build_in_background=True)
+    core.request_law(LawRequest("hold"))
+    core.on_state(0.0, np.zeros(2), np.zeros(2))
+    while core.building:
+        time.sleep(0.001)
+    core.request_law(LawRequest("brake"))
+    core.on_state(0.001, np.zeros(2), np.zeros(2))
+    while core.building:
+        time.sleep(0.001)
+    tick = core.on_state(0.002, np.zeros(2), np.zeros(2))
+    assert core.law is old and list(tick.effort) == [1.0, 0.0]
+    assert "refused" in core.last_note and "unreachable" in core.last_note

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import signal
+import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -17,15 +18,19 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 
 
 def start_stack(processes, robot="pr", mode="realtime", initial="[1.0, -0.7853981633974483]",
-                command_timeout="0.05"):
+                command_timeout="0.05", fault_detection=True):
+    """Sim, controller and supervisor. ``fault_detection=False`` for tests of something
+    else: in realtime on this 2-core machine the detector raises a false alarm now and
+    then (README, "Known limits"), which would end their goals for the wrong reason."""
     procs = {}
     for package, name, params in (
             ("uam_sim", "sim_node", [f"robot:={robot}", f"mode:={mode}",
                                      f"initial_position:={initial}",
                                      f"command_timeout:={command_timeout}"]),
             ("uam_control", "controller_node", [f"robot:={robot}"]),
-            ("uam_control", "supervisor_node", [f"robot:={robot}",
-                                                "state_publish_rate:=20.0"])):
+            ("uam_control", "supervisor_node", [
+                f"robot:={robot}", "state_publish_rate:=20.0",
+                f"fault_detection.enabled:={'true' if fault_detection else 'false'}"])):
         args = [executable(package, name), "--ros-args"]
         for p in params:
             args += ["-p", p]
@@ -35,6 +40,21 @@ def start_stack(processes, robot="pr", mode="realtime", initial="[1.0, -0.785398
                         40), processes.output(proc)
         assert proc.poll() is None, processes.output(proc)
     return procs
+
+
+def wait_until_the_supervisor_sees_the_stack(node, spin_until, timeout=30.0):
+    """Discovery can take seconds on a loaded machine: a goal sent before the supervisor
+    has matched /joint_states, /effort_command and /controller/status is refused (no
+    state) or aborted (controller not commanding), which is right but not what a test of
+    something else wants."""
+    from uam_msgs.msg import SupervisorState
+    seen = []
+    sub = node.create_subscription(SupervisorState, "/supervisor/state", seen.append,
+                                   RELIABLE)
+    ok = spin_until(lambda: any(m.joint_states_ok and m.controller_ok for m in seen),
+                    timeout)
+    node.destroy_subscription(sub)
+    assert ok, "the supervisor never reported joint states and controller both ok"
 
 
 def send_goal(node, spin_until, action_type, name, goal, timeout=30.0):
@@ -58,6 +78,7 @@ def test_bad_goals_end_at_once_with_success_false_and_a_message_naming_the_field
     from uam_msgs.action import Regulate, TrackTrajectory
     node, spin_until = ros_node
     start_stack(processes)
+    wait_until_the_supervisor_sees_the_stack(node, spin_until)
     states = StateLog()
     node.create_subscription(JointState, "/joint_states", states, RELIABLE)
     assert spin_until(lambda: len(states.msgs) > 20, 20)
@@ -89,7 +110,8 @@ def test_cancel_brings_the_robot_to_a_hold_of_the_actuated_joint(processes, ros_
     from uam_msgs.action import Regulate
     from uam_msgs.msg import ControllerStatus, SupervisorState
     node, spin_until = ros_node
-    start_stack(processes)
+    start_stack(processes, fault_detection=False)
+    wait_until_the_supervisor_sees_the_stack(node, spin_until)
     status, supervisor = [], []
     node.create_subscription(ControllerStatus, "/controller/status", status.append, RELIABLE)
     node.create_subscription(SupervisorState, "/supervisor/state", supervisor.append, RELIABLE)
@@ -112,7 +134,8 @@ def test_a_killed_controller_engages_the_sim_watchdog_and_the_supervisor_reports
     from uam_msgs.action import Regulate
     from uam_msgs.msg import SupervisorState
     node, spin_until = ros_node
-    procs = start_stack(processes, command_timeout="0.05")
+    procs = start_stack(processes, command_timeout="0.05", fault_detection=False)
+    wait_until_the_supervisor_sees_the_stack(node, spin_until)
     states, commands, diagnostics, supervisor = StateLog(), StateLog(), [], []
     node.create_subscription(JointState, "/joint_states", states, RELIABLE)
     node.create_subscription(JointState, "/effort_command", commands, RELIABLE)
@@ -122,7 +145,10 @@ def test_a_killed_controller_engages_the_sim_watchdog_and_the_supervisor_reports
                           Regulate.Goal(positions=[0.0, math.pi / 4]))
     # Kill during the alignment (q1 moving fast for ~2 s after the goal starts).
     assert spin_until(lambda: len(commands.msgs) > 300 and
-                      any(abs(m.velocity[0]) > 0.05 for m in states.msgs[-100:]), 30)
+                      any(abs(m.velocity[0]) > 0.05 for m in states.msgs[-100:]), 30), (
+        f"{len(commands.msgs)} commands, last states {states.msgs[-1:]}, supervisor "
+        f"{supervisor[-1:]}\n" + "\n".join(processes.output(p) for p, _ in processes.procs))
+    killed_at = time.monotonic()
     procs["controller_node"].send_signal(signal.SIGKILL)
 
     def sim_braking():
@@ -140,7 +166,15 @@ def test_a_killed_controller_engages_the_sim_watchdog_and_the_supervisor_reports
     assert braked, "no braking effort after the controller died"
     assert braked[0] - last_command <= 2 * 0.05 + 0.002
     result = result_of(spin_until, handle, timeout=20)
-    assert not result.success and "lost controller" in result.message
+    assert not result.success
+    # Fast DDS sometimes stalls the surviving processes for a second or more while it
+    # handles a participant that died (seen here: the simulator published nothing for
+    # 0.5-3 s after the kill). When the supervisor saw no state for its state_timeout, it
+    # says so, rightly; this node must then have seen that silence too.
+    silence = states.longest_silence(killed_at)
+    assert "lost controller" in result.message or (
+        "lost joint states" in result.message and silence > 0.4), (
+        result.message, silence, "\n".join(processes.output(p) for p, _ in processes.procs))
     assert spin_until(lambda: supervisor and not supervisor[-1].controller_ok and
                       supervisor[-1].phase == "fault", 10)
 

@@ -7,7 +7,7 @@ the same executables the experiment runner starts (which does not use launch).
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
-from launch.substitutions import LaunchConfiguration
+from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
 
@@ -27,7 +27,11 @@ def generate_launch_description():
         Node(package="uam_sim", executable="sim_node", name="sim_node", output="screen",
              parameters=[{"robot": robot, "mode": mode}]),
         Node(package="uam_control", executable="controller_node", name="controller_node",
-             output="screen", parameters=[{"robot": robot}, use_sim_time]),
+             output="screen", parameters=[
+                 {"robot": robot,
+                  # realtime: a new law is built while the old one keeps answering
+                  "build_laws_in_background": PythonExpression(
+                      ["'", mode, "' == 'realtime'"])}, use_sim_time]),
         Node(package="uam_control", executable="supervisor_node", name="supervisor_node",
              output="screen", parameters=[{"robot": robot}, use_sim_time]),
         Node(package="uam_control", executable="recorder_node", name="recorder_node",

@@ -12,10 +12,19 @@ Every effort that leaves the core is finite and within the limits of the
 robot as the active law treats it (zero on passive and failed joints); a law
 that returns something else is replaced by the brake for that tick, with a
 note saying why.
+
+A new law is built when the first state after its request arrives. Building
+takes from microseconds (hold) to ~0.1 s (a DFL plan searched from a moving
+state). With ``build_in_background`` (realtime) it is built on a worker
+thread while the running law keeps answering every state, already within the
+limits of the robot the new law is for (zero on newly failed joints), so that a
+realtime simulator does not brake for want of commands; without it (lockstep,
+offline) the switch happens at a state that does not depend on machine speed.
 """
 
 from __future__ import annotations
 
+import threading
 import time as _time
 from dataclasses import dataclass
 from typing import Callable
@@ -80,11 +89,13 @@ class ControllerCore:
     position_filter_bandwidth : float
         rad/s of the complementary filter the laws see positions through
         (:mod:`uam_control.position_filter`); 0: raw measurements.
+    build_in_background : bool
+        Build requested laws on a worker thread (see the module docstring).
     """
 
     def __init__(self, robot: RobotSpec, control_rate: float, factory: LawFactory,
                  brake_damping: float = 20.0, clock: Callable[[], float] = _time.perf_counter,
-                 position_filter_bandwidth: float = 0.0):
+                 position_filter_bandwidth: float = 0.0, build_in_background: bool = False):
         self.robot = robot
         self.period = 1.0 / float(control_rate)
         self.factory = factory
@@ -95,6 +106,8 @@ class ControllerCore:
         self.request = LawRequest("idle")
         self.law: ControlLaw | None = None
         self._pending: LawRequest | None = None
+        self.build_in_background = bool(build_in_background)
+        self._build = None  # (request, effective, thread, result box, start stamp)
         self._next_tick = -np.inf
         self._anchor = 0.0
         self._last: Tick | None = None
@@ -128,6 +141,46 @@ class ControllerCore:
         self._next_tick = -np.inf  # evaluate the new law at once
         self.switch_log.append((t, request.law, ""))
 
+    def _start_build(self, request: LawRequest, t: float, q, qdot) -> None:
+        effective = validate_request(self.robot, request)
+        box: dict = {}
+        q, qdot = np.array(q, dtype=float), np.array(qdot, dtype=float)
+
+        def work():
+            try:
+                box["law"] = self.factory(self.robot, effective, request, t, q, qdot)
+            except Exception as error:  # noqa: BLE001 - reported by the loop
+                box["error"] = error
+
+        thread = threading.Thread(target=work, name=f"build {request.law}", daemon=True)
+        self._build = (request, effective, thread, box, t)
+        thread.start()
+
+    def _finish_build(self, stamp: float) -> None:
+        request, effective, thread, box, started = self._build
+        if thread.is_alive():
+            return
+        self._build = None
+        if "law" in box:
+            self.request, self.effective, self.law = request, effective, box["law"]
+            self._next_tick = -np.inf
+            self.switch_log.append((stamp, request.law, ""))
+            self.last_note = (f"switched to {request.law} (built in the background over "
+                              f"{stamp - started:.3f} s of sim time)")
+        else:
+            error = box.get("error")
+            self.last_note = (f"request {request.law} (#{request.sequence}) refused: "
+                              f"{type(error).__name__}: {error}")
+            self.switch_log.append((stamp, request.law, self.last_note))
+
+    @property
+    def building(self) -> str:
+        """Name of the law being built in the background ("" when none; a finished
+        build is taken over at the next state)."""
+        if self._build is None or not self._build[2].is_alive():
+            return ""
+        return self._build[0].law
+
     # ------------------------------------------------------------ ticks
     def on_state(self, stamp: float, q: np.ndarray, qdot: np.ndarray) -> Tick:
         """Answer the state measured at ``stamp`` (s).
@@ -138,7 +191,20 @@ class ControllerCore:
         if self._last is not None and stamp == self._last.stamp:
             return self._last
         q = self.position_filter(stamp, q, qdot)
-        if self._pending is not None:
+        if self._build is not None:
+            self._finish_build(stamp)
+        if self._pending is not None and self.build_in_background:
+            if self.law is None:
+                self._switch(LawRequest("idle"), stamp, q, qdot)
+            if self._build is None:  # (else the newest request waits for the running build)
+                request, self._pending = self._pending, None
+                try:
+                    self._start_build(request, stamp, q, qdot)
+                except Exception as error:  # noqa: BLE001 - a bad request must not stop the loop
+                    self.last_note = (f"request {request.law} (#{request.sequence}) refused: "
+                                      f"{type(error).__name__}: {error}")
+                    self.switch_log.append((stamp, request.law, self.last_note))
+        if self._pending is not None and not self.build_in_background:
             request, self._pending = self._pending, None
             try:
                 self._switch(request, stamp, q, qdot)
@@ -175,6 +241,9 @@ class ControllerCore:
             effort = output.effort
         compute = self.clock() - started
         limit = self.effective.effort_limit
+        if self._build is not None:
+            # The law being built is for this robot: no effort on joints it has lost.
+            limit = np.minimum(limit, self._build[1].effort_limit)
         clipped = np.minimum(np.maximum(effort, -limit), limit)
         saturated = bool((clipped != effort).any())
         self.ticks += 1

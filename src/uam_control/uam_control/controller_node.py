@@ -65,7 +65,12 @@ class ControllerNode(Node):
         factory = functools.partial(self._build_law, settings=p, control_period=period)
         self.core = ControllerCore(robot, p["control_rate"], factory,
                                    brake_damping=p["brake.damping"],
-                                   position_filter_bandwidth=p["position_filter_bandwidth"])
+                                   position_filter_bandwidth=p["position_filter_bandwidth"],
+                                   build_in_background=p["build_laws_in_background"])
+        if p["build_laws_in_background"]:
+            # The builder thread and the executor share the GIL: switch often so that a
+            # state is answered within a fraction of a period while a plan is searched.
+            sys.setswitchinterval(2e-4)
         try:
             goal = tuple(p["goal_position"])
             if goal:

@@ -26,6 +26,11 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("position_filter_bandwidth", "float", 50.0, "rad/s",
                   "the laws see positions through a complementary filter with the measured "
                   "velocities of this bandwidth (encoder noise); 0: raw positions", min=0.0),
+    ParameterSpec("build_laws_in_background", "bool", False, "",
+                  "realtime: build a requested law (a DFL plan from a moving state takes "
+                  "~0.1 s) on a worker thread while the running law keeps answering, so the "
+                  "simulator's watchdog does not brake; false (lockstep): switch at a state "
+                  "that does not depend on machine speed"),
     ParameterSpec("wait_for_command", "bool", False, "",
                   "answer no state before the first /controller/command (an experiment's "
                   "lockstep simulator then waits at t = 0 until the goal starts)"),

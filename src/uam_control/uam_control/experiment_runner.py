@@ -98,6 +98,7 @@ def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
     controller = dict(experiment.nodes["controller_node"], robot=robot,
                       use_sim_time=True)
     controller.setdefault("wait_for_command", lockstep)
+    controller.setdefault("build_laws_in_background", not lockstep)
     controller.setdefault("status_decimation", 10)
     supervisor = dict(experiment.nodes["supervisor_node"], robot=robot, use_sim_time=True)
     # In lockstep the command held over each step is known exactly.
@@ -223,6 +224,7 @@ def run(experiment: Experiment, out: Path, progress=print) -> RunOutcome:
 def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float) -> None:
     import rclpy
     from rclpy.action import ActionClient
+    from diagnostic_msgs.msg import DiagnosticArray
     from rosgraph_msgs.msg import Clock
 
     from uam_msgs.action import Regulate, TrackTrajectory
@@ -247,6 +249,20 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
         supervisor_sees_states[0] = supervisor_sees_states[0] or bool(msg.joint_states_ok)
 
     node.create_subscription(SupervisorState, "/supervisor/state", on_supervisor_state, 10)
+    recorder_matched: dict = {}
+
+    def on_diagnostics(msg):
+        for status in msg.status:
+            if status.name == "uam_control: recorder_node":
+                recorder_matched.update({kv.key[len("publishers "):]: kv.value
+                                         for kv in status.values
+                                         if kv.key.startswith("publishers ")})
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 50)
+
+    def recorder_ready():
+        return bool(recorder_matched) and all(v not in ("", "0")
+                                              for v in recorder_matched.values())
 
     def spin_until(predicate, timeout):
         deadline = time.monotonic() + timeout
@@ -280,6 +296,12 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
         # state is unknown"): the action server can be up before the first state lands.
         if not spin_until(lambda: supervisor_sees_states[0], 30):
             raise RuntimeError("the supervisor reports no /joint_states")
+        # Discovery can take seconds under load: a topic the recorder has not matched yet
+        # loses what is published on it meanwhile (the first command, a fault report).
+        if not spin_until(recorder_ready, 30):
+            missing = sorted(t for t, v in recorder_matched.items() if v in ("", "0"))
+            raise RuntimeError(f"the recorder has no publisher matched on {missing or 'any topic'}"
+                               f" after 30 s")
         if kind == "regulate":
             goal = Regulate.Goal(positions=list(experiment["goal.positions"]),
                                  position_tolerance=experiment["goal.position_tolerance"],

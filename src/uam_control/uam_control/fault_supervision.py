@@ -60,16 +60,22 @@ class FaultSupervision:
         States kept waiting for their command before the interval is skipped.
     command_lag : int
         Intervals between a command's stamp and the interval it is held over.
+    pairing_window : int
+        How many of the last commands may be the one the simulator held (realtime): a
+        command lands 1-2 periods after its state at the median, 10-20 at the p99 of a
+        loaded 2-core machine.
     pairing_margin : float
         When the timing of commands is known only to a few steps (realtime), the
         command taken may not be the one held: the fault torque it fakes is at most
-        the spread of the last five commands; this many times that spread (filtered
-        like the residual) is added to the thresholds. 0 in lockstep (exact pairing).
+        the spread of the last ``pairing_window`` commands; this many times that
+        spread (filtered like the residual) is added to the thresholds. 0 in lockstep
+        (exact pairing).
     """
 
     def __init__(self, monitor: FaultMonitor, grouping_window: float = 0.02,
                  max_command_gap: float = 0.01, max_wait: int = 50, command_lag: int = 0,
-                 pairing_margin: float = 0.0, stall_guard: float = math.inf,
+                 pairing_margin: float = 0.0, pairing_window: int = 5,
+                 stall_guard: float = math.inf,
                  stall_resume: float = 0.1):
         self.monitor = monitor
         self.grouping_window = float(grouping_window)
@@ -86,7 +92,8 @@ class FaultSupervision:
         self._last_receive: float | None = None
         self._last_stamp: float | None = None
         self.stalls: list[tuple[float, float]] = []  # sim-time windows not monitored
-        self._recent: deque = deque(maxlen=5)  # realtime: the commands that may be in force
+        # realtime: the commands that may be in force (the last pairing_window of them)
+        self._recent: deque = deque(maxlen=max(2, int(pairing_window)))
         self._times: deque = deque(maxlen=self.command_lag + 1)  # last processed stamps
         self._running = False
         self.paused_samples = 0

@@ -161,6 +161,7 @@ class RecorderNode(Node):
         if self._sim_time and p["intake"] == "poll" and "/clock" not in [t.name for t in topics]:
             clock = TOPICS_BY_NAME["/clock"]  # for the stamps only, not recorded
             subscribe.append((None, clock, message_class(clock.type)))
+        self._executor_subscriptions: list = []
         for index, topic, cls in subscribe:
             qos = subscription_qos(topic, p["subscription_depth"])
             if p["intake"] == "poll":
@@ -171,8 +172,9 @@ class RecorderNode(Node):
                 events = SubscriptionEventCallbacks(
                     incompatible_qos=self._on_incompatible(topic),
                     message_lost=self._on_lost(index))
-                self.create_subscription(cls, topic.name, self._on_message(index), qos,
-                                         event_callbacks=events, raw=True)
+                self._executor_subscriptions.append((index, self.create_subscription(
+                    cls, topic.name, self._on_message(index), qos, event_callbacks=events,
+                    raw=True)))
         self._reported_incompatible: set = set()
         self._intake = None
         if self._polled:
@@ -281,6 +283,12 @@ class RecorderNode(Node):
                 f"messages are not recorded (last policy kind {status.last_policy_kind})")
         return on_incompatible
 
+    def _matched_subscriptions(self):
+        """``(topic index, subscription)`` of every recorded topic."""
+        if self._polled:
+            return [(index, sub) for index, sub in self._polled if index is not None]
+        return list(self._executor_subscriptions)
+
     def _check_publishers(self) -> None:
         """intake=poll, at each diagnostics tick: QoS compatibility and publisher counts."""
         for _, sub in self._polled:
@@ -321,6 +329,13 @@ class RecorderNode(Node):
                   "incompatible_publishers": len(self._reported_incompatible)}
         for i, topic in enumerate(self.topics):
             values[f"written {topic.name}"] = bag.counts[i]
+        # Matched publishers per topic (what this node's DDS reader sees, not the graph):
+        # an experiment starts its goal only once every topic has one, so that nothing
+        # published at the start is lost to a late discovery.
+        for index, sub in self._matched_subscriptions():
+            with sub.handle:
+                values[f"publishers {self.topics[index].name}"] = \
+                    sub.handle.get_publisher_count()
         for i, topic in enumerate(self.topics):
             if self.dropped[i] or self.lost[i]:
                 values[f"dropped {topic.name}"] = self.dropped[i]

@@ -83,6 +83,7 @@ class SupervisorNode(Node):
                                            max_command_gap=p["fault_detection.max_command_gap"],
                                            command_lag=p["fault_detection.command_lag"],
                                            pairing_margin=p["fault_detection.pairing_margin"],
+                                           pairing_window=p["fault_detection.pairing_window"],
                                            stall_guard=p["fault_detection.stall_guard"])
         self.command_pub = self.create_publisher(ControllerCommand, "/controller/command",
                                                  LATCHED_QOS)

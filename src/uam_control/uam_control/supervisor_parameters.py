@@ -93,6 +93,10 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "the command held over [t_k-1, t_k] answers state k-1-lag: 1 in realtime "
                   "(a command lands during the period after its state), 0 in lockstep",
                   min=0, max=10),
+    ParameterSpec("fault_detection.pairing_window", "int", 20, "commands",
+                  "realtime: any of the last N commands may be the one the simulator held "
+                  "(a command lands 1-2 periods late at the median, 10-20 at the p99 of a "
+                  "loaded 2-core machine)", min=2, max=1000),
     ParameterSpec("fault_detection.pairing_margin", "float", 1.5, "",
                   "thresholds grow by this times the (filtered) step change of the command, "
                   "for commands whose timing is known to a step (realtime); 0 in lockstep",

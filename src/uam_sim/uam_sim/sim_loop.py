@@ -117,6 +117,9 @@ class SimLoop:
         self.braking = False
         self._last_publish_steady = -float("inf")
         self._published_at: deque = deque(maxlen=64)   # (stamp, steady) of recent states
+        # The loop thread appends while the command callback reads: a deque iterated while
+        # it is mutated raises (it once killed the realtime simulator).
+        self._published_lock = threading.Lock()
         self.latencies: deque = deque(maxlen=1_000_000)  # s, state published -> command in
         self.supervisor_lag = supervisor_lag
         self.supervisor_timeout = supervisor_timeout
@@ -219,12 +222,13 @@ class SimLoop:
     def _record_latency(self, stamp: float, now: float) -> None:
         """State-to-command latency: publication of the state stamped ``stamp`` to the
         arrival of its command, both on this process's steady clock (s)."""
-        for t, published in reversed(self._published_at):
-            if abs(t - stamp) <= 0.25 * self.engine.physics_dt:
-                self.latencies.append(now - published)
-                return
-            if t < stamp:
-                return
+        with self._published_lock:
+            for t, published in reversed(self._published_at):
+                if abs(t - stamp) <= 0.25 * self.engine.physics_dt:
+                    self.latencies.append(now - published)
+                    return
+                if t < stamp:
+                    return
 
     def rejection_counts(self) -> dict[str, int]:
         return {reason: self.stats.rejected.get(reason, 0) for reason in REASONS}
@@ -341,7 +345,8 @@ class SimLoop:
         publish(state)
         self.stats.published += 1
         self._last_publish_steady = self.steady()
-        self._published_at.append((state.time, self._last_publish_steady))
+        with self._published_lock:
+            self._published_at.append((state.time, self._last_publish_steady))
 
     # ------------------------------------------------------------ services
     def reset(self, q, qdot, reset_time: bool, clear_faults: bool) -> None:
