@@ -117,3 +117,85 @@ def test_a_repeated_state_is_ignored():
         sup.on_command(*command)
     assert sup.samples == len(states) - 1  # the first state only starts the observer
     assert sup.paused_samples == 0
+
+
+def run_realtime_like(fault_time=None, seconds=2.0, seed=3, robot_name="pr_full",
+                      request=LawRequest("computed_torque", (0.0, math.pi / 4), duration=4.0)):
+    """pr_full under computed torque in a realtime-like loop with the latencies measured
+    on this machine (realtime benchmark bag: a command lands 1-5 periods after its state,
+    sometimes 20): the simulator holds at each step the latest command that reached it,
+    rejects those more than 20 ms old and brakes after 50 ms without one, as sim_loop does.
+
+    Returns the supervisor's view: events ``(arrival, kind, item)`` in arrival order, where
+    a command reaches the supervisor within +-0.2 ms of when it reached the simulator and a
+    state 0.1-0.3 ms after it was published.
+    """
+    rng = random.Random(seed)
+    robot = load_robot(robot_name)
+    core = ControllerCore(robot, 1000.0, lambda r, e, req, t, q, v: make_law(
+        r, e, req, t, q, v, SETTINGS, 1e-3))
+    core.request_law(request)
+    sim = SimEngine(robot)
+    sim.reset([1.0, -math.pi / 4])
+    if fault_time is not None:
+        sim.inject_fault("q2", "torque_loss", at_time=fault_time)
+    events, inflight, last_good = [], [], 0.0
+    lags = [1] * 10 + [2] * 30 + [3] * 27 + [4] * 15 + [5] * 8 + [6] * 4 + [8] * 3 + [12, 20, 25]
+    for _ in range(int(seconds * 1000)):
+        t, q, v = sim.time, sim.q, sim.qdot
+        events.append((t + rng.uniform(1e-4, 3e-4), "state", (t, q, v)))
+        if rng.random() < 0.6:   # the controller answers the newest state only
+            effort = core.on_state(t, q, v).effort
+            at_sim = t + rng.choice(lags) * 1e-3 - rng.uniform(0.0, 5e-4)
+            inflight.append((at_sim, t, effort))
+            events.append((at_sim + rng.uniform(-2e-4, 2e-4), "command", (t, effort)))
+        for item in sorted([c for c in inflight if c[0] <= t]):
+            inflight.remove(item)
+            if t - item[1] <= 0.02:
+                sim.set_command(item[2])
+                sim.brake(None)
+                last_good = t
+        if t - last_good > 0.05:
+            sim.brake(20.0)
+        sim.step()
+    return robot, sorted(events, key=lambda e: e[0])
+
+
+def replay_realtime(robot, events, by_arrival):
+    monitor = FaultMonitor(MuJoCoModel(robot), robot.joint_names, robot.actuated,
+                           robot.effort_limit, FaultDetectionConfig())
+    sup = FaultSupervision(monitor, grouping_window=0.02, command_lag=1, pairing_margin=1.5,
+                           pairing_window=5, pair_by_arrival=by_arrival, stall_guard=0.04)
+    reports = []
+    for arrival, kind, item in events:
+        if kind == "state":
+            reports += sup.on_state(*item, arrival=arrival)
+        else:
+            sup.on_command(*item, received=arrival, arrival=arrival)
+    return sup, reports
+
+
+@pytest.mark.timeout(120)
+def test_realtime_pairing_by_arrival_raises_no_false_alarm_where_pairing_by_stamp_does():
+    # Iterative steering from the paper's start: the alignment's 57 N step and fast
+    # force changes are what fooled the realtime supervisor in the node tests.
+    steering = LawRequest("iterative_steering", (0.0, math.pi / 4))
+    for seed in (1, 2, 3, 4):
+        robot, events = run_realtime_like(seconds=3.0, seed=seed, robot_name="pr",
+                                          request=steering)
+        sup, by_arrival = replay_realtime(robot, events, by_arrival=True)
+        assert by_arrival == [], seed
+        assert sup.samples > 2900, seed      # and the whole run is judged
+        if seed == 1:
+            # the same streams paired by stamp: a false alarm on the prism
+            by_stamp = replay_realtime(robot, events, by_arrival=False)[1]
+            assert [r.joint_name for r in by_stamp] == ["q1"]
+
+
+@pytest.mark.timeout(120)
+def test_realtime_pairing_by_arrival_still_isolates_a_torque_loss_within_60_ms():
+    robot, events = run_realtime_like(fault_time=1.0)
+    _, reports = replay_realtime(robot, events, by_arrival=True)
+    assert [r.joint_name for r in reports] == ["q2"]
+    assert reports[0].kind == "torque_loss"
+    assert 1.0 <= reports[0].detection_time <= 1.06

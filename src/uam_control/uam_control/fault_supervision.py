@@ -22,6 +22,18 @@ expected one is taken (within ``max_command_gap``), after a short wait, and
 the thresholds grow by ``pairing_margin`` times the command's step change, the
 size of the residual a misplaced command makes.
 
+Realtime by arrival (``pair_by_arrival``): when both streams carry their DDS
+receive times, the supervisor replays what the simulator did. The simulator
+steps the interval ending at state k with the latest command that had reached
+it before it stepped, and it received commands about when the supervisor did;
+so the command held is the latest one that reached the supervisor before state
+k did, skipping those the simulator rejected as stale (stamped more than
+``stale_age`` before the newest state that had arrived), and none (the
+watchdog braked) when no accepted command came for ``command_timeout``.
+Measured here: commands land 1-5 periods late (up to 20+ under load), so the
+stamp rule above misplaces them by that much; by arrival the error is at most
+about a period.
+
 A controller stall (no command for longer than the simulator's watchdog
 timeout, judged by the supervisor's own receive times) means the simulator
 braked meanwhile: the states from the last command before the stall to
@@ -60,6 +72,12 @@ class FaultSupervision:
         States kept waiting for their command before the interval is skipped.
     command_lag : int
         Intervals between a command's stamp and the interval it is held over.
+    pair_by_arrival : bool
+        Realtime: pair by the DDS receive times given to :meth:`on_command` and
+        :meth:`on_state` (``arrival``), see the module docstring.
+    stale_age, command_timeout : float
+        The simulator's ``max_command_age`` and watchdog ``command_timeout`` (s), replayed
+        by ``pair_by_arrival``.
     pairing_window : int
         How many of the last commands may be the one the simulator held (realtime): a
         command lands 1-2 periods after its state at the median, 10-20 at the p99 of a
@@ -76,7 +94,8 @@ class FaultSupervision:
                  max_command_gap: float = 0.01, max_wait: int = 50, command_lag: int = 0,
                  pairing_margin: float = 0.0, pairing_window: int = 5,
                  stall_guard: float = math.inf,
-                 stall_resume: float = 0.1):
+                 stall_resume: float = 0.1, pair_by_arrival: bool = False,
+                 stale_age: float = 0.02, command_timeout: float = 0.05):
         self.monitor = monitor
         self.grouping_window = float(grouping_window)
         self.max_command_gap = float(max_command_gap)
@@ -89,6 +108,13 @@ class FaultSupervision:
         self.pairing_margin = float(pairing_margin)
         self.stall_guard = float(stall_guard)
         self.stall_resume = float(stall_resume)
+        self.pair_by_arrival = bool(pair_by_arrival)
+        self.stale_age = float(stale_age)
+        self.command_timeout = float(command_timeout)
+        self._arrived: deque = deque(maxlen=4000)   # (arrival, effort) of accepted commands
+        self._state_arrivals: deque = deque(maxlen=200)  # (arrival, stamp) of states
+        self._newest_command_arrival = -math.inf
+        self.stale_commands = 0
         self._last_receive: float | None = None
         self._last_stamp: float | None = None
         self.stalls: list[tuple[float, float]] = []  # sim-time windows not monitored
@@ -104,11 +130,26 @@ class FaultSupervision:
         self._group: list[FaultReport] = []
         self._group_start: float | None = None
 
-    def on_command(self, stamp: float, effort: np.ndarray, received: float | None = None) -> None:
+    def on_command(self, stamp: float, effort: np.ndarray, received: float | None = None,
+                   arrival: float | None = None) -> None:
         """A commanded effort vector (robot order, 0 on unnamed joints) stamped ``stamp``.
 
-        ``received`` is the steady-clock receive time in s (for stall detection).
+        ``received`` is the steady-clock receive time in s (for stall detection);
+        ``arrival`` the DDS receive time in s (for ``pair_by_arrival``).
         """
+        if self.pair_by_arrival and arrival is not None:
+            # The simulator's "now" when this command reached it: the newest state that
+            # had reached us before it.
+            now = None
+            for a, t in reversed(self._state_arrivals):
+                if a < arrival:
+                    now = t
+                    break
+            if now is not None and now - stamp > self.stale_age:
+                self.stale_commands += 1   # the simulator rejected it: not held
+            else:
+                self._arrived.append((arrival, np.asarray(effort, dtype=float)))
+            self._newest_command_arrival = max(self._newest_command_arrival, arrival)
         if received is not None:
             if self._last_receive is not None and self._last_stamp is not None and \
                     received - self._last_receive > self.stall_guard:
@@ -146,15 +187,45 @@ class FaultSupervision:
             return None
         return self._commands[self._command_times[k]]
 
-    def on_state(self, t: float, q, qdot) -> list[FaultReport]:
-        """Queue a state; process what can be processed; returns new fault reports."""
+    def _held_by_arrival(self, arrival: float):
+        """The accepted command that had reached us last before ``arrival``, or None
+        (none yet, or none for ``command_timeout``: the simulator braked)."""
+        held = None
+        for a, effort in reversed(self._arrived):
+            if a < arrival:
+                held = (a, effort)
+                break
+        if held is None or arrival - held[0] > self.command_timeout:
+            return None
+        return held[1]
+
+    def on_state(self, t: float, q, qdot, arrival: float | None = None) -> list[FaultReport]:
+        """Queue a state; process what can be processed; returns new fault reports.
+
+        ``arrival``: the DDS receive time in s (for ``pair_by_arrival``).
+        """
         last = self._states[-1][0] if self._states else self._prev_time
         if last is not None and t <= last:
             return []  # a repeated (lockstep re-publication) or older state
-        self._states.append((t, np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)))
+        by_arrival = self.pair_by_arrival and arrival is not None
+        if by_arrival:
+            self._state_arrivals.append((arrival, t))
+        self._states.append((t, np.asarray(q, dtype=float), np.asarray(qdot, dtype=float),
+                             arrival))
         new: list[FaultReport] = []
         while self._states:
-            t_k, q_k, v_k = self._states[0]
+            t_k, q_k, v_k, a_k = self._states[0]
+            if by_arrival and self._prev_time is not None:
+                # Wait until the command stream has gone past this state (a command that
+                # arrived just before it may still be queued), or for 3 states at most.
+                if self._newest_command_arrival < a_k and len(self._states) <= 3:
+                    break
+                command = self._held_by_arrival(a_k)
+                if command is not None and self._in_stall(t_k):
+                    command = None
+                self._states.popleft()
+                new.extend(self._judge(t_k, q_k, v_k, command))
+                continue
             if self._prev_time is None:
                 self._start(t_k, q_k, v_k)
                 self._states.popleft()
@@ -169,43 +240,47 @@ class FaultSupervision:
             if command is not None and self._in_stall(t_k):
                 command = None  # the simulator may have braked: do not judge this interval
             self._states.popleft()
-            if command is None:
-                self.paused_samples += 1
-                self._running = False
-                self._prev_time = t_k
-                self._times.append(t_k)
-                self._pending_restart = (t_k, q_k, v_k)
-                continue
-            interval = t_k - self._prev_time
-            if self._running and self._period is not None and interval > 1.5 * self._period:
-                # States were lost in between: the commands held over the gap are unknown.
-                self.gaps += 1
-                self._start(t_k, q_k, v_k)
-                continue
-            if self._period is None or interval < self._period:
-                self._period = interval
-            if not self._running:
-                self._start(*self._pending_restart)
-            extra = None
-            self._recent.append(command)
-            if self.pairing_margin > 0.0 and len(self._recent) > 1:
-                # Any of the last few commands may be the one the simulator held: the
-                # residual a misplaced one makes is at most their spread.
-                recent = np.array(self._recent)
-                spread = recent.max(axis=0) - recent.min(axis=0)
-                relative = np.maximum(self.monitor.detector.relative, 1e-6)
-                extra = self.pairing_margin * spread / relative
-            reports = self.monitor.update(t_k, q_k, v_k, command, extra)
-            self.samples += 1
-            self._prev_time = t_k
-            self._times.append(t_k)
-            new.extend(reports)
+            new.extend(self._judge(t_k, q_k, v_k, command))
         for report in new:
             self.reports.append(report)
             if self._group_start is None:
                 self._group_start = report.isolation_time
             self._group.append(report)
         return new
+
+    def _judge(self, t_k, q_k, v_k, command) -> list[FaultReport]:
+        """One interval ending at state k, held ``command`` (None: not judged)."""
+        if command is None:
+            self.paused_samples += 1
+            self._running = False
+            self._prev_time = t_k
+            self._times.append(t_k)
+            self._pending_restart = (t_k, q_k, v_k)
+            return []
+        interval = t_k - self._prev_time
+        if self._running and self._period is not None and interval > 1.5 * self._period:
+            # States were lost in between: the commands held over the gap are unknown.
+            self.gaps += 1
+            self._start(t_k, q_k, v_k)
+            return []
+        if self._period is None or interval < self._period:
+            self._period = interval
+        if not self._running:
+            self._start(*self._pending_restart)
+        extra = None
+        self._recent.append(command)
+        if self.pairing_margin > 0.0 and len(self._recent) > 1:
+            # Any of the last few commands may be the one the simulator held: the
+            # residual a misplaced one makes is at most their spread.
+            recent = np.array(self._recent)
+            spread = recent.max(axis=0) - recent.min(axis=0)
+            relative = np.maximum(self.monitor.detector.relative, 1e-6)
+            extra = self.pairing_margin * spread / relative
+        reports = self.monitor.update(t_k, q_k, v_k, command, extra)
+        self.samples += 1
+        self._prev_time = t_k
+        self._times.append(t_k)
+        return reports
 
     def _start(self, t, q, qdot) -> None:
         self.monitor.observer.reset(t, q, qdot)

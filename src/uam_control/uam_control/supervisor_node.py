@@ -55,6 +55,15 @@ KIND_CODES = {"unknown": ActuatorFault.KIND_UNKNOWN, "torque_loss": ActuatorFaul
               "partial": ActuatorFault.KIND_PARTIAL, "stuck": ActuatorFault.KIND_STUCK}
 
 
+def _arrival(info) -> float | None:
+    """DDS receive time of a message (s), from rclpy's MessageInfo, or None."""
+    try:
+        stamp = info["received_timestamp"]
+    except (TypeError, KeyError):
+        return None
+    return stamp * 1e-9 if stamp else None
+
+
 class SupervisorNode(Node):
     def __init__(self):
         super().__init__("supervisor_node")
@@ -79,11 +88,17 @@ class SupervisorNode(Node):
             # ~4 us per sample instead of ~40 us for the generic model.
             monitor = FaultMonitor(controller_model(robot, p), robot.joint_names,
                                    robot.actuated, robot.effort_limit, config)
+            by_arrival = (p["fault_detection.pair_by_arrival"]
+                          and p["fault_detection.command_lag"] > 0)
             self.faults = FaultSupervision(monitor, p["fault_detection.grouping_window"],
                                            max_command_gap=p["fault_detection.max_command_gap"],
                                            command_lag=p["fault_detection.command_lag"],
                                            pairing_margin=p["fault_detection.pairing_margin"],
-                                           pairing_window=p["fault_detection.pairing_window"],
+                                           pairing_window=(5 if by_arrival else
+                                                           p["fault_detection.pairing_window"]),
+                                           pair_by_arrival=by_arrival,
+                                           stale_age=p["fault_detection.sim_max_command_age"],
+                                           command_timeout=p["fault_detection.sim_command_timeout"],
                                            stall_guard=p["fault_detection.stall_guard"])
         self.command_pub = self.create_publisher(ControllerCommand, "/controller/command",
                                                  LATCHED_QOS)
@@ -188,7 +203,9 @@ class SupervisorNode(Node):
             future.set_result((success, result))
 
     # ------------------------------------------------------------ streams
-    def on_state(self, msg: JointState) -> None:
+    def on_state(self, msg: JointState, info) -> None:
+        # (two parameters: rclpy then passes the MessageInfo, whose DDS receive time pairs
+        # states with commands in realtime)
         self._last_state_steady = self._steady_now()
         try:
             q = self._robot_order(msg.name, msg.position)
@@ -200,7 +217,7 @@ class SupervisorNode(Node):
         t = to_seconds(msg.header.stamp)
         self._time, self._q, self._qdot = t, q, qdot
         if self.faults is not None:
-            for report in self.faults.on_state(t, q, qdot):
+            for report in self.faults.on_state(t, q, qdot, _arrival(info)):
                 self.get_logger().error(f"FAULT: {report.message()}")
             group = self.faults.ready_group(t)
             if group:
@@ -216,7 +233,7 @@ class SupervisorNode(Node):
             progress.stamp = msg.header.stamp
             self.progress_pub.publish(progress)
 
-    def on_effort_command(self, msg: JointState) -> None:
+    def on_effort_command(self, msg: JointState, info) -> None:
         self._last_command_time = max(self._last_command_time, to_seconds(msg.header.stamp))
         self._last_command_steady = self._steady_now()
         if self.faults is None:
@@ -225,7 +242,8 @@ class SupervisorNode(Node):
         for name, value in zip(msg.name, msg.effort):
             if name in self.robot.joint_names:
                 effort[self.robot.joint_names.index(name)] = value
-        self.faults.on_command(to_seconds(msg.header.stamp), effort, time.monotonic())
+        self.faults.on_command(to_seconds(msg.header.stamp), effort, time.monotonic(),
+                               _arrival(info))
 
     def on_status(self, msg: ControllerStatus) -> None:
         self._last_status_steady = self._steady_now()

@@ -93,6 +93,16 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "the command held over [t_k-1, t_k] answers state k-1-lag: 1 in realtime "
                   "(a command lands during the period after its state), 0 in lockstep",
                   min=0, max=10),
+    ParameterSpec("fault_detection.pair_by_arrival", "bool", True, "",
+                  "realtime: take as held the command that reached the supervisor last before "
+                  "the state did (DDS receive times), replaying the simulator's staleness rule "
+                  "and watchdog; false: by stamp, any of the last pairing_window commands"),
+    ParameterSpec("fault_detection.sim_max_command_age", "float", 0.02, "s",
+                  "pair_by_arrival: the simulator's max_command_age (older commands are not held)",
+                  min=0.0, max=10.0),
+    ParameterSpec("fault_detection.sim_command_timeout", "float", 0.05, "s",
+                  "pair_by_arrival: the simulator's command_timeout (after it, it brakes)",
+                  min=0.001, max=10.0),
     ParameterSpec("fault_detection.pairing_window", "int", 20, "commands",
                   "realtime: any of the last N commands may be the one the simulator held "
                   "(a command lands 1-2 periods late at the median, 10-20 at the p99 of a "
