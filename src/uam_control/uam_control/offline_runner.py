@@ -35,7 +35,7 @@ from uam_control.goal_validation import validate_goal
 from uam_control.law_factory import controller_model, make_law
 from uam_control.law_request import LawError
 from uam_control.phase_machine import PhaseMachine
-from uam_control.supervisor_parameters import SUPERVISOR_PARAMETERS
+from uam_control.supervisor_parameters import SUPERVISOR_PARAMETERS, goal_defaults
 from uam_sim.engine import SimEngine
 from uam_sim.parameters import validate_parameters
 from uam_sim.sim_parameters import SIM_PARAMETERS, per_joint, steps_per_publish
@@ -132,12 +132,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
 
     result = OfflineResult(np.zeros(0), np.zeros((0, robot.n)), np.zeros((0, robot.n)),
                            np.zeros((0, robot.n)))
-    defaults = {"position_tolerance": sup_p["goal.position_tolerance"],
-                "velocity_tolerance": sup_p["goal.velocity_tolerance"],
-                "timeout": sup_p["goal.timeout"], "timeout_margin": sup_p["goal.timeout_margin"],
-                "regulate_duration": sup_p["regulate_dfl_duration"],
-                "compensator_start": sup_p["dfl.compensator_start"],
-                "compensator_end": sup_p["dfl.compensator_end"]}
+    defaults = goal_defaults(sup_p)
     kind = experiment["goal.action"]
     started = _time.perf_counter()
     try:

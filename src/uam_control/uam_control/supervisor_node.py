@@ -35,7 +35,7 @@ from uam_control.goal_validation import validate_goal
 from uam_control.law_factory import controller_model
 from uam_control.law_request import LawError
 from uam_control.phase_machine import FAULT, PhaseMachine
-from uam_control.supervisor_parameters import SUPERVISOR_PARAMETERS
+from uam_control.supervisor_parameters import SUPERVISOR_PARAMETERS, goal_defaults
 from uam_control.xyrr_kinematics import cp4
 from uam_msgs.action import Regulate, TrackTrajectory
 from uam_msgs.msg import ActuatorFault, ControllerCommand, ControllerStatus, SupervisorState
@@ -304,12 +304,7 @@ class SupervisorNode(Node):
 
     async def _execute(self, goal_handle, action_type, kind, fields):
         p = self.params
-        defaults = {"position_tolerance": p["goal.position_tolerance"],
-                    "velocity_tolerance": p["goal.velocity_tolerance"],
-                    "timeout": p["goal.timeout"], "timeout_margin": p["goal.timeout_margin"],
-                    "regulate_duration": p["regulate_dfl_duration"],
-                    "compensator_start": p["dfl.compensator_start"],
-                    "compensator_end": p["dfl.compensator_end"]}
+        defaults = goal_defaults(p)
         try:
             if self._q is None:
                 raise LawError("goal", "no /joint_states received yet: the robot's state is "

@@ -112,3 +112,14 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "for commands whose timing is known to a step (realtime); 0 in lockstep",
                   min=0.0, max=100.0),
 ) + _fault_detection_specs()
+
+
+def goal_defaults(p) -> dict:
+    """What :func:`uam_control.goal_validation.validate_goal` takes from the supervisor's
+    parameters ``p`` (validated values) for the fields a goal leaves at 0 or empty."""
+    return {"position_tolerance": p["goal.position_tolerance"],
+            "velocity_tolerance": p["goal.velocity_tolerance"],
+            "timeout": p["goal.timeout"], "timeout_margin": p["goal.timeout_margin"],
+            "regulate_duration": p["regulate_dfl_duration"],
+            "compensator_start": p["dfl.compensator_start"],
+            "compensator_end": p["dfl.compensator_end"]}
