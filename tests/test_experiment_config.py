@@ -65,3 +65,18 @@ def test_a_fault_on_a_passive_joint_is_refused():
     with pytest.raises(ParameterError) as error:
         experiment_from_document(doc)
     assert "no actuator" in str(error.value)
+
+
+@pytest.mark.parametrize("path", sorted(glob.glob(os.path.join(CONFIG, "experiments", "*.yaml"))))
+def test_the_supervisor_replays_the_watchdog_and_staleness_the_simulator_runs_with(path,
+                                                                                   tmp_path):
+    from uam_control.experiment_runner import node_parameters
+    from uam_control.supervisor_parameters import SUPERVISOR_PARAMETERS
+    from uam_sim.parameters import defaults
+    from uam_sim.sim_parameters import SIM_PARAMETERS
+
+    nodes = node_parameters(load_experiment(path), tmp_path / "bag")
+    sim = dict(defaults(SIM_PARAMETERS), **nodes["sim_node"])
+    supervisor = dict(defaults(SUPERVISOR_PARAMETERS), **nodes["supervisor_node"])
+    assert supervisor["fault_detection.sim_command_timeout"] == sim["command_timeout"]
+    assert supervisor["fault_detection.sim_max_command_age"] == sim["max_command_age"]

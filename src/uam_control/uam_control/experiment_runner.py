@@ -107,6 +107,11 @@ def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
     # Below the simulator's watchdog timeout, so that the stretches it braked are skipped.
     supervisor.setdefault("fault_detection.stall_guard",
                           0.8 * sim.get("command_timeout", 0.05))
+    # Pairing by arrival replays the simulator's staleness rule and watchdog: its values.
+    for mine, the_sims in (("fault_detection.sim_max_command_age", "max_command_age"),
+                           ("fault_detection.sim_command_timeout", "command_timeout")):
+        if the_sims in sim:
+            supervisor.setdefault(mine, sim[the_sims])
     recorder = dict(experiment.nodes.get("recorder_node", {}), output_dir=str(bag_dir),
                     use_sim_time=True)
     return {"recorder_node": recorder, "sim_node": sim, "controller_node": controller,

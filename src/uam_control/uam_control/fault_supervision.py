@@ -58,6 +58,10 @@ import numpy as np
 from uam_control.fault_detection import FaultMonitor, FaultReport
 
 
+#: Pairing by arrival: the held commands whose spread widens the thresholds.
+ARRIVAL_PAIRING_WINDOW = 5
+
+
 class FaultSupervision:
     """Pair states with commands, run the monitor, group the reports.
 
@@ -79,9 +83,10 @@ class FaultSupervision:
         The simulator's ``max_command_age`` and watchdog ``command_timeout`` (s), replayed
         by ``pair_by_arrival``.
     pairing_window : int
-        How many of the last commands may be the one the simulator held (realtime): a
-        command lands 1-2 periods after its state at the median, 10-20 at the p99 of a
-        loaded 2-core machine.
+        Pairing by stamp (realtime): how many of the last commands may be the one the
+        simulator held (a command lands 1-5 periods after its state, 10-20 at the p99
+        of a loaded 2-core machine). By arrival the error is about a period and the
+        spread of the last :data:`ARRIVAL_PAIRING_WINDOW` held commands is used.
     pairing_margin : float
         When the timing of commands is known only to a few steps (realtime), the
         command taken may not be the one held: the fault torque it fakes is at most
@@ -119,7 +124,8 @@ class FaultSupervision:
         self._last_stamp: float | None = None
         self.stalls: list[tuple[float, float]] = []  # sim-time windows not monitored
         # realtime: the commands that may be in force (the last pairing_window of them)
-        self._recent: deque = deque(maxlen=max(2, int(pairing_window)))
+        window = ARRIVAL_PAIRING_WINDOW if self.pair_by_arrival else int(pairing_window)
+        self._recent: deque = deque(maxlen=max(2, window))
         self._times: deque = deque(maxlen=self.command_lag + 1)  # last processed stamps
         self._running = False
         self.paused_samples = 0
@@ -137,6 +143,13 @@ class FaultSupervision:
         ``received`` is the steady-clock receive time in s (for stall detection);
         ``arrival`` the DDS receive time in s (for ``pair_by_arrival``).
         """
+        if received is not None:
+            if self._last_receive is not None and self._last_stamp is not None and \
+                    received - self._last_receive > self.stall_guard:
+                self.stalls.append((self._last_stamp, stamp + self.stall_resume))
+            self._last_receive = received
+            self._last_stamp = stamp if self._last_stamp is None else max(self._last_stamp,
+                                                                           stamp)
         if self.pair_by_arrival and arrival is not None:
             # The simulator's "now" when this command reached it: the newest state that
             # had reached us before it.
@@ -150,13 +163,7 @@ class FaultSupervision:
             else:
                 self._arrived.append((arrival, np.asarray(effort, dtype=float)))
             self._newest_command_arrival = max(self._newest_command_arrival, arrival)
-        if received is not None:
-            if self._last_receive is not None and self._last_stamp is not None and \
-                    received - self._last_receive > self.stall_guard:
-                self.stalls.append((self._last_stamp, stamp + self.stall_resume))
-            self._last_receive = received
-            self._last_stamp = stamp if self._last_stamp is None else max(self._last_stamp,
-                                                                           stamp)
+            return  # (pairing by arrival needs no store by stamp)
         if stamp not in self._commands:
             bisect.insort(self._command_times, stamp)
         self._commands[stamp] = np.asarray(effort, dtype=float)

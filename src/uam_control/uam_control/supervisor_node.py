@@ -94,8 +94,7 @@ class SupervisorNode(Node):
                                            max_command_gap=p["fault_detection.max_command_gap"],
                                            command_lag=p["fault_detection.command_lag"],
                                            pairing_margin=p["fault_detection.pairing_margin"],
-                                           pairing_window=(5 if by_arrival else
-                                                           p["fault_detection.pairing_window"]),
+                                           pairing_window=p["fault_detection.pairing_window"],
                                            pair_by_arrival=by_arrival,
                                            stale_age=p["fault_detection.sim_max_command_age"],
                                            command_timeout=p["fault_detection.sim_command_timeout"],

@@ -104,9 +104,9 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "pair_by_arrival: the simulator's command_timeout (after it, it brakes)",
                   min=0.001, max=10.0),
     ParameterSpec("fault_detection.pairing_window", "int", 20, "commands",
-                  "realtime: any of the last N commands may be the one the simulator held "
-                  "(a command lands 1-2 periods late at the median, 10-20 at the p99 of a "
-                  "loaded 2-core machine)", min=2, max=1000),
+                  "realtime, pair_by_arrival false: any of the last N commands may be the "
+                  "one the simulator held (a command lands 1-5 periods late, 10-20 at the "
+                  "p99 of a loaded 2-core machine)", min=2, max=1000),
     ParameterSpec("fault_detection.pairing_margin", "float", 1.5, "",
                   "thresholds grow by this times the (filtered) step change of the command, "
                   "for commands whose timing is known to a step (realtime); 0 in lockstep",
