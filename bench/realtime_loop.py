@@ -21,9 +21,15 @@ from common import Children, cpu_seconds, executable, percentiles  # noqa: E402
 
 
 def run(children: Children, seconds: float = 30.0, executor: str = "single",
-        bag_dir: Path | None = None, nice_background: int = 0) -> dict:
-    """``nice_background``: niceness of the supervisor and the recorder (off the control
-    path), so that the scheduler serves the simulator and the controller first."""
+        bag_dir: Path | None = None, nice_background: int = 0, realtime_priority: int = 0,
+        supervisor_intake: str = "executor") -> dict:
+    """One configuration of the stack.
+
+    ``nice_background``: niceness of the supervisor and the recorder (off the control
+    path), so that the scheduler serves the simulator and the controller first;
+    ``realtime_priority``: SCHED_FIFO priority of the simulator and the controller (0: the
+    normal scheduler); ``supervisor_intake``: the supervisor's ``stream_intake``.
+    """
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.action import ActionClient
@@ -32,25 +38,27 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
     from uam_msgs.action import Regulate
 
     env = {"UAM_EXECUTOR": executor}
-    bag_dir = Path(bag_dir or Path(children.log_dir) / f"bench_bag_{executor}")
+    label = f"{executor}_p{realtime_priority}_n{nice_background}_{supervisor_intake}"
+    bag_dir = Path(bag_dir or Path(children.log_dir) / f"bench_bag_{label}")
     if bag_dir.exists():
         import shutil
         shutil.rmtree(bag_dir)
-    latency_file = Path(children.log_dir) / f"latency_{executor}.npy"
+    latency_file = Path(children.log_dir) / f"latency_{label}.npy"
     latency_file.unlink(missing_ok=True)
     nodes = {
         "sim_node": [executable("uam_sim", "sim_node"), "--ros-args", "-p", "robot:=pr",
                      "-p", "initial_position:=[1.0, -0.7853981633974483]",
-                     "-p", f"latency_log:={latency_file}", "-p", "diagnostics_period:=0.5"],
+                     "-p", f"latency_log:={latency_file}", "-p", "diagnostics_period:=0.5",
+                     "-p", f"realtime_priority:={realtime_priority}"],
         "controller_node": [executable("uam_control", "controller_node"), "--ros-args",
-                            "-p", "robot:=pr"],
+                            "-p", "robot:=pr", "-p", f"realtime_priority:={realtime_priority}"],
         "supervisor_node": [executable("uam_control", "supervisor_node"), "--ros-args",
-                            "-p", "robot:=pr"],
+                            "-p", "robot:=pr", "-p", f"stream_intake:={supervisor_intake}"],
         "recorder_node": [executable("uam_control", "recorder_node"), "--ros-args",
                           "-p", f"output_dir:={bag_dir}"],
     }
     background = ("supervisor_node", "recorder_node")
-    procs = {name: children.start(argv, f"{name}_{executor}", env=env,
+    procs = {name: children.start(argv, f"{name}_{label}", env=env,
                                   nice=nice_background if name in background else 0)
              for name, argv in nodes.items()}
     for proc in procs.values():
@@ -74,8 +82,18 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
     client = ActionClient(node, Regulate, "/regulate")
     if not spin_until(client.server_is_ready, 30):
         raise RuntimeError("/regulate not available")
-    goal = client.send_goal_async(Regulate.Goal(positions=[0.0, 0.7853981633974483]))
-    spin_until(goal.done, 10)
+    # The supervisor refuses a goal until it has a state: ask again until it is accepted
+    # (a refused goal would leave the idle law running, and measure that).
+    deadline = time.monotonic() + 30
+    accepted = False
+    while not accepted and time.monotonic() < deadline:
+        goal = client.send_goal_async(Regulate.Goal(positions=[0.0, 0.7853981633974483]))
+        spin_until(goal.done, 10)
+        accepted = goal.done() and goal.result().accepted
+        if not accepted:
+            spin_until(lambda: False, 0.2)
+    if not accepted:
+        raise RuntimeError("/regulate refused the goal for 30 s")
     spin_until(lambda: False, 1.0)
     cpu0 = {name: cpu_seconds(p.pid) for name, p in procs.items()}
     start = time.perf_counter()
@@ -97,13 +115,20 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
         periods = int(last["periods"]) - int(first["periods"])
         on = int(last["on_time_periods"]) - int(first["on_time_periods"])
         on_time = on / periods if periods else None
+    # No fault is injected: every report is a false alarm (and its law switch then
+    # changes what the rest of the run measures).
+    supervisor_log = Path(procs["supervisor_node"].log_path).read_text(errors="replace")
+    fault_reports = supervisor_log.count("FAULT: ")
     latencies = np.load(latency_file) if latency_file.exists() else np.zeros(0)
     latencies = latencies[len(latencies) // 10:]  # past the start-up
     return {
-        "executor": executor, "nice_background": nice_background, "wall_s": wall,
+        "executor": executor, "nice_background": nice_background,
+        "realtime_priority": realtime_priority, "supervisor_intake": supervisor_intake,
+        "wall_s": wall,
         "achieved_rate_hz": rate,
         "on_time_fraction": on_time,
         "late_fraction": None if on_time is None else 1.0 - on_time,
         "latency_us": percentiles(latencies, 1e6),
         "cpu_fraction_per_node": cpu,
+        "fault_reports": fault_reports,
     }

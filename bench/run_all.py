@@ -46,19 +46,29 @@ def offline(name, **kw):
     return result
 
 
-def lockstep(name: str, executor: str, out_dir: Path) -> dict:
-    out = out_dir / f"{name}_{executor}"
+def lockstep(name: str, executor: str, out_dir: Path, realtime_priority: int = 50) -> dict:
+    """One lockstep experiment through the nodes; ``realtime_priority`` for the simulator and
+    the controller (the runner's default is 50; 0 measures the normal scheduler)."""
+    import yaml
+    label = f"{name}_{executor}_p{realtime_priority}"
+    out = out_dir / label
     if out.exists():
         import shutil
         shutil.rmtree(out)
+    config = yaml.safe_load((CONFIG / "experiments" / f"{name}.yaml").read_text())
+    for node in ("sim_node", "controller_node"):
+        config.setdefault(node, {})["realtime_priority"] = realtime_priority
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{label}.yaml"
+    path.write_text(yaml.safe_dump(config))
     env = dict(os.environ, UAM_EXECUTOR=executor)
-    proc = subprocess.run([executable("uam_control", "experiment"),
-                           str(CONFIG / "experiments" / f"{name}.yaml"), "--out", str(out),
-                           "--no-figures", "--quiet"], env=env, capture_output=True,
-                          text=True, timeout=3600)
+    proc = subprocess.run([executable("uam_control", "experiment"), str(path),
+                           "--out", str(out), "--no-figures", "--quiet"], env=env,
+                          capture_output=True, text=True, timeout=3600)
     summary = json.loads((out / "summary.json").read_text())
     rate = summary.get("sim_seconds_per_wall_second", float("nan"))
-    return {"executor": executor, "criteria_met": summary.get("criteria_met"),
+    return {"executor": executor, "realtime_priority": realtime_priority,
+            "criteria_met": summary.get("criteria_met"),
             "exit_code": proc.returncode, "sim_seconds_per_wall_second": rate,
             "steps_per_second": 1000.0 * rate, "goal_wall_time_s": summary.get("goal_wall_time_s"),
             "goal_sim_time_s": summary.get("goal_sim_time_s")}
@@ -98,11 +108,30 @@ def offline_section(results) -> dict:
 
 def lockstep_section(results, log_dir) -> dict:
     out = {}
-    for e in ("single", "events"):
-        out[e] = lockstep("pr_setpoint", e, log_dir)
+    for e, priority in LOCKSTEP_CONFIGS:
+        key = f"{e}_fifo" if priority else e
+        out[key] = lockstep("pr_setpoint", e, log_dir, priority)
         floor = results["floors"]["ping_pong_us"][e]["floor_steps_per_second"]
-        out[e]["ratio_to_ping_pong_floor"] = out[e]["steps_per_second"] / floor
+        out[key]["ratio_to_ping_pong_floor"] = out[key]["steps_per_second"] / floor
     return out
+
+
+#: (executor, SCHED_FIFO priority of sim and controller)
+LOCKSTEP_CONFIGS = (("single", 0), ("events", 0), ("events", 50))
+#: name -> (executor, SCHED_FIFO priority of sim and controller, supervisor stream_intake);
+#: the last is what the experiment runner and the launch file use in realtime.
+REALTIME_CONFIGS = {
+    "single": ("single", 0, "executor"),
+    "events": ("events", 0, "executor"),
+    "events_fifo": ("events", 50, "executor"),
+    "events_fifo_poll": ("events", 50, "poll"),
+}
+
+
+def realtime_section(children, seconds: float) -> dict:
+    return {name: realtime_loop.run(children, seconds, executor,
+                                    realtime_priority=priority, supervisor_intake=intake)
+            for name, (executor, priority, intake) in REALTIME_CONFIGS.items()}
 
 
 def main(argv=None) -> int:
@@ -121,8 +150,8 @@ def main(argv=None) -> int:
                 ("compute_time_per_tick_us", laws_section),
                 ("offline_runner_pr_setpoint", lambda: offline_section(results)),
                 ("lockstep_pr_setpoint", lambda: lockstep_section(results, log_dir)),
-                ("realtime_1khz", lambda: {e: realtime_loop.run(
-                    children, 5.0 if args.quick else 30.0, e) for e in ("single", "events")})]
+                ("realtime_1khz", lambda: realtime_section(children,
+                                                           5.0 if args.quick else 30.0))]
     if not args.quick:
         sections.append(("robustness", lambda: robustness_sweep.sweep(str(CONFIG))))
     try:
@@ -165,7 +194,7 @@ def print_table(r: dict) -> None:
               f"{o['mujoco_floor_realtime_factor']:.0f}x)")
     print("=== lockstep through the nodes, pr_setpoint")
     for e, x in r["lockstep_pr_setpoint"].items():
-        print(f"  {e:6s}: {x['sim_seconds_per_wall_second']:.2f} sim s / wall s = "
+        print(f"  {e:11s}: {x['sim_seconds_per_wall_second']:.2f} sim s / wall s = "
               f"{x['steps_per_second']:5.0f} steps/s, {100 * x['ratio_to_ping_pong_floor']:.0f}% "
               f"of the ping-pong floor; criteria met: {x['criteria_met']}")
     print("=== realtime 1 kHz, sim + controller + supervisor + recorder")
@@ -175,9 +204,10 @@ def print_table(r: dict) -> None:
                         for k, v in x["cpu_fraction_per_node"].items())
         on = x["on_time_fraction"]
         rate = x["achieved_rate_hz"] or float("nan")
-        print(f"  {e:6s}: {rate:6.1f} states/s, on time "
+        print(f"  {e:16s}: {rate:6.1f} states/s, on time "
               f"{'n/a' if on is None else f'{100 * on:.2f}%'}, latency p50 {lat.get('p50', 0):.0f}"
-              f" us p99 {lat.get('p99', 0):.0f} us max {lat.get('max', 0):.0f} us; CPU {cpu}")
+              f" us p99 {lat.get('p99', 0):.0f} us max {lat.get('max', 0):.0f} us; CPU {cpu}; "
+              f"fault reports {x.get('fault_reports', 'n/a')}")
     if "robustness" in r:
         print("=== robustness (success fraction)")
         for name, cats in r["robustness"].items():

@@ -120,7 +120,8 @@ def test_a_repeated_state_is_ignored():
 
 
 def run_realtime_like(fault_time=None, seconds=2.0, seed=3, robot_name="pr_full",
-                      request=LawRequest("computed_torque", (0.0, math.pi / 4), duration=4.0)):
+                      request=LawRequest("computed_torque", (0.0, math.pi / 4), duration=4.0),
+                      first_command_at=0.0, first_command_early=0.0):
     """pr_full under computed torque in a realtime-like loop with the latencies measured
     on this machine (realtime benchmark bag: a command lands 1-5 periods after its state,
     sometimes 20): the simulator holds at each step the latest command that reached it,
@@ -128,7 +129,9 @@ def run_realtime_like(fault_time=None, seconds=2.0, seed=3, robot_name="pr_full"
 
     Returns the supervisor's view: events ``(arrival, kind, item)`` in arrival order, where
     a command reaches the supervisor within +-0.2 ms of when it reached the simulator and a
-    state 0.1-0.3 ms after it was published.
+    state 0.1-0.3 ms after it was published. The controller is silent before
+    ``first_command_at`` (it waits for the supervisor's command), and its first command
+    reaches the supervisor ``first_command_early`` s before it reaches the simulator.
     """
     rng = random.Random(seed)
     robot = load_robot(robot_name)
@@ -144,11 +147,12 @@ def run_realtime_like(fault_time=None, seconds=2.0, seed=3, robot_name="pr_full"
     for _ in range(int(seconds * 1000)):
         t, q, v = sim.time, sim.q, sim.qdot
         events.append((t + rng.uniform(1e-4, 3e-4), "state", (t, q, v)))
-        if rng.random() < 0.6:   # the controller answers the newest state only
+        if t >= first_command_at and rng.random() < 0.6:   # it answers the newest state
             effort = core.on_state(t, q, v).effort
             at_sim = t + rng.choice(lags) * 1e-3 - rng.uniform(0.0, 5e-4)
+            early = first_command_early if not inflight and last_good == 0.0 else 0.0
             inflight.append((at_sim, t, effort))
-            events.append((at_sim + rng.uniform(-2e-4, 2e-4), "command", (t, effort)))
+            events.append((at_sim + rng.uniform(-2e-4, 2e-4) - early, "command", (t, effort)))
         for item in sorted([c for c in inflight if c[0] <= t]):
             inflight.remove(item)
             if t - item[1] <= 0.02:
@@ -176,20 +180,33 @@ def replay_realtime(robot, events, by_arrival):
 
 
 @pytest.mark.timeout(120)
-def test_realtime_pairing_by_arrival_raises_no_false_alarm_where_pairing_by_stamp_does():
+@pytest.mark.parametrize("by_arrival", [True, False], ids=["by_arrival", "by_stamp"])
+def test_realtime_pairing_raises_no_false_alarm_on_the_papers_steering(by_arrival):
     # Iterative steering from the paper's start: the alignment's 57 N step and fast
-    # force changes are what fooled the realtime supervisor in the node tests.
+    # force changes are what fooled the realtime supervisor in the node tests. (Before
+    # the first command was left unjudged for stall_resume, the rule by stamp raised a
+    # false alarm on the prism with seed 1, at that first 57 N step.)
     steering = LawRequest("iterative_steering", (0.0, math.pi / 4))
     for seed in (1, 2, 3, 4):
         robot, events = run_realtime_like(seconds=3.0, seed=seed, robot_name="pr",
                                           request=steering)
-        sup, by_arrival = replay_realtime(robot, events, by_arrival=True)
-        assert by_arrival == [], seed
-        assert sup.samples > 2900, seed      # and the whole run is judged
-        if seed == 1:
-            # the same streams paired by stamp: a false alarm on the prism
-            by_stamp = replay_realtime(robot, events, by_arrival=False)[1]
-            assert [r.joint_name for r in by_stamp] == ["q1"]
+        sup, reports = replay_realtime(robot, events, by_arrival=by_arrival)
+        assert reports == [], seed
+        assert sup.samples > 2800, seed      # judged but the 0.1 s after the first command
+
+
+@pytest.mark.timeout(120)
+def test_realtime_first_command_seen_before_the_simulator_takes_it_raises_no_false_alarm():
+    # Measured in a realtime bag: the first steering command (a 57 N step from nothing)
+    # reached the supervisor two periods before the simulator applied it.
+    steering = LawRequest("iterative_steering", (0.0, math.pi / 4))
+    for seed in (1, 2):
+        robot, events = run_realtime_like(seconds=1.5, seed=seed, robot_name="pr",
+                                          request=steering, first_command_at=0.3,
+                                          first_command_early=2.5e-3)
+        sup, reports = replay_realtime(robot, events, by_arrival=True)
+        assert reports == [], seed
+        assert sup.samples > 1000, seed      # judged from 0.1 s after the first command
 
 
 @pytest.mark.timeout(120)

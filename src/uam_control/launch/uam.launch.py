@@ -14,26 +14,35 @@ from launch_ros.actions import Node
 def generate_launch_description():
     robot = LaunchConfiguration("robot")
     mode = LaunchConfiguration("mode")
+    priority = LaunchConfiguration("realtime_priority")
     use_sim_time = {"use_sim_time": True}
     return LaunchDescription([
         DeclareLaunchArgument("robot", default_value="pr",
                               description="pr, pr_full, xyrr or xyrr_full"),
         DeclareLaunchArgument("mode", default_value="realtime",
                               description="realtime or lockstep"),
+        DeclareLaunchArgument("realtime_priority", default_value="50",
+                              description="SCHED_FIFO priority of sim_node and "
+                                          "controller_node (0: normal scheduler)"),
         DeclareLaunchArgument("record", default_value="false",
                               description="also start recorder_node"),
         DeclareLaunchArgument("bag", default_value="",
                               description="recorder output directory (empty: ./bag_<time>)"),
         Node(package="uam_sim", executable="sim_node", name="sim_node", output="screen",
-             parameters=[{"robot": robot, "mode": mode}]),
+             parameters=[{"robot": robot, "mode": mode, "realtime_priority": priority}]),
         Node(package="uam_control", executable="controller_node", name="controller_node",
              output="screen", parameters=[
-                 {"robot": robot,
+                 {"robot": robot, "realtime_priority": priority,
                   # realtime: a new law is built while the old one keeps answering
                   "build_laws_in_background": PythonExpression(
                       ["'", mode, "' == 'realtime'"])}, use_sim_time]),
         Node(package="uam_control", executable="supervisor_node", name="supervisor_node",
-             output="screen", parameters=[{"robot": robot}, use_sim_time]),
+             output="screen", parameters=[{
+                 "robot": robot,
+                 # realtime: take the 1 kHz streams in batches (lockstep waits on each)
+                 "stream_intake": PythonExpression(
+                     ["'poll' if '", mode, "' == 'realtime' else 'executor'"])},
+                 use_sim_time]),
         Node(package="uam_control", executable="recorder_node", name="recorder_node",
              output="screen", condition=IfCondition(LaunchConfiguration("record")),
              parameters=[{"output_dir": LaunchConfiguration("bag")}, use_sim_time]),

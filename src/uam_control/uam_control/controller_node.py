@@ -35,6 +35,7 @@ from uam_control.law_request import LawError, LawRequest, goal_in_robot_order
 from uam_msgs.msg import ControllerCommand, ControllerStatus
 from uam_sim.node_main import StartupError, run_node
 from uam_sim.parameters import ParameterError
+from uam_sim.realtime_priority import use_realtime_priority
 from uam_sim.robot_spec import load_robot
 from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from uam_sim.ros_parameters import declare_parameters
@@ -105,6 +106,7 @@ class ControllerNode(Node):
         self._commanded = not p["wait_for_command"]
         self._index = None  # state name order -> robot order, cached
         self.create_timer(0.01, self.on_watchdog_timer, clock=self._steady)
+        use_realtime_priority(self.get_logger(), p["realtime_priority"])
         self.get_logger().info(
             f"controller_node is up: robot '{robot.name}', law '{p['law']}' at "
             f"{p['control_rate']:g} Hz")

@@ -78,6 +78,11 @@ class RunOutcome:
     goal_sim_time: float = float("nan")    # s of sim time at the result
 
 
+#: SCHED_FIFO priority of the simulator and the controller (ros2_control's default for
+#: its control thread); a machine that refuses it runs them normally, with a warning.
+REALTIME_PRIORITY = 50
+
+
 def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
     """The ros__parameters of every node, from the experiment."""
     lockstep = experiment["mode"] == "lockstep"
@@ -95,15 +100,22 @@ def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
     # detector need; /clock and the controller status at 100 Hz are plenty and halve
     # the messages every node and the recorder handle.
     sim.setdefault("clock_decimation", 10)
+    # The state -> command -> step loop preempts the supervisor and the recorder (and
+    # anything else on the machine): in realtime a starved simulator held stale commands
+    # for 30 ms and braked, which the supervisor took for an actuator fault.
+    sim.setdefault("realtime_priority", REALTIME_PRIORITY)
     controller = dict(experiment.nodes["controller_node"], robot=robot,
                       use_sim_time=True)
     controller.setdefault("wait_for_command", lockstep)
     controller.setdefault("build_laws_in_background", not lockstep)
     controller.setdefault("status_decimation", 10)
+    controller.setdefault("realtime_priority", REALTIME_PRIORITY)
     supervisor = dict(experiment.nodes["supervisor_node"], robot=robot, use_sim_time=True)
     # In lockstep the command held over each step is known exactly.
     supervisor.setdefault("fault_detection.command_lag", 0 if lockstep else 1)
     supervisor.setdefault("fault_detection.pairing_margin", 0.0 if lockstep else 1.5)
+    # In lockstep every state waits for the supervisor's progress: take each at once.
+    supervisor.setdefault("stream_intake", "executor" if lockstep else "poll")
     # Below the simulator's watchdog timeout, so that the stretches it braked are skipped.
     supervisor.setdefault("fault_detection.stall_guard",
                           0.8 * sim.get("command_timeout", 0.05))

@@ -40,7 +40,10 @@ braked meanwhile: the states from the last command before the stall to
 ``stall_resume`` (0.1 s) after the next one are not fed to the monitor
 (``stall_guard``). The margin is that long because a controller that has just
 come back from a stall may answer with commands the simulator finds stale (it
-keeps braking) for a few more periods.
+keeps braking) for a few more periods. The same holds in realtime from the very
+first command to ``stall_resume`` after it: it jumps from nothing to a full
+effort at a time known only to the latency (replayed runs here: the simulator
+took it one or two periods after the supervisor saw it, a 57 N step).
 
 Faults isolated within ``grouping_window`` of the first are handed over
 together: losing both distal actuators of the XYRR robot is one event that
@@ -147,6 +150,11 @@ class FaultSupervision:
             if self._last_receive is not None and self._last_stamp is not None and \
                     received - self._last_receive > self.stall_guard:
                 self.stalls.append((self._last_stamp, stamp + self.stall_resume))
+            elif self._last_receive is None and self.command_lag > 0:
+                # The first command: until it lands, the simulator holds nothing (or
+                # brakes), and when it lands is known only to the latency, while the
+                # first command jumps from zero to a full effort.
+                self.stalls.append((-math.inf, stamp + self.stall_resume))
             self._last_receive = received
             self._last_stamp = stamp if self._last_stamp is None else max(self._last_stamp,
                                                                            stamp)

@@ -54,8 +54,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.subscription import Subscription
 
 from uam_control.bag_io import BagError, BagWriter, make_typestore, offered_qos
+from uam_control.polled_subscription import polled_subscription
 from uam_control.recorder_parameters import (RECORDER_PARAMETERS, TOPICS_BY_NAME, TopicSpec,
                                              resolve_output_dir, select_topics)
+from uam_sim.message_info import subscribe_with_info
 from uam_sim.node_main import StartupError, run_node
 from uam_sim.parameters import ParameterError
 from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
@@ -78,26 +80,6 @@ def clock_nanoseconds(data: bytes) -> int:
     """The time in a serialized rosgraph_msgs/Clock (CDR: int32 sec, uint32 nanosec)."""
     sec, nanosec = struct.unpack_from("<iI" if data[1] else ">iI", data, 4)
     return sec * 1_000_000_000 + nanosec
-
-
-def polled_subscription(node: Node, msg_type, topic: str, qos: QoSProfile) -> Subscription:
-    """A subscription the executor does not take from (the intake thread does).
-
-    What ``Node.create_subscription`` does (rclpy 7.1) without registering the
-    subscription with the node, and without QoS event handlers: with
-    rmw_fastrtps an event handler in the wait set wakes the executor for every
-    message, which is the cost this avoids (the recorder checks QoS
-    compatibility and sequence gaps itself). Destroy with ``.destroy()``.
-    """
-    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-    from rclpy.type_support import check_is_valid_msg_type
-
-    check_is_valid_msg_type(msg_type)
-    with node.handle:
-        impl = _rclpy.Subscription(node.handle, msg_type, topic, qos.get_c_qos_profile())
-    return Subscription(impl, msg_type, topic, lambda *_: None, node.default_callback_group,
-                        qos, True,
-                        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
 
 
 def incompatibility(topic: TopicSpec, publisher_qos) -> str | None:
@@ -172,9 +154,9 @@ class RecorderNode(Node):
                 events = SubscriptionEventCallbacks(
                     incompatible_qos=self._on_incompatible(topic),
                     message_lost=self._on_lost(index))
-                self._executor_subscriptions.append((index, self.create_subscription(
-                    cls, topic.name, self._on_message(index), qos, event_callbacks=events,
-                    raw=True)))
+                self._executor_subscriptions.append((index, subscribe_with_info(
+                    self, cls, topic.name, self._on_message(index), qos,
+                    event_callbacks=events, raw=True)))
         self._reported_incompatible: set = set()
         self._intake = None
         if self._polled:

@@ -35,10 +35,12 @@ from uam_control.goal_validation import validate_goal
 from uam_control.law_factory import controller_model
 from uam_control.law_request import LawError
 from uam_control.phase_machine import FAULT, PhaseMachine
+from uam_control.polled_subscription import polled_subscription, take_in_reception_order
 from uam_control.supervisor_parameters import SUPERVISOR_PARAMETERS, goal_defaults
 from uam_control.xyrr_kinematics import cp4
 from uam_msgs.action import Regulate, TrackTrajectory
 from uam_msgs.msg import ActuatorFault, ControllerCommand, ControllerStatus, SupervisorState
+from uam_sim.message_info import subscribe_with_info
 from uam_sim.node_main import StartupError, run_node
 from uam_sim.parameters import ParameterError
 from uam_sim.robot_spec import load_robot
@@ -106,9 +108,19 @@ class SupervisorNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", STREAM_QOS)
         self.progress_pub = self.create_publisher(Header, "/supervisor/progress", STREAM_QOS)
         self._next_progress = -math.inf
-        self.create_subscription(JointState, "/joint_states", self.on_state, STREAM_QOS)
-        self.create_subscription(JointState, "/effort_command", self.on_effort_command,
-                                 STREAM_QOS)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._polled = []
+        if p["stream_intake"] == "poll":
+            self._polled = [
+                (polled_subscription(self, JointState, "/joint_states", STREAM_QOS),
+                 self.on_state),
+                (polled_subscription(self, JointState, "/effort_command", STREAM_QOS),
+                 self.on_effort_command)]
+            self.create_timer(p["stream_poll_period"], self.on_poll_timer, clock=self._steady)
+        else:
+            subscribe_with_info(self, JointState, "/joint_states", self.on_state, STREAM_QOS)
+            subscribe_with_info(self, JointState, "/effort_command", self.on_effort_command,
+                                STREAM_QOS)
         self.create_subscription(ControllerStatus, "/controller/status", self.on_status,
                                  STREAM_QOS)
         self._servers = [
@@ -117,7 +129,6 @@ class SupervisorNode(Node):
             ActionServer(self, TrackTrajectory, "/track", execute_callback=self.execute_track,
                          goal_callback=self.on_goal_request, cancel_callback=self.on_cancel),
         ]
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_state_steady = None
         self._last_status_steady = None
         self._last_command_time = -math.inf
@@ -202,6 +213,15 @@ class SupervisorNode(Node):
             future.set_result((success, result))
 
     # ------------------------------------------------------------ streams
+    def on_poll_timer(self) -> None:
+        """stream_intake=poll: the states and commands that arrived, in reception order."""
+        take_in_reception_order(self._polled)
+
+    def close(self) -> None:
+        for subscription, _ in self._polled:  # not the node's: it would not destroy them
+            subscription.destroy()
+        self._polled = []
+
     def on_state(self, msg: JointState, info) -> None:
         # (two parameters: rclpy then passes the MessageInfo, whose DDS receive time pairs
         # states with commands in realtime)

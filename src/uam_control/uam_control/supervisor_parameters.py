@@ -48,6 +48,14 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("progress_period", "float", 0.005, "s",
                   "sim-time period of /supervisor/progress (std_msgs/Header: the sim time "
                   "processed), which a lockstep simulator waits on", min=0.0005, max=10.0),
+    ParameterSpec("stream_intake", "str", "executor", "",
+                  "/joint_states and /effort_command: executor = one rclpy callback per "
+                  "message; poll = a timer takes everything that arrived every "
+                  "stream_poll_period, in DDS reception order (at 1 kHz a fraction of the "
+                  "executor's wake-ups and CPU; decisions up to one period later)",
+                  choices=("executor", "poll")),
+    ParameterSpec("stream_poll_period", "float", 0.002, "s",
+                  "stream_intake=poll: steady time between two takes", min=0.0002, max=0.05),
     ParameterSpec("goal.position_tolerance", "float", 1e-3, "m or rad",
                   "default per-joint position tolerance of a goal", min=0.0,
                   exclusive_min=True),

@@ -28,6 +28,7 @@ from uam_msgs.srv import InjectFault, ResetSim
 from uam_sim.engine import SimEngine
 from uam_sim.node_main import StartupError, run_node
 from uam_sim.parameters import ParameterError
+from uam_sim.realtime_priority import use_realtime_priority
 from uam_sim.robot_spec import load_robot
 from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from uam_sim.ros_parameters import declare_parameters
@@ -111,6 +112,8 @@ class SimNode(Node):
         # On SIGINT rclpy shuts the context down first; stop the loop before it publishes
         # into a dead context.
         self.context.on_shutdown(self.loop.stop)
+        # Before the loop thread starts: it inherits the policy.
+        use_realtime_priority(self.get_logger(), p["realtime_priority"])
         self._thread = threading.Thread(target=self._run_loop, name="sim_loop", daemon=True)
         self._thread.start()
         self.get_logger().info(
