@@ -18,20 +18,24 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 
 
 def start_stack(processes, robot="pr", mode="realtime", initial="[1.0, -0.7853981633974483]",
-                command_timeout="0.05", fault_detection=True):
+                command_timeout="0.05", fault_detection=True, as_the_runner=False,
+                supervisor_params=()):
     """Sim, controller and supervisor. ``fault_detection=False`` for tests of something
-    else: in realtime on this 2-core machine the detector still raises a false alarm now
-    and then (about 1 run in 15, README "Known limits"), which would end their goals for
-    the wrong reason."""
+    else: in realtime on this 2-core machine the detector can still raise a false alarm
+    when the simulator is starved (README "Known limits"), which would end their goals for
+    the wrong reason. ``as_the_runner``: what the experiment runner and the launch file
+    start in realtime (SCHED_FIFO for sim and controller, the supervisor polling)."""
     procs = {}
+    loop = ["realtime_priority:=50"] if as_the_runner else []
     for package, name, params in (
             ("uam_sim", "sim_node", [f"robot:={robot}", f"mode:={mode}",
                                      f"initial_position:={initial}",
-                                     f"command_timeout:={command_timeout}"]),
-            ("uam_control", "controller_node", [f"robot:={robot}"]),
+                                     f"command_timeout:={command_timeout}"] + loop),
+            ("uam_control", "controller_node", [f"robot:={robot}"] + loop),
             ("uam_control", "supervisor_node", [
                 f"robot:={robot}", "state_publish_rate:=20.0",
-                f"fault_detection.enabled:={'true' if fault_detection else 'false'}"])):
+                f"fault_detection.enabled:={'true' if fault_detection else 'false'}"]
+             + (["stream_intake:=poll"] if as_the_runner else []) + list(supervisor_params))):
         args = [executable(package, name), "--ros-args"]
         for p in params:
             args += ["-p", p]
@@ -209,3 +213,35 @@ def test_lost_joint_states_are_reported_by_the_supervisor(processes, ros_node):
                    d.status[0].level == b"\x02" for d in diagnostics)
 
     assert spin_until(reported, 10)
+
+
+def test_in_realtime_a_torque_loss_is_isolated_and_no_false_alarm_comes_before(
+        processes, ros_node):
+    # pr_fault in realtime: pr_full under computed torque loses q2's actuator mid-motion.
+    from uam_msgs.action import Regulate
+    from uam_msgs.msg import ActuatorFault, ControllerStatus
+    from uam_msgs.srv import InjectFault
+    node, spin_until = ros_node
+    start_stack(processes, robot="pr_full", as_the_runner=True, supervisor_params=(
+        "regulate_duration:=4.0", "fault_detection.threshold_base:=[0.5, 0.2]"))
+    wait_until_the_supervisor_sees_the_stack(node, spin_until)
+    status, faults = [], []
+    node.create_subscription(ControllerStatus, "/controller/status", status.append, RELIABLE)
+    node.create_subscription(ActuatorFault, "/faults", faults.append, RELIABLE)
+    send_goal(node, spin_until, Regulate, "/regulate",
+              Regulate.Goal(positions=[0.0, math.pi / 4]))
+    assert spin_until(lambda: status and status[-1].law == "computed_torque", 20)
+    spin_until(lambda: False, 1.0)   # through the start of the motion
+    assert faults == [], [f.message for f in faults]
+    client = node.create_client(InjectFault, "/sim/inject_fault")
+    assert spin_until(client.service_is_ready, 20)
+    reply = client.call_async(InjectFault.Request(joint_name="q2",
+                                                  kind=InjectFault.Request.TORQUE_LOSS,
+                                                  at_once=True))
+    assert spin_until(reply.done, 10) and reply.result().success, reply.result().message
+    onset = reply.result().onset_time
+    assert spin_until(lambda: bool(faults), 10), "the torque loss was not reported"
+    assert [f.joint_name for f in faults] == ["q2"], [f.message for f in faults]
+    assert faults[0].kind == ActuatorFault.KIND_TORQUE_LOSS, faults[0].message
+    assert onset <= faults[0].detection_time <= onset + 0.1, (onset, faults[0].message)
+    assert spin_until(lambda: status[-1].law == "iterative_steering", 10)

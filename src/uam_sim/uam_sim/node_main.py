@@ -27,9 +27,12 @@ def run_node(make_node: Callable[[], Node], args: Optional[Sequence[str]] = None
         0 on a clean shutdown (SIGINT, SIGTERM), 1 if the node failed to start.
     """
     rclpy.init(args=list(args) if args is not None else sys.argv)
-    # SIGTERM is how process supervisors (and the experiment runner) stop nodes:
-    # make it as clean as SIGINT.
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    # SIGTERM is how process supervisors (and the experiment runner) stop nodes, SIGINT
+    # how `ros2 run` and Ctrl-C do: both end the spin by shutting the context down. (A
+    # KeyboardInterrupt raised inside a callback would make the EventsExecutor log it as
+    # a FATAL exception on every Ctrl-C.)
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, lambda *_: rclpy.try_shutdown())
     node = None
     code = 0
     try:
@@ -65,12 +68,15 @@ def run_node(make_node: Callable[[], Node], args: Optional[Sequence[str]] = None
 
 
 def _executor_from_environment(default):
-    """``UAM_EXECUTOR`` = single (default), multi or events (rclpy.experimental.EventsExecutor).
+    """``UAM_EXECUTOR`` = events (default: rclpy.experimental.EventsExecutor), single
+    (``default``, SingleThreadedExecutor) or multi.
 
     An environment variable rather than a parameter: the executor exists before the node's
-    parameters do, and the benchmark compares them on the same stack.
+    parameters do, and the benchmark compares them on the same stack. Events is the
+    default because it costs about half the CPU per message here (bench: 1 kHz echo 0.30
+    core instead of 0.54-0.59) and the whole test suite passes on it.
     """
-    choice = os.environ.get("UAM_EXECUTOR", "").lower()
+    choice = os.environ.get("UAM_EXECUTOR", "events").lower()
     if choice == "events":
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(), True
