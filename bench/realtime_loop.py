@@ -22,13 +22,16 @@ from common import Children, cpu_seconds, executable, percentiles  # noqa: E402
 
 def run(children: Children, seconds: float = 30.0, executor: str = "single",
         bag_dir: Path | None = None, nice_background: int = 0, realtime_priority: int = 0,
-        supervisor_intake: str = "executor") -> dict:
+        supervisor_intake: str = "executor", layout: str = "separate") -> dict:
     """One configuration of the stack.
 
     ``nice_background``: niceness of the supervisor and the recorder (off the control
     path), so that the scheduler serves the simulator and the controller first;
     ``realtime_priority``: SCHED_FIFO priority of the simulator and the controller (0: the
-    normal scheduler); ``supervisor_intake``: the supervisor's ``stream_intake``.
+    normal scheduler); ``supervisor_intake``: the supervisor's ``stream_intake``;
+    ``layout``: ``separate`` (sim_node and controller_node, the state -> command path
+    through DDS) or ``composed`` (``control_loop``: both in one process, the command asked
+    for on the simulator's loop thread; the supervisor then pairs exactly, command_lag 0).
     """
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -38,7 +41,7 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
     from uam_msgs.action import Regulate
 
     env = {"UAM_EXECUTOR": executor}
-    label = f"{executor}_p{realtime_priority}_n{nice_background}_{supervisor_intake}"
+    label = f"{executor}_p{realtime_priority}_n{nice_background}_{supervisor_intake}_{layout}"
     bag_dir = Path(bag_dir or Path(children.log_dir) / f"bench_bag_{label}")
     if bag_dir.exists():
         import shutil
@@ -57,6 +60,17 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
         "recorder_node": [executable("uam_control", "recorder_node"), "--ros-args",
                           "-p", f"output_dir:={bag_dir}"],
     }
+    if layout == "composed":
+        sim_args = nodes.pop("sim_node")[2:]
+        nodes.pop("controller_node")
+        composed = [executable("uam_control", "control_loop"), "--ros-args"]
+        for i in range(0, len(sim_args), 2):   # ["-p", "name:=value"] -> per node
+            composed += ["-p", f"sim_node:{sim_args[i + 1]}"]
+        composed += ["-p", "controller_node:robot:=pr",
+                     "-p", f"controller_node:realtime_priority:={realtime_priority}"]
+        nodes = {"control_loop": composed, **nodes}
+        nodes["supervisor_node"] += ["-p", "fault_detection.command_lag:=0",
+                                     "-p", "fault_detection.pairing_margin:=0.0"]
     background = ("supervisor_node", "recorder_node")
     procs = {name: children.start(argv, f"{name}_{label}", env=env,
                                   nice=nice_background if name in background else 0)
@@ -124,6 +138,7 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
     return {
         "executor": executor, "nice_background": nice_background,
         "realtime_priority": realtime_priority, "supervisor_intake": supervisor_intake,
+        "layout": layout,
         "wall_s": wall,
         "achieved_rate_hz": rate,
         "on_time_fraction": on_time,

@@ -24,6 +24,7 @@ setup(
     entry_points={
         'console_scripts': [
             'controller_node = uam_control.controller_node:main',
+            'control_loop = uam_control.control_loop:main',
             'supervisor_node = uam_control.supervisor_node:main',
             'recorder_node = uam_control.recorder_node:main',
             'experiment = uam_control.experiment:main',

@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import math
 import sys
+import threading
 import time
 
 import numpy as np
@@ -53,7 +54,9 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 
 
 class ControllerNode(Node):
-    def __init__(self):
+    def __init__(self, in_process: bool = False):
+        """``in_process``: a simulator in this process asks for every command
+        (:meth:`answer_in_process`, ``control_loop``): no ``/joint_states`` subscription."""
         super().__init__("controller_node")
         p = declare_parameters(self, CONTROLLER_PARAMETERS)
         try:
@@ -87,7 +90,8 @@ class ControllerNode(Node):
         self.plan_pub = self.create_publisher(JointTrajectory, "/planned_trajectory",
                                               LATCHED_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", STATUS_QOS)
-        self.create_subscription(JointState, "/joint_states", self.on_state, STATE_QOS)
+        if not in_process:
+            self.create_subscription(JointState, "/joint_states", self.on_state, STATE_QOS)
         self.create_subscription(ControllerCommand, "/controller/command", self.on_command,
                                  LATCHED_QOS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -105,6 +109,9 @@ class ControllerNode(Node):
         self._command_index = []
         self._commanded = not p["wait_for_command"]
         self._index = None  # state name order -> robot order, cached
+        # Uncontended in its own process; in control_loop the simulator's loop thread
+        # ticks the core while /controller/command arrives on the executor thread.
+        self._core_lock = threading.Lock()
         self.create_timer(0.01, self.on_watchdog_timer, clock=self._steady)
         use_realtime_priority(self.get_logger(), p["realtime_priority"])
         self.get_logger().info(
@@ -148,7 +155,8 @@ class ControllerNode(Node):
                                  tuple(msg.compensator_start), tuple(msg.compensator_end),
                                  tuple(msg.passive_joints), int(msg.sequence),
                                  tuple(msg.plan_start))
-            self.core.request_law(request)
+            with self._core_lock:
+                self.core.request_law(request)
         except LawError as error:
             self.get_logger().error(f"/controller/command #{msg.sequence} refused: {error}")
             self.core.last_note = f"command #{msg.sequence} refused: {error}"
@@ -184,7 +192,30 @@ class ControllerNode(Node):
             self._last_bad_state = str(error)
             self.get_logger().warn(f"ignored /joint_states: {error}", throttle_duration_sec=1.0)
             return
-        stamp = to_seconds(msg.header.stamp)
+        with self._core_lock:
+            self._answer(msg.header.stamp, q, qdot)
+
+    def answer_in_process(self, stamp_msg, q: np.ndarray, qdot: np.ndarray):
+        """The command for one state, for a simulator in this process (``control_loop``).
+
+        Called on the simulator's loop thread, right after it published the state
+        ``stamp_msg`` (builtin_interfaces/Time); ``q``, ``qdot`` (n,) in robot order, SI.
+        Publishes ``/effort_command`` and the status as :meth:`on_state` does.
+
+        Returns
+        -------
+        sensor_msgs.msg.JointState or None
+            The command (names, efforts, stamp = the state's), or None while the
+            controller waits for its first ``/controller/command``.
+        """
+        self._last_state_steady = time.monotonic()
+        if not self._commanded:
+            return None
+        with self._core_lock:  # /controller/command arrives on the executor thread
+            return self._answer(stamp_msg, q, qdot)
+
+    def _answer(self, stamp_msg, q, qdot) -> JointState:
+        stamp = to_seconds(stamp_msg)
         switches = len(self.core.switch_log)
         tick = self.core.on_state(stamp, q, qdot)
         for t, law, note in self.core.switch_log[switches:]:
@@ -196,7 +227,7 @@ class ControllerNode(Node):
             self._command_index = [int(i) for i in effective.actuated_indices]
             self._effort_msg.name = [self.robot.joint_names[i] for i in self._command_index]
         cmd = self._effort_msg
-        cmd.header.stamp = msg.header.stamp
+        cmd.header.stamp = stamp_msg
         effort = tick.effort
         cmd.effort = [float(effort[i]) for i in self._command_index]
         self.effort_pub.publish(cmd)
@@ -206,7 +237,8 @@ class ControllerNode(Node):
         if tick.evaluated:
             self._evaluated += 1
             if (self._evaluated - 1) % self.params["status_decimation"] == 0:
-                self._publish_status(msg.header.stamp, q, qdot, tick)
+                self._publish_status(stamp_msg, q, qdot, tick)
+        return cmd
 
     def _publish_status(self, stamp, q, qdot, tick) -> None:
         out = tick.output

@@ -33,6 +33,10 @@ EXPERIMENT_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("experiment.robot", "str", None, "", "robot name in config/robots"),
     ParameterSpec("experiment.mode", "str", "lockstep", "", "sim time mode",
                   choices=("realtime", "lockstep")),
+    ParameterSpec("experiment.layout", "str", "separate", "",
+                  "separate: sim_node and controller_node; composed (realtime only): "
+                  "control_loop, both in one process, each command asked for on the "
+                  "simulator's loop thread", choices=("separate", "composed")),
     ParameterSpec("experiment.duration", "float", None, "s",
                   "longest sim time the experiment may take", min=0.0, exclusive_min=True),
     ParameterSpec("experiment.wall_timeout", "float", 900.0, "s",
@@ -163,6 +167,9 @@ def experiment_from_document(document: Mapping[str, Any], path: str = "") -> Exp
             if not robot.position_min[i] <= v <= robot.position_max[i]:
                 raise ParameterError(f"experiment.{key}", f"joint '{name}' value {v} is "
                                                           f"outside its range")
+    if values["experiment.layout"] == "composed" and values["experiment.mode"] != "realtime":
+        raise ParameterError("experiment.layout", "composed runs in realtime only "
+                                                  "(lockstep pairs every state already)")
     if values["experiment.goal.action"] == "track" and values["experiment.goal.duration"] <= 0:
         raise ParameterError("experiment.goal.duration", "a track goal needs a duration > 0")
     for k, joint in enumerate(values["experiment.faults.joints"]):

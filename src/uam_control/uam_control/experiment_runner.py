@@ -31,7 +31,8 @@ import yaml
 from uam_control.experiment_config import Experiment
 
 PACKAGE_OF = {"sim_node": "uam_sim", "controller_node": "uam_control",
-              "supervisor_node": "uam_control", "recorder_node": "uam_control"}
+              "supervisor_node": "uam_control", "recorder_node": "uam_control",
+              "control_loop": "uam_control"}
 FAULT_CODES = {"torque_loss": 1, "partial": 2, "stuck": 3}
 
 
@@ -111,9 +112,11 @@ def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
     controller.setdefault("status_decimation", 10)
     controller.setdefault("realtime_priority", REALTIME_PRIORITY)
     supervisor = dict(experiment.nodes["supervisor_node"], robot=robot, use_sim_time=True)
-    # In lockstep the command held over each step is known exactly.
-    supervisor.setdefault("fault_detection.command_lag", 0 if lockstep else 1)
-    supervisor.setdefault("fault_detection.pairing_margin", 0.0 if lockstep else 1.5)
+    # In lockstep, and in realtime with the controller in the simulator's process, the
+    # command held over each step is known exactly.
+    exact = lockstep or experiment["layout"] == "composed"
+    supervisor.setdefault("fault_detection.command_lag", 0 if exact else 1)
+    supervisor.setdefault("fault_detection.pairing_margin", 0.0 if exact else 1.5)
     # In lockstep every state waits for the supervisor's progress: take each at once.
     supervisor.setdefault("stream_intake", "executor" if lockstep else "poll")
     # Below the simulator's watchdog timeout, so that the stretches it braked are skipped.
@@ -148,10 +151,12 @@ class Processes:
         self.log_dir = log_dir
         self.procs: dict[str, subprocess.Popen] = {}
 
-    def start(self, name: str, params_file: Path) -> subprocess.Popen:
+    def start(self, name: str, *params_files: Path) -> subprocess.Popen:
         log = open(self.log_dir / f"{name}.log", "wb")
-        proc = subprocess.Popen([str(executable(name)), "--ros-args", "--params-file",
-                                 str(params_file)], stdout=log, stderr=subprocess.STDOUT,
+        args = [str(executable(name)), "--ros-args"]
+        for path in params_files:
+            args += ["--params-file", str(path)]
+        proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
                                 env=dict(os.environ, PYTHONUNBUFFERED="1"),
                                 start_new_session=True, preexec_fn=_die_with_parent)
         self.procs[name] = proc
@@ -221,9 +226,16 @@ def run(experiment: Experiment, out: Path, progress=print) -> RunOutcome:
     outcome = RunOutcome()
     started = time.monotonic()
     try:
-        for name in ("recorder_node", "sim_node", "controller_node", "supervisor_node"):
-            procs.start(name, files[name])
-        procs.wait_up(["recorder_node", "sim_node", "controller_node", "supervisor_node"])
+        procs.start("recorder_node", files["recorder_node"])
+        loop = ["sim_node", "controller_node"]
+        if experiment["layout"] == "composed":
+            loop = ["control_loop"]
+            procs.start("control_loop", files["sim_node"], files["controller_node"])
+        else:
+            for name in loop:
+                procs.start(name, files[name])
+        procs.start("supervisor_node", files["supervisor_node"])
+        procs.wait_up(["recorder_node", *loop, "supervisor_node"])
         progress(f"[{experiment.name}] nodes up (ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']})")
         _drive(experiment, outcome, progress, started)
     except Exception as error:  # noqa: BLE001 - reported in the summary, never lost
@@ -232,7 +244,7 @@ def run(experiment: Experiment, out: Path, progress=print) -> RunOutcome:
     finally:
         # Recorder last, so that it gets everything the others said on the way out.
         outcome.exit_codes = procs.stop(["supervisor_node", "controller_node", "sim_node",
-                                         "recorder_node"])
+                                         "control_loop", "recorder_node"])
         procs.kill_all()
         outcome.wall_time = time.monotonic() - started
     return outcome
@@ -287,7 +299,8 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
             executor.spin_once(timeout_sec=0.05)
         return predicate()
 
-    try:
+    def arm_faults(offset: float) -> None:
+        """Each fault at sim time ``offset + at_time``."""
         for fault in experiment.faults:
             client = node.create_client(InjectFault, "/sim/inject_fault")
             if not spin_until(client.service_is_ready, 30):
@@ -295,7 +308,7 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
             request = InjectFault.Request(joint_name=fault["joint"],
                                           kind=FAULT_CODES[fault["kind"]],
                                           fraction=float(fault["fraction"]), at_once=False,
-                                          at_time=float(fault["at_time"]))
+                                          at_time=offset + float(fault["at_time"]))
             future = client.call_async(request)
             spin_until(future.done, 30)
             response = future.result()
@@ -304,6 +317,14 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
                                    f"{getattr(response, 'message', 'no answer')}")
             outcome.injected.append(dict(fault, onset_time=response.onset_time))
             progress(f"[{experiment.name}] fault armed: {response.message}")
+
+    # Lockstep: sim time stands still until the goal's first command, so the faults'
+    # times count from the start. Realtime: the simulator has been running while the
+    # stack came up; they count from the goal's acceptance.
+    realtime = experiment["mode"] == "realtime"
+    try:
+        if not realtime:
+            arm_faults(0.0)
         kind = experiment["goal.action"]
         action_type = Regulate if kind == "regulate" else TrackTrajectory
         client = ActionClient(node, action_type, f"/{kind}")
@@ -347,6 +368,8 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
         send = client.send_goal_async(goal, feedback_callback=on_feedback)
         if not spin_until(send.done, 30) or not send.result().accepted:
             raise RuntimeError("the goal was not accepted")
+        if realtime:
+            arm_faults(latest["t"])
         result_future = send.result().get_result_async()
         wall_budget = experiment["wall_timeout"]
         spin_until(lambda: result_future.done() or latest["t"] > experiment["duration"] or

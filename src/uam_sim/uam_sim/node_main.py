@@ -17,9 +17,11 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 
-def run_node(make_node: Callable[[], Node], args: Optional[Sequence[str]] = None,
+def run_node(make_node: Callable[[], Node | Sequence[Node]],
+             args: Optional[Sequence[str]] = None,
              executor_factory=SingleThreadedExecutor) -> int:
-    """Initialise rclpy, build the node, spin until shutdown, clean up.
+    """Initialise rclpy, build the node (or the nodes of one process), spin until
+    shutdown, clean up.
 
     Returns
     -------
@@ -33,12 +35,15 @@ def run_node(make_node: Callable[[], Node], args: Optional[Sequence[str]] = None
     # a FATAL exception on every Ctrl-C.)
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, lambda *_: rclpy.try_shutdown())
-    node = None
+    nodes: list = []
+    executor = None
     code = 0
     try:
-        node = make_node()
+        built = make_node()
+        nodes = list(built) if isinstance(built, (list, tuple)) else [built]
         executor, events = _executor_from_environment(executor_factory)
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
         if events:
             # rclpy 7.1's EventsExecutor.spin() was seen here to burn a core and deliver
             # nothing; its spin_once() works.
@@ -58,10 +63,21 @@ def run_node(make_node: Callable[[], Node], args: Optional[Sequence[str]] = None
         if rclpy.ok():
             raise
     finally:
-        if node is not None:
+        for node in nodes:
             close = getattr(node, "close", None)
             if close is not None:
                 close()
+        if executor is not None:
+            # Before the nodes' entities go: the EventsExecutor aborts the process
+            # ("Destroying callback manager with callbacks remaining") if it is
+            # destroyed while it still holds callbacks of destroyed entities.
+            for node in nodes:
+                try:
+                    executor.remove_node(node)
+                except (RCLError, RuntimeError, KeyError, ValueError):
+                    pass  # the context is already shut down: nothing to deregister
+            executor.shutdown()
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return code

@@ -128,6 +128,11 @@ class SimLoop:
         self._supervisor_gone = False
         self._step_pending = False
         self._pending_since = 0.0
+        #: Realtime, controller in this process (``control_loop``): called on the loop
+        #: thread with every state right after it is published; it hands its command to
+        #: :meth:`on_command` before the next step, as ros2_control's read -> update ->
+        #: write does.
+        self.answer_in_process: Callable[[StateSample], None] | None = None
 
     # ------------------------------------------------------------ commands
     def on_command(self, names, efforts, stamp: float,
@@ -305,6 +310,8 @@ class SimLoop:
                 self._check_watchdog()
                 state = self._advance()
             self._publish(publish, state)
+            if self.answer_in_process is not None:
+                self.answer_in_process(state)
 
     def _run_lockstep(self, publish) -> None:
         """Supervise lockstep: re-publish while waiting, brake and free-run on timeout.

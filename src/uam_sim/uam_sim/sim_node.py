@@ -59,9 +59,16 @@ def to_seconds(stamp) -> float:
 
 
 class SimNode(Node):
-    def __init__(self):
+    def __init__(self, in_process_controller=None):
+        """``in_process_controller``: ``controller_node``'s ``answer_in_process`` when both
+        run in one process (``control_loop``, realtime only); then the command of every
+        state comes from it on the loop thread, not from ``/effort_command``."""
         super().__init__("sim_node")
         p = declare_parameters(self, SIM_PARAMETERS)
+        if in_process_controller is not None and p["mode"] != "realtime":
+            raise StartupError(self.get_name(), "parameter 'mode': control_loop runs in "
+                                                "realtime only (lockstep: the four nodes)")
+        self._in_process_controller = in_process_controller
         try:
             robot = load_robot(p["robot"])
             steps = steps_per_publish(p["physics_dt"], p["publish_rate"])
@@ -88,7 +95,11 @@ class SimNode(Node):
         self.clock_pub = (self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
                           if p["publish_clock"] else None)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
-        self.create_subscription(JointState, "/effort_command", self.on_command, COMMAND_QOS)
+        if in_process_controller is None:
+            self.create_subscription(JointState, "/effort_command", self.on_command,
+                                     COMMAND_QOS)
+        else:
+            self.loop.answer_in_process = self._answer_in_process
         if p["mode"] == "lockstep":
             self.create_subscription(Header, "/supervisor/progress", self.on_supervisor_progress,
                                      COMMAND_QOS)
@@ -153,6 +164,17 @@ class SimNode(Node):
         if self.viewer is not None and self.loop.stats.published % 20 == 0:
             with self.loop.lock:
                 self.viewer.sync()
+
+    def _answer_in_process(self, state: StateSample) -> None:
+        # The loop thread, right after publishing `state`.
+        command = self._in_process_controller(to_time(state.time), state.position,
+                                              state.velocity)
+        if command is None:
+            return
+        problem = self.loop.on_command(command.name, command.effort, state.time)
+        if problem is not None:
+            self.get_logger().warn(f"rejected the in-process command: {problem}",
+                                   throttle_duration_sec=1.0)
 
     # ------------------------------------------------------------ callbacks
     def on_command(self, msg: JointState) -> None:

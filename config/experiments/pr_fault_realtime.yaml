@@ -1,0 +1,40 @@
+# pr_fault in realtime, the ROS engineer's setting: 1 kHz paced to the wall clock, with
+# the controller in the simulator's process (control_loop, as ros2_control runs its loop)
+# so that every command answers its state and the supervisor pairs them exactly.
+# The paper's conclusion: the fully actuated PR robot heads to a set point
+# under computed torque; at t = 1 s the actuator of joint 2 loses all torque.
+# The supervisor detects and isolates the fault from generalized-momentum
+# residuals, marks q2 passive and switches to iterative steering for the
+# P_a R_u robot that remains, which reaches the set point.
+experiment:
+  name: pr_fault_realtime
+  description: "realtime, control_loop: pr_full under computed torque loses q2's actuator at t = 1 s; detected, isolated, switched to iterative steering"
+  paper_figures: "Sect. VIII (conclusion)"
+  robot: pr_full
+  mode: realtime
+  layout: composed
+  duration: 300.0
+  start:
+    position: [1.0, -0.7853981633974483]
+  goal:
+    action: regulate
+    positions: [0.0, 0.7853981633974483]
+    position_tolerance: 1.0e-3
+    velocity_tolerance: 1.0e-3
+  faults:
+    joints: [q2]
+    kinds: [torque_loss]
+    at_times: [1.0]
+    fractions: [0.0]
+  figures: pr
+  criteria:
+    final_position_error_max: 1.0e-3
+    final_velocity_max: 1.0e-3
+    expected_faults: [q2]
+    fault_detection_delay_max: 0.05
+supervisor_node:
+  ros__parameters:
+    regulate_duration: 4.0    # computed torque moves along a 4 s rest-to-rest quintic
+    # q2 carries a few tenths of N m at t = 1 s: a lower base threshold on it than on q1
+    # (residual noise from 1e-4 rad of position noise is ~0.002 N m).
+    fault_detection.threshold_base: [0.5, 0.2]
