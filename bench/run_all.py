@@ -118,20 +118,22 @@ def lockstep_section(results, log_dir) -> dict:
 
 #: (executor, SCHED_FIFO priority of sim and controller)
 LOCKSTEP_CONFIGS = (("single", 0), ("events", 0), ("events", 50))
-#: name -> (executor, SCHED_FIFO priority of sim and controller, supervisor stream_intake);
-#: the last is what the experiment runner and the launch file use in realtime.
+#: name -> (executor, SCHED_FIFO priority of sim and controller, supervisor stream_intake,
+#: layout); events_fifo_poll is what the experiment runner and the launch file start in
+#: realtime with the four nodes, composed what `experiment.layout: composed` starts.
 REALTIME_CONFIGS = {
-    "single": ("single", 0, "executor"),
-    "events": ("events", 0, "executor"),
-    "events_fifo": ("events", 50, "executor"),
-    "events_fifo_poll": ("events", 50, "poll"),
+    "single": ("single", 0, "executor", "separate"),
+    "events": ("events", 0, "executor", "separate"),
+    "events_fifo": ("events", 50, "executor", "separate"),
+    "events_fifo_poll": ("events", 50, "poll", "separate"),
+    "composed": ("events", 50, "poll", "composed"),
 }
 
 
 def realtime_section(children, seconds: float) -> dict:
-    return {name: realtime_loop.run(children, seconds, executor,
-                                    realtime_priority=priority, supervisor_intake=intake)
-            for name, (executor, priority, intake) in REALTIME_CONFIGS.items()}
+    return {name: realtime_loop.run(children, seconds, executor, realtime_priority=priority,
+                                    supervisor_intake=intake, layout=layout)
+            for name, (executor, priority, intake, layout) in REALTIME_CONFIGS.items()}
 
 
 def main(argv=None) -> int:

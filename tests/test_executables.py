@@ -12,10 +12,12 @@ NODES = {
     ("uam_control", "controller_node"): ["-p", "robot:=pr"],
     ("uam_control", "supervisor_node"): ["-p", "robot:=pr"],
     ("uam_control", "recorder_node"): [],
+    # beyond DESIGN.md: sim_node and controller_node in one process (realtime)
+    ("uam_control", "control_loop"): ["-p", "robot:=pr"],
 }
 
 
-def test_all_five_executables_are_installed_under_lib_of_their_package():
+def test_all_six_executables_are_installed_under_lib_of_their_package():
     for package, name in list(NODES) + [("uam_control", "experiment")]:
         path = executable(package, name)
         assert path.is_file(), path

@@ -3,6 +3,7 @@
 import copy
 import glob
 import os
+from pathlib import Path
 
 import pytest
 import yaml
@@ -42,6 +43,8 @@ def document(name="pr_fault"):
     (("experiment", "faults", "joints"), ["q7"], "experiment.faults.joints[0]"),
     (("experiment", "faults", "kinds"), ["melted"], "experiment.faults.kinds"),
     (("experiment", "robot"), "nope", "experiment.robot"),
+    (("experiment", "layout"), "composed", "experiment.layout"),   # pr_fault is lockstep
+    (("experiment", "layout"), "shared", "experiment.layout"),
     (("sim_node", "ros__parameters", "friction"), [float("inf"), 0.0], "sim_node.friction"),
     (("sim_node", "ros__parameters", "mode"), "lockstep", "sim_node.mode"),
     (("controller_node", "ros__parameters", "steering.eta2"), 1.5,
@@ -57,6 +60,17 @@ def test_bad_field_is_refused_by_name(path, value, field):
     with pytest.raises(ParameterError) as error:
         experiment_from_document(doc)
     assert error.value.name == field, error.value
+
+
+def test_a_composed_realtime_experiment_pairs_exactly_and_polls():
+    from uam_control.experiment_runner import node_parameters
+    params = node_parameters(load_experiment(str(CONFIG / "experiments" /
+                                                 "pr_fault_realtime.yaml")), Path("bag"))
+    assert params["supervisor_node"]["fault_detection.command_lag"] == 0
+    assert params["supervisor_node"]["fault_detection.pairing_margin"] == 0.0
+    assert params["supervisor_node"]["stream_intake"] == "poll"
+    assert params["sim_node"]["realtime_priority"] == 50
+    assert params["controller_node"]["realtime_priority"] == 50
 
 
 def test_a_fault_on_a_passive_joint_is_refused():

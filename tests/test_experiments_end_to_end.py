@@ -86,3 +86,22 @@ def test_a_bad_experiment_file_exits_2_naming_the_field(tmp_path):
     assert proc.returncode == 2
     assert "experiment.goal.positions" in proc.stderr
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.timeout(600)
+def test_pr_fault_in_realtime_with_the_controller_in_the_simulators_process(
+        tmp_path, ros_domain):
+    # control_loop: every command answers its state, so the supervisor pairs exactly and
+    # the fault is isolated as in lockstep (17 ms / 37 ms there), at 1 kHz of wall clock.
+    proc, summary = run_experiment("pr_fault_realtime", tmp_path / "pr_fault_realtime")
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert summary["criteria_met"], summary["criteria"]
+    (fault,) = summary["detected_faults"]
+    assert fault["joint"] == "q2" and fault["kind"] == "torque_loss"
+    assert 0.0 <= fault["detection_delay_s"] <= 0.05
+    assert 0.9 <= fault["injected_onset"] - summary["goal_accepted_sim_time_s"] <= 1.1
+    assert summary["final"]["max_abs_position_error"] < 1e-3
+    assert set(summary["exit_codes"]) == {"control_loop", "supervisor_node", "recorder_node"}
+    counts = check_bag(tmp_path / "pr_fault_realtime", summary, 0.0)
+    assert counts["/faults"] == 1
+    assert counts["/joint_states"] >= 1000 * (summary["final"]["time_s"] - 0.5)

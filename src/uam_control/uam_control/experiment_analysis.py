@@ -189,12 +189,14 @@ def summarize(experiment: Experiment, run: RunData, outcome) -> dict:
             if k.startswith("experiment.criteria.")}
     s = run.states
     summary: dict = {"experiment": experiment.name, "robot": robot.name,
-                     "mode": experiment["mode"], "paper_figures": experiment["paper_figures"],
+                     "mode": experiment["mode"], "layout": experiment["layout"],
+                     "paper_figures": experiment["paper_figures"],
                      "goal": {"action": experiment["goal.action"], "positions": goal.tolist(),
                               "success": outcome.goal_success, "message": outcome.goal_message},
                      "wall_time_s": outcome.wall_time, "runner_error": outcome.error,
                      "goal_wall_time_s": outcome.goal_wall_time,
                      "goal_sim_time_s": outcome.goal_sim_time,
+                     "goal_accepted_sim_time_s": outcome.goal_accepted_sim_time,
                      "sim_seconds_per_wall_second": outcome.goal_sim_time /
                      outcome.goal_wall_time if outcome.goal_wall_time > 0 else float("nan"),
                      "exit_codes": outcome.exit_codes, "message_counts": run.counts}

@@ -77,6 +77,7 @@ class RunOutcome:
     error: str = ""
     goal_wall_time: float = float("nan")   # s of wall time from goal sent to its result
     goal_sim_time: float = float("nan")    # s of sim time at the result
+    goal_accepted_sim_time: float = float("nan")  # s of sim time when the goal was accepted
 
 
 #: SCHED_FIFO priority of the simulator and the controller (ros2_control's default for
@@ -368,6 +369,7 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
         send = client.send_goal_async(goal, feedback_callback=on_feedback)
         if not spin_until(send.done, 30) or not send.result().accepted:
             raise RuntimeError("the goal was not accepted")
+        outcome.goal_accepted_sim_time = latest["t"]
         if realtime:
             arm_faults(latest["t"])
         result_future = send.result().get_result_async()

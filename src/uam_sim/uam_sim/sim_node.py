@@ -176,6 +176,13 @@ class SimNode(Node):
             self.get_logger().warn(f"rejected the in-process command: {problem}",
                                    throttle_duration_sec=1.0)
 
+    def _recent_latency_p50_ms(self) -> float:
+        # The last 1000 only: copying the whole log (up to 1e6, 17 min at 1 kHz) would hold
+        # the GIL for milliseconds, which the loop thread would wait out.
+        log = self.loop.latencies
+        recent = [log[-k] for k in range(1, min(len(log), 1000) + 1)]
+        return 1e3 * float(np.median(recent)) if recent else -1.0
+
     # ------------------------------------------------------------ callbacks
     def on_command(self, msg: JointState) -> None:
         problem = self.loop.on_command(msg.name, msg.effort, to_seconds(msg.header.stamp),
@@ -289,8 +296,7 @@ class SimNode(Node):
                   "realtime_overruns": stats.overruns, "duplicate_commands": stats.duplicates,
                   "supervisor_waits": stats.supervisor_waits,
                   "periods": stats.periods, "on_time_periods": stats.on_time_periods,
-                  "latency_p50_ms": 1e3 * float(np.median(list(self.loop.latencies)[-1000:]))
-                  if self.loop.latencies else -1.0,
+                  "latency_p50_ms": self._recent_latency_p50_ms(),
                   "supervisor_timeouts": stats.supervisor_timeouts,
                   "faults": ",".join(faults),
                   "last_rejection": stats.last_rejection}
