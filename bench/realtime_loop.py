@@ -96,18 +96,29 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
     client = ActionClient(node, Regulate, "/regulate")
     if not spin_until(client.server_is_ready, 30):
         raise RuntimeError("/regulate not available")
-    # The supervisor refuses a goal until it has a state: ask again until it is accepted
-    # (a refused goal would leave the idle law running, and measure that).
-    deadline = time.monotonic() + 30
-    accepted = False
-    while not accepted and time.monotonic() < deadline:
+    # The supervisor answers a goal sent before it has a state with an immediate failure
+    # (it accepts every goal, to say why in the result): wait until it sees the stack,
+    # send, and measure only once the controller runs the steering law (else the idle
+    # law would be measured); ask again if it does not start.
+    from uam_msgs.msg import ControllerStatus, SupervisorState
+    seen = {"ready": False, "law": ""}
+
+    def on_supervisor(msg):
+        seen["ready"] = seen["ready"] or (msg.joint_states_ok and msg.controller_ok)
+
+    def on_status(msg):
+        seen["law"] = msg.law
+    node.create_subscription(SupervisorState, "/supervisor/state", on_supervisor, qos)
+    node.create_subscription(ControllerStatus, "/controller/status", on_status, qos)
+    if not spin_until(lambda: seen["ready"], 30):
+        raise RuntimeError("the supervisor never saw joint states and controller")
+    for _ in range(3):
         goal = client.send_goal_async(Regulate.Goal(positions=[0.0, 0.7853981633974483]))
         spin_until(goal.done, 10)
-        accepted = goal.done() and goal.result().accepted
-        if not accepted:
-            spin_until(lambda: False, 0.2)
-    if not accepted:
-        raise RuntimeError("/regulate refused the goal for 30 s")
+        if spin_until(lambda: seen["law"] == "iterative_steering", 10):
+            break
+    else:
+        raise RuntimeError("the steering law never started")
     spin_until(lambda: False, 1.0)
     cpu0 = {name: cpu_seconds(p.pid) for name, p in procs.items()}
     start = time.perf_counter()
@@ -146,4 +157,5 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
         "latency_us": percentiles(latencies, 1e6),
         "cpu_fraction_per_node": cpu,
         "fault_reports": fault_reports,
+        "law_at_the_end": seen["law"],
     }

@@ -57,9 +57,11 @@ def lockstep(name: str, executor: str, out_dir: Path, realtime_priority: int = 5
         shutil.rmtree(out)
     config = yaml.safe_load((CONFIG / "experiments" / f"{name}.yaml").read_text())
     for node in ("sim_node", "controller_node"):
-        config.setdefault(node, {})["realtime_priority"] = realtime_priority
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / f"{label}.yaml"
+        section = config.setdefault(node, {}) or {}
+        config[node] = section
+        section.setdefault("ros__parameters", {})["realtime_priority"] = realtime_priority
+    path = out_dir / f"{label}_config" / f"{name}.yaml"   # the file stem is the name
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(config))
     env = dict(os.environ, UAM_EXECUTOR=executor)
     proc = subprocess.run([executable("uam_control", "experiment"), str(path),
@@ -119,14 +121,15 @@ def lockstep_section(results, log_dir) -> dict:
 #: (executor, SCHED_FIFO priority of sim and controller)
 LOCKSTEP_CONFIGS = (("single", 0), ("events", 0), ("events", 50))
 #: name -> (executor, SCHED_FIFO priority of sim and controller, supervisor stream_intake,
-#: layout); events_fifo_poll is what the experiment runner and the launch file start in
+#: layout); events_fifo is what the experiment runner and the launch file start in
 #: realtime with the four nodes, composed what `experiment.layout: composed` starts.
 REALTIME_CONFIGS = {
     "single": ("single", 0, "executor", "separate"),
+    "single_fifo_poll": ("single", 50, "poll", "separate"),
     "events": ("events", 0, "executor", "separate"),
     "events_fifo": ("events", 50, "executor", "separate"),
     "events_fifo_poll": ("events", 50, "poll", "separate"),
-    "composed": ("events", 50, "poll", "composed"),
+    "composed": ("events", 50, "executor", "composed"),
 }
 
 
@@ -141,13 +144,23 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=str(HERE / "results.json"))
     parser.add_argument("--quick", action="store_true",
                         help="shorter realtime run, no robustness sweep (for a smoke test)")
+    parser.add_argument("--only", action="append", default=[], metavar="SECTION",
+                        help="recompute only this section of the existing --out file "
+                             "(repeatable; lockstep ratios use its floors)")
     args = parser.parse_args(argv)
     domain = isolate()
     log_dir = REPO / "log" / "bench"
     children = Children(log_dir)
-    results = {"ros_domain_id": domain, "machine": {"cpus": os.cpu_count(),
-                                                    "load_average_at_start": os.getloadavg()},
-               "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+    results = {}
+    if args.only and Path(args.out).exists():
+        results = json.loads(Path(args.out).read_text())
+    stamp = {"ros_domain_id": domain, "machine": {"cpus": os.cpu_count(),
+                                                  "load_average_at_start": os.getloadavg()},
+             "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+    if args.only:
+        results.setdefault("reruns", {}).update({name: stamp for name in args.only})
+    else:
+        results.update(stamp)
     sections = [("floors", lambda: floors_section(children)),
                 ("compute_time_per_tick_us", laws_section),
                 ("offline_runner_pr_setpoint", lambda: offline_section(results)),
@@ -156,6 +169,8 @@ def main(argv=None) -> int:
                                                            5.0 if args.quick else 30.0))]
     if not args.quick:
         sections.append(("robustness", lambda: robustness_sweep.sweep(str(CONFIG))))
+    if args.only:
+        sections = [(name, section) for name, section in sections if name in args.only]
     try:
         for name, section in sections:
             print(f"{name} ...", flush=True)

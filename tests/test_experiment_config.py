@@ -62,13 +62,12 @@ def test_bad_field_is_refused_by_name(path, value, field):
     assert error.value.name == field, error.value
 
 
-def test_a_composed_realtime_experiment_pairs_exactly_and_polls():
+def test_a_composed_realtime_experiment_pairs_exactly_with_the_loop_under_fifo():
     from uam_control.experiment_runner import node_parameters
     params = node_parameters(load_experiment(str(CONFIG / "experiments" /
                                                  "pr_fault_realtime.yaml")), Path("bag"))
     assert params["supervisor_node"]["fault_detection.command_lag"] == 0
     assert params["supervisor_node"]["fault_detection.pairing_margin"] == 0.0
-    assert params["supervisor_node"]["stream_intake"] == "poll"
     assert params["sim_node"]["realtime_priority"] == 50
     assert params["controller_node"]["realtime_priority"] == 50
 

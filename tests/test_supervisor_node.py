@@ -18,15 +18,16 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 
 
 def start_stack(processes, robot="pr", mode="realtime", initial="[1.0, -0.7853981633974483]",
-                command_timeout="0.05", fault_detection=True, as_the_runner=False,
+                command_timeout="0.05", fault_detection=True, tuned_for_realtime=False,
                 supervisor_params=()):
     """Sim, controller and supervisor. ``fault_detection=False`` for tests of something
     else: in realtime on this 2-core machine the detector can still raise a false alarm
     when the simulator is starved (README "Known limits"), which would end their goals for
-    the wrong reason. ``as_the_runner``: what the experiment runner and the launch file
-    start in realtime (SCHED_FIFO for sim and controller, the supervisor polling)."""
+    the wrong reason. ``tuned_for_realtime``: SCHED_FIFO for sim and controller (as the
+    experiment runner and the launch file start them) and the supervisor taking its
+    streams in batches (``stream_intake:=poll``)."""
     procs = {}
-    loop = ["realtime_priority:=50"] if as_the_runner else []
+    loop = ["realtime_priority:=50"] if tuned_for_realtime else []
     for package, name, params in (
             ("uam_sim", "sim_node", [f"robot:={robot}", f"mode:={mode}",
                                      f"initial_position:={initial}",
@@ -35,7 +36,8 @@ def start_stack(processes, robot="pr", mode="realtime", initial="[1.0, -0.785398
             ("uam_control", "supervisor_node", [
                 f"robot:={robot}", "state_publish_rate:=20.0",
                 f"fault_detection.enabled:={'true' if fault_detection else 'false'}"]
-             + (["stream_intake:=poll"] if as_the_runner else []) + list(supervisor_params))):
+             + (["stream_intake:=poll"] if tuned_for_realtime else [])
+             + list(supervisor_params))):
         args = [executable(package, name), "--ros-args"]
         for p in params:
             args += ["-p", p]
@@ -222,7 +224,7 @@ def test_in_realtime_a_torque_loss_is_isolated_and_no_false_alarm_comes_before(
     from uam_msgs.msg import ActuatorFault, ControllerStatus
     from uam_msgs.srv import InjectFault
     node, spin_until = ros_node
-    start_stack(processes, robot="pr_full", as_the_runner=True, supervisor_params=(
+    start_stack(processes, robot="pr_full", tuned_for_realtime=True, supervisor_params=(
         "regulate_duration:=4.0", "fault_detection.threshold_base:=[0.5, 0.2]"))
     wait_until_the_supervisor_sees_the_stack(node, spin_until)
     status, faults = [], []

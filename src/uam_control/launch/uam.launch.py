@@ -37,12 +37,7 @@ def generate_launch_description():
                   "build_laws_in_background": PythonExpression(
                       ["'", mode, "' == 'realtime'"])}, use_sim_time]),
         Node(package="uam_control", executable="supervisor_node", name="supervisor_node",
-             output="screen", parameters=[{
-                 "robot": robot,
-                 # realtime: take the 1 kHz streams in batches (lockstep waits on each)
-                 "stream_intake": PythonExpression(
-                     ["'poll' if '", mode, "' == 'realtime' else 'executor'"])},
-                 use_sim_time]),
+             output="screen", parameters=[{"robot": robot}, use_sim_time]),
         Node(package="uam_control", executable="recorder_node", name="recorder_node",
              output="screen", condition=IfCondition(LaunchConfiguration("record")),
              parameters=[{"output_dir": LaunchConfiguration("bag")}, use_sim_time]),

@@ -118,8 +118,6 @@ def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
     exact = lockstep or experiment["layout"] == "composed"
     supervisor.setdefault("fault_detection.command_lag", 0 if exact else 1)
     supervisor.setdefault("fault_detection.pairing_margin", 0.0 if exact else 1.5)
-    # In lockstep every state waits for the supervisor's progress: take each at once.
-    supervisor.setdefault("stream_intake", "executor" if lockstep else "poll")
     # Below the simulator's watchdog timeout, so that the stretches it braked are skipped.
     supervisor.setdefault("fault_detection.stall_guard",
                           0.8 * sim.get("command_timeout", 0.05))
