@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import threading
 from typing import Callable, Optional, Sequence
 
 import rclpy
@@ -30,27 +31,28 @@ def run_node(make_node: Callable[[], Node | Sequence[Node]],
     """
     rclpy.init(args=list(args) if args is not None else sys.argv)
     # SIGTERM is how process supervisors (and the experiment runner) stop nodes, SIGINT
-    # how `ros2 run` and Ctrl-C do: both end the spin by shutting the context down. (A
-    # KeyboardInterrupt raised inside a callback would make the EventsExecutor log it as
-    # a FATAL exception on every Ctrl-C.)
+    # how `ros2 run` and Ctrl-C do: both only end the spin. The nodes then leave the
+    # executor while the context is still valid, and the context goes last: shut down
+    # first (rclpy's own handler), the EventsExecutor could no longer deregister the
+    # nodes' callbacks and aborted the process on exit ("Destroying callback manager with
+    # callbacks remaining"); a KeyboardInterrupt raised inside a callback it logged as
+    # FATAL.
+    stop = threading.Event()
     for number in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(number, lambda *_: rclpy.try_shutdown())
+        signal.signal(number, lambda *_: stop.set())
     nodes: list = []
     executor = None
     code = 0
     try:
         built = make_node()
         nodes = list(built) if isinstance(built, (list, tuple)) else [built]
-        executor, events = _executor_from_environment(executor_factory)
+        executor = _executor_from_environment(executor_factory)
         for node in nodes:
             executor.add_node(node)
-        if events:
-            # rclpy 7.1's EventsExecutor.spin() was seen here to burn a core and deliver
-            # nothing; its spin_once() works.
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
-        else:
-            executor.spin()
+        # (rclpy 7.1's EventsExecutor.spin() was seen here to burn a core and deliver
+        # nothing; spin_once() works, for both executors.)
+        while rclpy.ok() and not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StartupError as error:  # first: it is a RuntimeError too
@@ -68,9 +70,7 @@ def run_node(make_node: Callable[[], Node | Sequence[Node]],
             if close is not None:
                 close()
         if executor is not None:
-            # Before the nodes' entities go: the EventsExecutor aborts the process
-            # ("Destroying callback manager with callbacks remaining") if it is
-            # destroyed while it still holds callbacks of destroyed entities.
+            # Before the nodes' entities go (see above).
             for node in nodes:
                 try:
                     executor.remove_node(node)
@@ -95,11 +95,11 @@ def _executor_from_environment(default):
     choice = os.environ.get("UAM_EXECUTOR", "events").lower()
     if choice == "events":
         from rclpy.experimental import EventsExecutor
-        return EventsExecutor(), True
+        return EventsExecutor()
     if choice == "multi":
         from rclpy.executors import MultiThreadedExecutor
-        return MultiThreadedExecutor(num_threads=2), False
-    return default(), False
+        return MultiThreadedExecutor(num_threads=2)
+    return default()
 
 
 class StartupError(RuntimeError):
