@@ -415,7 +415,15 @@ def _log(node: Node, level: str, text: str) -> None:
     """Log through rclpy, or to stderr once the context is shut down (SIGINT): rclpy
     would still print but complain that /rosout cannot be published."""
     if node.context.ok():
-        getattr(node.get_logger(), level)(text)
+        # One call site per severity: rclpy refuses a change of severity at one call site
+        # ("Logger severity cannot be changed between calls").
+        logger = node.get_logger()
+        if level == "error":
+            logger.error(text)
+        elif level == "warn":
+            logger.warn(text)
+        else:
+            logger.info(text)
     else:
         print(f"[{level.upper()}] [{time.time():.9f}] [{node.get_name()}]: {text}",
               file=sys.stderr, flush=True)

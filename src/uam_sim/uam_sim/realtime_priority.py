@@ -46,6 +46,8 @@ def apply_realtime_priority(priority: int) -> tuple[bool, str]:
 def use_realtime_priority(logger, priority: int) -> bool:
     """:func:`apply_realtime_priority` and say on ``logger`` what it did (warn if refused)."""
     applied, message = apply_realtime_priority(priority)
-    if message:
-        (logger.info if applied else logger.warn)(message)
+    if applied:  # (one call site per severity, as rclpy wants)
+        logger.info(message)
+    elif message:
+        logger.warn(message)
     return applied
