@@ -38,6 +38,7 @@ def _receive_under(executor_name: str, ros_domain: int, use_helper: bool):
                 pub.publish(String(data="hello"))
                 executor.spin_once(timeout_sec=0.05)
         finally:
+            executor.remove_node(node)  # before destroying it (the EventsExecutor aborts)
             executor.shutdown()
     finally:
         node.destroy_node()
@@ -62,5 +63,5 @@ def test_callback_gets_message_and_receive_time_under_every_executor(executor_na
 @pytest.mark.timeout(60)
 def test_events_executor_breaks_a_plain_two_parameter_callback(ros_domain):
     """The rclpy behaviour the helper works around: if this stops failing, the helper can go."""
-    with pytest.raises(Exception):
+    with pytest.raises(SystemError, match="null argument to internal routine"):
         _receive_under("events", ros_domain, use_helper=False)

@@ -18,32 +18,35 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 
 
 def start_stack(processes, robot="pr", mode="realtime", initial="[1.0, -0.7853981633974483]",
-                command_timeout="0.05", fault_detection=True, tuned_for_realtime=False,
+                command_timeout="0.05", fault_detection=True, composed=False,
                 supervisor_params=()):
     """Sim, controller and supervisor. ``fault_detection=False`` for tests of something
-    else: in realtime on this 2-core machine the detector can still raise a false alarm
+    else: in realtime with the nodes apart the detector can still raise a false alarm
     when the simulator is starved (README "Known limits"), which would end their goals for
-    the wrong reason. ``tuned_for_realtime``: SCHED_FIFO for sim and controller (as the
-    experiment runner and the launch file start them) and the supervisor taking its
-    streams in batches (``stream_intake:=poll``)."""
+    the wrong reason. ``composed``: the simulator and the controller in one process
+    (control_loop, SCHED_FIFO), so that the supervisor pairs states and commands exactly."""
+    sim = [f"robot:={robot}", f"mode:={mode}", f"initial_position:={initial}",
+           f"command_timeout:={command_timeout}"]
+    controller = [f"robot:={robot}"]
+    supervisor = [f"robot:={robot}", "state_publish_rate:=20.0",
+                  f"fault_detection.enabled:={'true' if fault_detection else 'false'}",
+                  *supervisor_params]
+    if composed:
+        loop = ([f"sim_node:{p}" for p in sim] + [f"controller_node:{p}" for p in controller]
+                + ["realtime_priority:=50"])
+        supervisor += ["fault_detection.command_lag:=0", "fault_detection.pairing_margin:=0.0"]
+        layout = [("uam_control", "control_loop", loop)]
+    else:
+        layout = [("uam_sim", "sim_node", sim), ("uam_control", "controller_node", controller)]
     procs = {}
-    loop = ["realtime_priority:=50"] if tuned_for_realtime else []
-    for package, name, params in (
-            ("uam_sim", "sim_node", [f"robot:={robot}", f"mode:={mode}",
-                                     f"initial_position:={initial}",
-                                     f"command_timeout:={command_timeout}"] + loop),
-            ("uam_control", "controller_node", [f"robot:={robot}"] + loop),
-            ("uam_control", "supervisor_node", [
-                f"robot:={robot}", "state_publish_rate:=20.0",
-                f"fault_detection.enabled:={'true' if fault_detection else 'false'}"]
-             + (["stream_intake:=poll"] if tuned_for_realtime else [])
-             + list(supervisor_params))):
+    for package, name, params in layout + [("uam_control", "supervisor_node", supervisor)]:
         args = [executable(package, name), "--ros-args"]
         for p in params:
             args += ["-p", p]
         procs[name] = processes.start(args, name=name)
     for name, proc in procs.items():
-        assert wait_for(lambda: "is up" in processes.output(proc) or proc.poll() is not None,
+        up = "sim_node is up" if name == "control_loop" else "is up"
+        assert wait_for(lambda: up in processes.output(proc) or proc.poll() is not None,
                         40), processes.output(proc)
         assert proc.poll() is None, processes.output(proc)
     return procs
@@ -219,12 +222,13 @@ def test_lost_joint_states_are_reported_by_the_supervisor(processes, ros_node):
 
 def test_in_realtime_a_torque_loss_is_isolated_and_no_false_alarm_comes_before(
         processes, ros_node):
-    # pr_fault in realtime: pr_full under computed torque loses q2's actuator mid-motion.
+    # pr_fault in realtime through control_loop: pr_full under computed torque loses q2's
+    # actuator mid-motion; the supervisor pairs exactly (command_lag 0).
     from uam_msgs.action import Regulate
     from uam_msgs.msg import ActuatorFault, ControllerStatus
     from uam_msgs.srv import InjectFault
     node, spin_until = ros_node
-    start_stack(processes, robot="pr_full", tuned_for_realtime=True, supervisor_params=(
+    start_stack(processes, robot="pr_full", composed=True, supervisor_params=(
         "regulate_duration:=4.0", "fault_detection.threshold_base:=[0.5, 0.2]"))
     wait_until_the_supervisor_sees_the_stack(node, spin_until)
     status, faults = [], []

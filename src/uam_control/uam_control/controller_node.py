@@ -70,8 +70,11 @@ class ControllerNode(Node):
         self.core = ControllerCore(robot, p["control_rate"], factory,
                                    brake_damping=p["brake.damping"],
                                    position_filter_bandwidth=p["position_filter_bandwidth"],
-                                   build_in_background=p["build_laws_in_background"])
-        if p["build_laws_in_background"]:
+                                   # in one process with the simulator a build on its
+                                   # loop thread would stop the simulation meanwhile
+                                   build_in_background=p["build_laws_in_background"]
+                                   or in_process)
+        if p["build_laws_in_background"] or in_process:
             # The builder thread and the executor share the GIL: switch often so that a
             # state is answered within a fraction of a period while a plan is searched.
             sys.setswitchinterval(2e-4)

@@ -170,7 +170,9 @@ class Processes:
         pending = list(names)
         while pending and time.monotonic() < deadline:
             for name in list(pending):
-                if "is up" in self.log_text(name):
+                # control_loop says "controller_node is up" before its simulator is built
+                if ("sim_node is up" if name == "control_loop" else "is up") in \
+                        self.log_text(name):
                     pending.remove(name)
                 elif self.procs[name].poll() is not None:
                     raise RuntimeError(f"{name} exited with {self.procs[name].returncode}:\n"
@@ -298,10 +300,12 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
             executor.spin_once(timeout_sec=0.05)
         return predicate()
 
+    fault_client = node.create_client(InjectFault, "/sim/inject_fault")
+
     def arm_faults(offset: float) -> None:
         """Each fault at sim time ``offset + at_time``."""
         for fault in experiment.faults:
-            client = node.create_client(InjectFault, "/sim/inject_fault")
+            client = fault_client
             if not spin_until(client.service_is_ready, 30):
                 raise RuntimeError("/sim/inject_fault is not available")
             request = InjectFault.Request(joint_name=fault["joint"],
@@ -322,6 +326,9 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
     # stack came up; they count from the goal's acceptance.
     realtime = experiment["mode"] == "realtime"
     try:
+        if experiment.faults and not spin_until(fault_client.service_is_ready, 30):
+            # (before the goal: in realtime the faults are armed right after it)
+            raise RuntimeError("/sim/inject_fault is not available")
         if not realtime:
             arm_faults(0.0)
         kind = experiment["goal.action"]

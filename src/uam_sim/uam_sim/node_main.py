@@ -38,8 +38,13 @@ def run_node(make_node: Callable[[], Node | Sequence[Node]],
     # callbacks remaining"); a KeyboardInterrupt raised inside a callback it logged as
     # FATAL.
     stop = threading.Event()
+
+    def on_signal(*_):
+        stop.set()
+        for number in (signal.SIGINT, signal.SIGTERM):  # a second one ends the process
+            signal.signal(number, signal.SIG_DFL)
     for number in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(number, lambda *_: stop.set())
+        signal.signal(number, on_signal)
     nodes: list = []
     executor = None
     code = 0

@@ -139,7 +139,8 @@ class SimLoop:
                    publish: Callable[[StateSample], None] | None = None) -> str | None:
         """Take one /effort_command; returns None if accepted, else the rejection message.
 
-        Called from the executor thread. A rejected command changes nothing:
+        Called from the executor thread (from the loop thread with an in-process
+        controller, ``answer_in_process``). A rejected command changes nothing:
         the last good one stays in force until the watchdog. In lockstep, an
         accepted command for the current state advances the simulation at
         once and ``publish`` is called with the new state.
@@ -243,6 +244,9 @@ class SimLoop:
         """Engage the brake when valid commands stopped (lock held)."""
         if self.braking or self._last_valid_steady is None or self._step_pending:
             return  # (a step waiting for the supervisor has its command: time stands still)
+        if self.answer_in_process is not None and self._command_stamp is not None and \
+                abs(self._command_stamp - self.engine.time) <= 0.25 * self.engine.physics_dt:
+            return  # in-process: the command answers this very state (the loop stalled)
         if self.steady() - self._last_valid_steady > self.command_timeout:
             self.engine.brake(self.brake_damping)
             self.braking = True

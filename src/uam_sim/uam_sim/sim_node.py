@@ -167,8 +167,15 @@ class SimNode(Node):
 
     def _answer_in_process(self, state: StateSample) -> None:
         # The loop thread, right after publishing `state`.
-        command = self._in_process_controller(to_time(state.time), state.position,
-                                              state.velocity)
+        try:
+            command = self._in_process_controller(to_time(state.time), state.position,
+                                                  state.velocity)
+        except Exception as error:  # noqa: BLE001 - as a dead controller process would be:
+            if not self.context.ok():  # no command, and the watchdog brakes
+                return
+            self.get_logger().error(f"in-process controller failed: {type(error).__name__}: "
+                                    f"{error}", throttle_duration_sec=1.0)
+            return
         if command is None:
             return
         problem = self.loop.on_command(command.name, command.effort, state.time)
