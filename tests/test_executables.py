@@ -61,9 +61,11 @@ def test_launch_file_is_installed_and_starts_the_four_nodes():
 @pytest.mark.timeout(60)
 def test_env_sh_puts_the_executables_on_path_once_however_often_it_is_sourced():
     from conftest import REPO
+    # (this checkout's directory only: the calling shell may have sourced another one's)
     script = ("source env.sh >/dev/null 2>&1; source env.sh >/dev/null 2>&1; "
               "command -v experiment sim_node controller_node supervisor_node recorder_node; "
-              "echo \"$PATH\" | tr ':' '\\n' | grep -c '/install/uam_control/lib/uam_control$'")
+              "echo \"$PATH\" | tr ':' '\\n' | grep -cx "
+              f"'{REPO.resolve()}/install/uam_control/lib/uam_control'")
     out = subprocess.run(["bash", "-c", script], cwd=REPO, capture_output=True, text=True,
                          timeout=30)
     lines = out.stdout.split()
