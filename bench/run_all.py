@@ -121,14 +121,17 @@ def lockstep_section(results, log_dir) -> dict:
 #: (executor, SCHED_FIFO priority of sim and controller)
 LOCKSTEP_CONFIGS = (("single", 0), ("events", 0), ("events", 50))
 #: name -> (executor, SCHED_FIFO priority of sim and controller, supervisor stream_intake,
-#: layout); events_fifo is what the experiment runner and the launch file start in
-#: realtime with the four nodes, composed what `experiment.layout: composed` starts.
+#: layout); single_fifo is what the experiment runner and the launch file start in
+#: realtime with the four nodes, composed_single what `experiment.layout: composed`
+#: starts (UAM_EXECUTOR=events gives the events rows).
 REALTIME_CONFIGS = {
     "single": ("single", 0, "executor", "separate"),
+    "single_fifo": ("single", 50, "executor", "separate"),
     "single_fifo_poll": ("single", 50, "poll", "separate"),
     "events": ("events", 0, "executor", "separate"),
     "events_fifo": ("events", 50, "executor", "separate"),
     "events_fifo_poll": ("events", 50, "poll", "separate"),
+    "composed_single": ("single", 50, "executor", "composed"),
     "composed": ("events", 50, "executor", "composed"),
 }
 

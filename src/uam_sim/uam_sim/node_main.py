@@ -89,15 +89,17 @@ def run_node(make_node: Callable[[], Node | Sequence[Node]],
 
 
 def _executor_from_environment(default):
-    """``UAM_EXECUTOR`` = events (default: rclpy.experimental.EventsExecutor), single
-    (``default``, SingleThreadedExecutor) or multi.
+    """``UAM_EXECUTOR`` = single (default: ``default``, SingleThreadedExecutor), events
+    (rclpy.experimental.EventsExecutor) or multi.
 
     An environment variable rather than a parameter: the executor exists before the node's
-    parameters do, and the benchmark compares them on the same stack. Events is the
-    default because it costs about half the CPU per message here (bench: 1 kHz echo 0.30
-    core instead of 0.54-0.59) and the whole test suite passes on it.
+    parameters do, and the benchmark compares them on the same stack. The EventsExecutor
+    costs about half the CPU per message here (a 1 kHz echo: 0.30 core instead of
+    0.54-0.59) and the suite passed on it in 6 of 7 full runs; in the seventh the
+    supervisor saw no /effort_command for 0.7 s at a goal's start while the simulator got
+    every one, which is not understood, so it stays opt-in.
     """
-    choice = os.environ.get("UAM_EXECUTOR", "events").lower()
+    choice = os.environ.get("UAM_EXECUTOR", "single").lower()
     if choice == "events":
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
