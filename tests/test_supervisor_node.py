@@ -229,18 +229,21 @@ def test_in_realtime_a_torque_loss_is_isolated_and_no_false_alarm_comes_before(
     from uam_msgs.srv import InjectFault
     node, spin_until = ros_node
     start_stack(processes, robot="pr_full", composed=True, supervisor_params=(
-        "regulate_duration:=4.0", "fault_detection.threshold_base:=[0.5, 0.2]"))
+        "regulate_duration:=6.0", "fault_detection.threshold_base:=[0.5, 0.2]"))
     wait_until_the_supervisor_sees_the_stack(node, spin_until)
     status, faults = [], []
     node.create_subscription(ControllerStatus, "/controller/status", status.append, RELIABLE)
     node.create_subscription(ActuatorFault, "/faults", faults.append, RELIABLE)
+    # Discovered before the goal: found seconds later under load, the fault would land
+    # after the motion, on a joint at rest that carries no torque.
+    client = node.create_client(InjectFault, "/sim/inject_fault")
+    assert spin_until(client.service_is_ready, 20)
     send_goal(node, spin_until, Regulate, "/regulate",
               Regulate.Goal(positions=[0.0, math.pi / 4]))
     assert spin_until(lambda: status and status[-1].law == "computed_torque", 20)
     spin_until(lambda: False, 1.0)   # through the start of the motion
     assert faults == [], [f.message for f in faults]
-    client = node.create_client(InjectFault, "/sim/inject_fault")
-    assert spin_until(client.service_is_ready, 20)
+    assert status[-1].law == "computed_torque"   # still moving (a 6 s motion)
     reply = client.call_async(InjectFault.Request(joint_name="q2",
                                                   kind=InjectFault.Request.TORQUE_LOSS,
                                                   at_once=True))
