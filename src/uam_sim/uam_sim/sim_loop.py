@@ -295,6 +295,8 @@ class SimLoop:
         with self.lock:
             first = self.sample()
         self._publish(publish, first)
+        if self.mode == "realtime" and self.answer_in_process is not None:
+            self.answer_in_process(first)   # the first step, too, with its own command
         if self.mode == "realtime":
             self._run_realtime(publish)
         else:
