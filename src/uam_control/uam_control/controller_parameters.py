@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from uam_control.law_request import LAWS
 from uam_sim.parameters import ParameterSpec
+from uam_sim.realtime_priority import REALTIME_PRIORITY_PARAMETER
 
 CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("robot", "str", "pr", "", "robot name in config/robots or a path"),
@@ -37,10 +38,7 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("state_timeout", "float", 0.5, "s",
                   "steady-clock time without /joint_states before diagnostics report ERROR",
                   min=0.001, max=60.0),
-    ParameterSpec("realtime_priority", "int", 0, "",
-                  "SCHED_FIFO priority (1-99) of the node's threads, so that the 1 kHz loop "
-                  "preempts the other processes; 0: normal scheduler (needs CAP_SYS_NICE, "
-                  "else a warning)", min=0, max=99),
+    REALTIME_PRIORITY_PARAMETER,
     ParameterSpec("status_decimation", "int", 10, "",
                   "publish /controller/status every N evaluated ticks (a status costs ~0.2 ms "
                   "in rclpy: 1 kHz of them would eat the control period)", min=1, max=10000),

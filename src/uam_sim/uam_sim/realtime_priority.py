@@ -13,6 +13,15 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from uam_sim.parameters import ParameterSpec
+
+#: The parameter of every node that runs the 1 kHz loop (sim_node, controller_node).
+REALTIME_PRIORITY_PARAMETER = ParameterSpec(
+    "realtime_priority", "int", 0, "",
+    "SCHED_FIFO priority (1-99) of the node's threads, so that the 1 kHz loop preempts the "
+    "other processes; 0: normal scheduler (needs CAP_SYS_NICE, else a warning)",
+    min=0, max=99)
+
 
 def apply_realtime_priority(priority: int) -> tuple[bool, str]:
     """Give every thread of this process SCHED_FIFO at ``priority`` (1..99); 0 does nothing.

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from uam_sim.parameters import ParameterError, ParameterSpec
+from uam_sim.realtime_priority import REALTIME_PRIORITY_PARAMETER
 from uam_sim.robot_spec import RobotSpec
 
 SIM_PARAMETERS: tuple[ParameterSpec, ...] = (
@@ -57,10 +58,7 @@ SIM_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("lockstep_supervisor_timeout", "float", 1.0, "s",
                   "lockstep: stop waiting for a supervisor silent this long (steady clock)",
                   min=0.01, max=600.0),
-    ParameterSpec("realtime_priority", "int", 0, "",
-                  "SCHED_FIFO priority (1-99) of the node's threads, so that the 1 kHz loop "
-                  "preempts the other processes; 0: normal scheduler (needs CAP_SYS_NICE, "
-                  "else a warning)", min=0, max=99),
+    REALTIME_PRIORITY_PARAMETER,
     ParameterSpec("latency_log", "str", "", "",
                   "on shutdown, write the state-to-command latencies (s, one per accepted "
                   "command) to this .npy file (benchmarks)"),
