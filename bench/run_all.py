@@ -1,8 +1,11 @@
 """make bench: every figure of the stack's speed and robustness, measured side by side.
 
-Writes bench/results.json and prints a table. All figures of one run come from the same
-machine state; each is quoted with its floor measured in the same run (MuJoCo's raw step
-rate, a bare rclpy ping-pong with the same message, executor and QoS).
+Writes bench/results.json and prints a table. The floors (bench/floors.py: MuJoCo's raw step
+rate, a bare rclpy ping-pong with the same message, executor and QoS, a fixed Python + numpy
+loop) are measured at the start and again at the end (``floors``, ``floors_end``,
+``floors_spread``: a run whose floors moved by more than 15 % says the machine was not steady);
+every figure is quoted raw and as a ratio to the floors of the same run (``ratios``,
+bench/report.py).
 
 Usage: source env.sh && python bench/run_all.py [--quick] [--out bench/results.json]
 """
@@ -24,6 +27,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from common import REPO, Children, executable, isolate, percentiles, write_json  # noqa: E402
 import floors  # noqa: E402
+import report  # noqa: E402
+from report import print_table  # noqa: E402,F401 - the table lives with the ratios
 import realtime_loop  # noqa: E402
 import robustness_sweep  # noqa: E402
 
@@ -76,10 +81,20 @@ def lockstep(name: str, executor: str, out_dir: Path, realtime_priority: int = 5
             "goal_sim_time_s": summary.get("goal_sim_time_s")}
 
 
+#: the sections that measure the floors: at the start and at the end of every invocation
+FLOOR_SECTIONS = ("floors", "floors_end")
+
+
 def floors_section(children) -> dict:
+    """The floors (bench/floors.py), measured at the start and again at the end of a run;
+    bench/report.py compares the two and quotes every figure as a ratio to them."""
+    measured_at = time.strftime("%Y-%m-%d %H:%M:%S")
+    load = os.getloadavg()
+    python = floors.python_floor()
     step_rate = {r: floors.mujoco_step_rate(r) for r in ("pr", "xyrr")}
     pingpong = {e: floors.ping_pong(children, e) for e in ("single", "events")}
-    return {"mujoco_steps_per_second": step_rate, "ping_pong_us": pingpong}
+    return {"mujoco_steps_per_second": step_rate, "ping_pong_us": pingpong,
+            "python_floor_us": python, "measured_at": measured_at, "load_average": load}
 
 
 def laws_section() -> dict:
@@ -93,7 +108,8 @@ def laws_section() -> dict:
     return {law: percentiles(res.compute_times, 1e6) for law, res in runs.items()}
 
 
-def offline_section(results) -> dict:
+def offline_section() -> dict:
+    """Real-time factor of the offline runner (its ratios to the floors: bench/report.py)."""
     runs = {}
     for label, overrides in (("with_fault_detection", {}),
                              ("without_fault_detection",
@@ -102,19 +118,15 @@ def offline_section(results) -> dict:
         runs[label] = {"sim_s": res.sim_time, "wall_s": res.wall_time,
                        "realtime_factor": res.sim_time / res.wall_time,
                        "goal_success": res.goal_success}
-    floor = results["floors"]["mujoco_steps_per_second"]["pr"] / 1000.0
-    for run in runs.values():
-        run["ratio_to_mujoco_floor"] = run["realtime_factor"] / floor
-    return runs | {"mujoco_floor_realtime_factor": floor}
+    return runs
 
 
-def lockstep_section(results, log_dir) -> dict:
+def lockstep_section(log_dir) -> dict:
+    """Lockstep steps/s per configuration (ratios to the ping-pong floor: bench/report.py)."""
     out = {}
     for e, priority in LOCKSTEP_CONFIGS:
         key = f"{e}_fifo" if priority else e
         out[key] = lockstep("pr_setpoint", e, log_dir, priority)
-        floor = results["floors"]["ping_pong_us"][e]["floor_steps_per_second"]
-        out[key]["ratio_to_ping_pong_floor"] = out[key]["steps_per_second"] / floor
     return out
 
 
@@ -149,7 +161,8 @@ def main(argv=None) -> int:
                         help="shorter realtime run, no robustness sweep (for a smoke test)")
     parser.add_argument("--only", action="append", default=[], metavar="SECTION",
                         help="recompute only this section of the existing --out file "
-                             "(repeatable; lockstep ratios use its floors)")
+                             "(repeatable; the floors are measured again around the rerun and "
+                             "kept with it under reruns.SECTION, its ratios use them)")
     args = parser.parse_args(argv)
     domain = isolate()
     log_dir = REPO / "log" / "bench"
@@ -164,24 +177,29 @@ def main(argv=None) -> int:
         results.setdefault("reruns", {}).update({name: stamp for name in args.only})
     else:
         results.update(stamp)
+    floors_slot = stamp if args.only else results  # where this invocation's floors go
     sections = [("floors", lambda: floors_section(children)),
                 ("compute_time_per_tick_us", laws_section),
-                ("offline_runner_pr_setpoint", lambda: offline_section(results)),
-                ("lockstep_pr_setpoint", lambda: lockstep_section(results, log_dir)),
+                ("offline_runner_pr_setpoint", offline_section),
+                ("lockstep_pr_setpoint", lambda: lockstep_section(log_dir)),
                 ("realtime_1khz", lambda: realtime_section(children,
                                                            5.0 if args.quick else 30.0))]
     if not args.quick:
         sections.append(("robustness", lambda: robustness_sweep.sweep(str(CONFIG))))
-    if args.only:
-        sections = [(name, section) for name, section in sections if name in args.only]
+    sections.append(("floors_end", lambda: floors_section(children)))
+    if args.only:  # a rerun measures floors of its own, at its start and end
+        sections = [(name, section) for name, section in sections
+                    if name in args.only or name in FLOOR_SECTIONS]
     try:
         for name, section in sections:
             print(f"{name} ...", flush=True)
+            target = floors_slot if name in FLOOR_SECTIONS else results
             try:
-                results[name] = section()
+                target[name] = section()
             except Exception as error:  # noqa: BLE001 - keep the other figures
-                results[name] = {"error": f"{type(error).__name__}: {error}"}
+                target[name] = {"error": f"{type(error).__name__}: {error}"}
                 print(f"  {name} failed: {error}", flush=True)
+            report.annotate(results)  # floors' spread and every figure's ratios
             write_json(Path(args.out), results)  # partial results survive a later failure
     finally:
         children.stop_all()
@@ -192,47 +210,6 @@ def main(argv=None) -> int:
         print(f"(table incomplete: {error!r}; see {args.out})")
     print(f"wrote {args.out}")
     return 0
-
-
-def print_table(r: dict) -> None:
-    f = r["floors"]
-    print("\n=== floors")
-    print(f"  MuJoCo raw step rate      : pr {f['mujoco_steps_per_second']['pr']:9.0f} steps/s, "
-          f"xyrr {f['mujoco_steps_per_second']['xyrr']:9.0f} steps/s")
-    for e, p in f["ping_pong_us"].items():
-        print(f"  rclpy ping-pong ({e:6s})  : RTT p50 {p['p50']:6.0f} us, p99 {p['p99']:6.0f} us"
-              f" -> floor {p['floor_steps_per_second']:6.0f} steps/s")
-    print("=== compute time per control tick (offline, us)")
-    for law, s in r["compute_time_per_tick_us"].items():
-        print(f"  {law:20s}: p50 {s['p50']:7.1f}  p99 {s['p99']:7.1f}  max {s['max']:8.1f}")
-    o = r["offline_runner_pr_setpoint"]
-    print("=== offline runner, pr_setpoint")
-    for label in ("with_fault_detection", "without_fault_detection"):
-        x = o[label]
-        print(f"  {label:24s}: {x['realtime_factor']:6.1f}x real time "
-              f"({x['ratio_to_mujoco_floor']:.2f} of the MuJoCo floor "
-              f"{o['mujoco_floor_realtime_factor']:.0f}x)")
-    print("=== lockstep through the nodes, pr_setpoint")
-    for e, x in r["lockstep_pr_setpoint"].items():
-        print(f"  {e:11s}: {x['sim_seconds_per_wall_second']:.2f} sim s / wall s = "
-              f"{x['steps_per_second']:5.0f} steps/s, {100 * x['ratio_to_ping_pong_floor']:.0f}% "
-              f"of the ping-pong floor; criteria met: {x['criteria_met']}")
-    print("=== realtime 1 kHz, sim + controller + supervisor + recorder")
-    for e, x in r["realtime_1khz"].items():
-        lat = x["latency_us"]
-        cpu = ", ".join(f"{k.replace('_node', '')} {100 * v:.0f}%"
-                        for k, v in x["cpu_fraction_per_node"].items())
-        on = x["on_time_fraction"]
-        rate = x["achieved_rate_hz"] or float("nan")
-        print(f"  {e:16s}: {rate:6.1f} states/s, on time "
-              f"{'n/a' if on is None else f'{100 * on:.2f}%'}, latency p50 {lat.get('p50', 0):.0f}"
-              f" us p99 {lat.get('p99', 0):.0f} us max {lat.get('max', 0):.0f} us; CPU {cpu}; "
-              f"fault reports {x.get('fault_reports', 'n/a')}")
-    if "robustness" in r:
-        print("=== robustness (success fraction)")
-        for name, cats in r["robustness"].items():
-            print("  " + name + ": " + ", ".join(f"{c} {v['success_fraction']:.2f}"
-                                                 for c, v in cats.items()))
 
 
 if __name__ == "__main__":
