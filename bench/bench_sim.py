@@ -61,30 +61,33 @@ def count_states(seconds: float, warmup: float = 1.0):
                              QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    end_warmup = time.perf_counter() + warmup
-    while time.perf_counter() < end_warmup:
-        executor.spin_once(timeout_sec=0.01)
-    arrivals.clear()
-    stamps.clear()
-    start = time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        executor.spin_once(timeout_sec=0.01)
-    wall = time.perf_counter() - start
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.shutdown(context=context)
+    try:
+        end_warmup = time.perf_counter() + warmup
+        while time.perf_counter() < end_warmup:
+            executor.spin_once(timeout_sec=0.01)
+        arrivals.clear()
+        stamps.clear()
+        start = time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            executor.spin_once(timeout_sec=0.01)
+        wall = time.perf_counter() - start
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
     return np.array(arrivals), np.array(stamps), wall
 
 
 def realtime(children: Children, seconds: float) -> dict:
     sim = children.start([executable("uam_sim", "sim_node"), "--ros-args", "-p", "robot:=pr",
                           "-p", "publish_rate:=1000.0", "-p", "mode:=realtime"], "sim_realtime")
-    children.wait_up(sim)
-    cpu0 = cpu_seconds(sim.pid)
-    arrivals, stamps, wall = count_states(seconds)
-    cpu = (cpu_seconds(sim.pid) - cpu0) / wall
-    children.stop_all()
-    children.procs.clear()
+    try:
+        children.wait_up(sim)
+        cpu0 = cpu_seconds(sim.pid)
+        arrivals, stamps, wall = count_states(seconds)
+        cpu = (cpu_seconds(sim.pid) - cpu0) / wall
+    finally:
+        children.stop(sim)
     gaps = np.diff(arrivals)
     sim_span = stamps[-1] - stamps[0] if stamps.size > 1 else 0.0
     return {"messages": int(arrivals.size), "wall_s": wall,
@@ -99,11 +102,12 @@ def lockstep(children: Children, seconds: float) -> dict:
     sim = children.start([executable("uam_sim", "sim_node"), "--ros-args", "-p", "robot:=pr",
                           "-p", "mode:=lockstep", "-p", "command_timeout:=5.0"], "sim_lockstep")
     responder = children.start([sys.executable, "-c", RESPONDER], "responder")
-    children.wait_up(sim)
-    children.wait_up(responder)
-    arrivals, stamps, wall = count_states(seconds)
-    children.stop_all()
-    children.procs.clear()
+    try:
+        children.wait_up(sim)
+        children.wait_up(responder)
+        arrivals, stamps, wall = count_states(seconds)
+    finally:
+        children.stop(sim, responder)
     unique = np.unique(stamps)
     return {"states": int(unique.size), "wall_s": wall,
             "steps_per_second": unique.size / wall,
@@ -117,12 +121,9 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "sim.json"))
     args = parser.parse_args(argv)
     domain = isolate()
-    children = Children(Path("log") / "bench_sim")
-    try:
+    with Children(Path("log") / "bench_sim") as children:  # also on SIGINT / SIGTERM
         rt = realtime(children, args.seconds)
         ls = lockstep(children, args.seconds)
-    finally:
-        children.stop_all()
     result = {"ros_domain_id": domain, "realtime_1khz": rt, "lockstep": ls,
               "machine": {"cpus": __import__("os").cpu_count()}}
     write_json(Path(args.out), result)

@@ -5,12 +5,12 @@ from __future__ import annotations
 import json
 import os
 import random
-import signal
-import subprocess
 import time
 from pathlib import Path
 
 import numpy as np
+
+from uam_sim.child_processes import ChildProcesses
 
 REPO = Path(__file__).resolve().parents[1]
 INSTALL = Path(os.environ.get("UAM_INSTALL_DIR", REPO / "install"))
@@ -28,45 +28,37 @@ def isolate() -> int:
     return domain
 
 
-class Children:
-    """Processes started by a benchmark; all stopped (by pid) on exit."""
+class Children(ChildProcesses):
+    """Processes started by a benchmark (:class:`uam_sim.child_processes.ChildProcesses`):
+    each in a session of its own with a parent-death signal, stopped SIGINT -> SIGTERM
+    -> SIGKILL by process group; as a context manager a SIGINT or SIGTERM of the
+    benchmark stops them too."""
 
     def __init__(self, log_dir: Path):
-        self.log_dir = Path(log_dir)
-        self.log_dir.mkdir(parents=True, exist_ok=True)
-        self.procs = []
+        super().__init__(log_dir)
 
     def start(self, argv, name: str, env=None, nice: int = 0):
-        full = dict(os.environ, PYTHONUNBUFFERED="1", **(env or {}))
-        out = open(self.log_dir / f"{name}.log", "wb")
-        proc = subprocess.Popen([str(a) for a in argv], stdout=out, stderr=subprocess.STDOUT,
-                                env=full, start_new_session=True,
-                                preexec_fn=(lambda: os.nice(nice)) if nice else None)
-        proc.name = name
-        proc.log_path = self.log_dir / f"{name}.log"
-        self.procs.append(proc)
-        return proc
+        return super().start(argv, name, env=env, nice=nice)
+
+    @property
+    def procs(self) -> list:
+        return self.children
 
     def wait_up(self, proc, timeout=30.0):
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if "is up" in Path(proc.log_path).read_text(errors="replace"):
+            if "is up" in proc.output():
                 return
             if proc.poll() is not None:
-                raise RuntimeError(f"{proc.name} exited: {Path(proc.log_path).read_text()}")
+                raise RuntimeError(f"{proc.name} exited: {proc.output()}")
             time.sleep(0.05)
         raise RuntimeError(f"{proc.name} did not come up")
 
-    def stop_all(self):
-        for proc in self.procs:
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        for proc in self.procs:
-            try:
-                proc.wait(timeout=3)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=3)
+    def stop(self, *children, **graces) -> dict:
+        """Stop ``children`` (all if none) and forget those that are gone."""
+        codes = super().stop(*children, **graces)
+        self.children[:] = [c for c in self.children if c.running()]
+        return codes
 
 
 def percentiles(values, unit_scale=1.0) -> dict:

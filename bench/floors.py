@@ -134,12 +134,19 @@ def python_floor(seconds: float = 1.0, batch: int = 2000) -> dict:
 
 def ping_pong(children: Children, executor: str = "single", count: int = 3000) -> dict:
     """Round trip of one JointState through another process, one in flight at a time."""
+    env = {"UAM_EXECUTOR": executor}
+    proc = children.start([sys.executable, "-c", RESPONDER], f"pong_{executor}", env=env)
+    try:  # the responder goes with this measurement, whatever happens in it
+        return _ping_pong(children, proc, executor, count)
+    finally:
+        children.stop(proc)
+
+
+def _ping_pong(children: Children, proc, executor: str, count: int) -> dict:
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    env = {"UAM_EXECUTOR": executor}
-    proc = children.start([sys.executable, "-c", RESPONDER], f"pong_{executor}", env=env)
     children.wait_up(proc)
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -176,8 +183,6 @@ def ping_pong(children: Children, executor: str = "single", count: int = 3000) -
     exe.shutdown()
     node.destroy_node()
     rclpy.shutdown(context=context)
-    children.stop_all()
-    children.procs.clear()
     stats = percentiles(rtts, 1e6)
     stats["floor_steps_per_second"] = 1e6 / stats["p50"]
     stats["lost"] = count - len(rtts)
@@ -187,7 +192,7 @@ def ping_pong(children: Children, executor: str = "single", count: int = 3000) -
 if __name__ == "__main__":
     from common import isolate
     isolate()
-    kids = Children(Path("log") / "bench_floors")
-    print({"pr": mujoco_step_rate("pr"), "xyrr": mujoco_step_rate("xyrr")})
-    print(python_floor())
-    print(ping_pong(kids, os.environ.get("UAM_EXECUTOR", "single")))
+    with Children(Path("log") / "bench_floors") as kids:
+        print({"pr": mujoco_step_rate("pr"), "xyrr": mujoco_step_rate("xyrr")})
+        print(python_floor())
+        print(ping_pong(kids, os.environ.get("UAM_EXECUTOR", "single")))

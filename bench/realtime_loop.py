@@ -72,64 +72,74 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
         nodes["supervisor_node"] += ["-p", "fault_detection.command_lag:=0",
                                      "-p", "fault_detection.pairing_margin:=0.0"]
     background = ("supervisor_node", "recorder_node")
-    procs = {name: children.start(argv, f"{name}_{label}", env=env,
-                                  nice=nice_background if name in background else 0)
-             for name, argv in nodes.items()}
-    for proc in procs.values():
-        children.wait_up(proc)
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("bench_realtime", context=context)
-    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    diagnostics = []
-    node.create_subscription(DiagnosticArray, "/diagnostics",
-                             lambda m: diagnostics.append((time.perf_counter(), m)), qos)
-    exe = rclpy.executors.SingleThreadedExecutor(context=context)
-    exe.add_node(node)
+    procs = {}
+    context = node = exe = None
+    # Whatever fails (a node that does not come up, a supervisor that never sees the
+    # stack, an exception here), the stack of this configuration is stopped before the
+    # next one starts: left running under SCHED_FIFO it would starve the rest of the
+    # benchmark.
+    try:
+        for name, argv in nodes.items():
+            procs[name] = children.start(argv, f"{name}_{label}", env=env,
+                                         nice=nice_background if name in background else 0)
+        for proc in procs.values():
+            children.wait_up(proc)
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        node = rclpy.create_node("bench_realtime", context=context)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        diagnostics = []
+        node.create_subscription(DiagnosticArray, "/diagnostics",
+                                 lambda m: diagnostics.append((time.perf_counter(), m)), qos)
+        exe = rclpy.executors.SingleThreadedExecutor(context=context)
+        exe.add_node(node)
 
-    def spin_until(predicate, timeout):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline and not predicate():
-            exe.spin_once(timeout_sec=0.01)
-        return predicate()
+        def spin_until(predicate, timeout):
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline and not predicate():
+                exe.spin_once(timeout_sec=0.01)
+            return predicate()
 
-    client = ActionClient(node, Regulate, "/regulate")
-    if not spin_until(client.server_is_ready, 30):
-        raise RuntimeError("/regulate not available")
-    # The supervisor answers a goal sent before it has a state with an immediate failure
-    # (it accepts every goal, to say why in the result): wait until it sees the stack,
-    # send, and measure only once the controller runs the steering law (else the idle
-    # law would be measured); ask again if it does not start.
-    from uam_msgs.msg import ControllerStatus, SupervisorState
-    seen = {"ready": False, "law": ""}
+        client = ActionClient(node, Regulate, "/regulate")
+        if not spin_until(client.server_is_ready, 30):
+            raise RuntimeError("/regulate not available")
+        # The supervisor answers a goal sent before it has a state with an immediate
+        # failure (it accepts every goal, to say why in the result): wait until it sees
+        # the stack, send, and measure only once the controller runs the steering law
+        # (else the idle law would be measured); ask again if it does not start.
+        from uam_msgs.msg import ControllerStatus, SupervisorState
+        seen = {"ready": False, "law": ""}
 
-    def on_supervisor(msg):
-        seen["ready"] = seen["ready"] or (msg.joint_states_ok and msg.controller_ok)
+        def on_supervisor(msg):
+            seen["ready"] = seen["ready"] or (msg.joint_states_ok and msg.controller_ok)
 
-    def on_status(msg):
-        seen["law"] = msg.law
-    node.create_subscription(SupervisorState, "/supervisor/state", on_supervisor, qos)
-    node.create_subscription(ControllerStatus, "/controller/status", on_status, qos)
-    if not spin_until(lambda: seen["ready"], 30):
-        raise RuntimeError("the supervisor never saw joint states and controller")
-    for _ in range(3):
-        goal = client.send_goal_async(Regulate.Goal(positions=[0.0, 0.7853981633974483]))
-        spin_until(goal.done, 10)
-        if spin_until(lambda: seen["law"] == "iterative_steering", 10):
-            break
-    else:
-        raise RuntimeError("the steering law never started")
-    spin_until(lambda: False, 1.0)
-    cpu0 = {name: cpu_seconds(p.pid) for name, p in procs.items()}
-    start = time.perf_counter()
-    spin_until(lambda: False, seconds)
-    wall = time.perf_counter() - start
-    cpu = {name: (cpu_seconds(p.pid) - cpu0[name]) / wall for name, p in procs.items()}
-    exe.shutdown()
-    node.destroy_node()
-    rclpy.shutdown(context=context)
-    children.stop_all()
-    children.procs.clear()
+        def on_status(msg):
+            seen["law"] = msg.law
+        node.create_subscription(SupervisorState, "/supervisor/state", on_supervisor, qos)
+        node.create_subscription(ControllerStatus, "/controller/status", on_status, qos)
+        if not spin_until(lambda: seen["ready"], 30):
+            raise RuntimeError("the supervisor never saw joint states and controller")
+        for _ in range(3):
+            goal = client.send_goal_async(Regulate.Goal(positions=[0.0, 0.7853981633974483]))
+            spin_until(goal.done, 10)
+            if spin_until(lambda: seen["law"] == "iterative_steering", 10):
+                break
+        else:
+            raise RuntimeError("the steering law never started")
+        spin_until(lambda: False, 1.0)
+        cpu0 = {name: cpu_seconds(p.pid) for name, p in procs.items()}
+        start = time.perf_counter()
+        spin_until(lambda: False, seconds)
+        wall = time.perf_counter() - start
+        cpu = {name: (cpu_seconds(p.pid) - cpu0[name]) / wall for name, p in procs.items()}
+    finally:
+        if exe is not None:
+            exe.shutdown()
+        if node is not None:
+            node.destroy_node()
+        if context is not None:
+            context.try_shutdown()
+        children.stop(*procs.values())
 
     sim = [(t, {kv.key: kv.value for kv in m.status[0].values}) for t, m in diagnostics
            if m.status and m.status[0].name == "uam_sim: sim_node" and start <= t <= start + wall]

@@ -16,7 +16,6 @@ import argparse
 import dataclasses
 import json
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -26,6 +25,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from common import REPO, Children, executable, isolate, percentiles, write_json  # noqa: E402
+from uam_sim import child_processes  # noqa: E402
 import floors  # noqa: E402
 import report  # noqa: E402
 from report import print_table  # noqa: E402,F401 - the table lives with the ratios
@@ -68,10 +68,12 @@ def lockstep(name: str, executor: str, out_dir: Path, realtime_priority: int = 5
     path = out_dir / f"{label}_config" / f"{name}.yaml"   # the file stem is the name
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(config))
-    env = dict(os.environ, UAM_EXECUTOR=executor)
-    proc = subprocess.run([executable("uam_control", "experiment"), str(path),
-                           "--out", str(out), "--no-figures", "--quiet"], env=env,
-                          capture_output=True, text=True, timeout=3600)
+    # On a timeout or an exception (SIGINT of the benchmark) the experiment is stopped with
+    # SIGINT first, so that it stops its own nodes; SIGKILL only after 30 s.
+    proc = child_processes.run([executable("uam_control", "experiment"), str(path),
+                                "--out", str(out), "--no-figures", "--quiet"], timeout=3600,
+                               name=f"experiment_{label}", log_path=out_dir / f"{label}.log",
+                               env={"UAM_EXECUTOR": executor}, sigint_grace=30.0)
     summary = json.loads((out / "summary.json").read_text())
     rate = summary.get("sim_seconds_per_wall_second", float("nan"))
     return {"executor": executor, "realtime_priority": realtime_priority,
@@ -133,9 +135,9 @@ def lockstep_section(log_dir) -> dict:
 #: (executor, SCHED_FIFO priority of sim and controller)
 LOCKSTEP_CONFIGS = (("single", 0), ("events", 0), ("events", 50))
 #: name -> (executor, SCHED_FIFO priority of sim and controller, supervisor stream_intake,
-#: layout); single_fifo is what the experiment runner and the launch file start in
-#: realtime with the four nodes, composed_single what `experiment.layout: composed`
-#: starts (UAM_EXECUTOR=events gives the events rows).
+#: layout); composed_single is what the experiment runner and the launch file start in
+#: realtime by default, single_fifo what they start with the separate layout
+#: (UAM_EXECUTOR=events gives the events rows).
 REALTIME_CONFIGS = {
     "single": ("single", 0, "executor", "separate"),
     "single_fifo": ("single", 50, "executor", "separate"),
@@ -190,7 +192,7 @@ def main(argv=None) -> int:
     if args.only:  # a rerun measures floors of its own, at its start and end
         sections = [(name, section) for name, section in sections
                     if name in args.only or name in FLOOR_SECTIONS]
-    try:
+    with children:  # a SIGINT or SIGTERM of the benchmark stops the nodes too
         for name, section in sections:
             print(f"{name} ...", flush=True)
             target = floors_slot if name in FLOOR_SECTIONS else results
@@ -201,8 +203,6 @@ def main(argv=None) -> int:
                 print(f"  {name} failed: {error}", flush=True)
             report.annotate(results)  # floors' spread and every figure's ratios
             write_json(Path(args.out), results)  # partial results survive a later failure
-    finally:
-        children.stop_all()
     write_json(Path(args.out), results)
     try:
         print_table(results)

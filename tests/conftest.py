@@ -3,7 +3,8 @@
 Every test that touches ROS gets its own ROS_DOMAIN_ID (a block of ids starting
 at UAM_TEST_DOMAIN_BASE, set by scripts/test.sh) and LOCALHOST discovery;
 every process a test starts runs in its own session and is stopped (SIGINT,
-then SIGKILL of its process group) when the test ends, so none is left behind.
+SIGTERM, then SIGKILL of its process group) when the test ends, and a test that
+leaves a process running fails (``nothing_left_running``).
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+from uam_sim.child_processes import ChildProcesses, left_running, snapshot
 
 REPO = Path(__file__).resolve().parents[1]
 # UAM_INSTALL_DIR: test another install tree (e.g. a private colcon --install-base).
@@ -60,24 +63,22 @@ def ros_domain() -> int:
 
 
 class ProcessGroup:
-    """Processes started by one test; all of them are gone when it ends."""
+    """Processes started by one test; all of them are gone when it ends.
+
+    A thin layer over :class:`uam_sim.child_processes.ChildProcesses`: each process in
+    a session of its own with a parent-death signal, stopped SIGINT -> SIGTERM ->
+    SIGKILL by process group.
+    """
 
     def __init__(self, log_dir: Path):
         self.log_dir = log_dir
-        self.procs: list[tuple[subprocess.Popen, Path]] = []
+        self.children = ChildProcesses(log_dir, sigint_grace=3.0, sigterm_grace=2.0,
+                                       handle_signals=False)
 
-    def start(self, argv, env: dict | None = None, name: str | None = None) -> subprocess.Popen:
+    def start(self, argv, env: dict | None = None, name: str | None = None):
         name = name or Path(str(argv[0])).name
-        log = self.log_dir / f"{name}-{len(self.procs)}.log"
-        full_env = dict(os.environ)
-        full_env.update(env or {})
-        full_env.setdefault("PYTHONUNBUFFERED", "1")
-        with open(log, "wb") as out:
-            proc = subprocess.Popen([str(a) for a in argv], stdout=out, stderr=subprocess.STDOUT,
-                                    env=full_env, start_new_session=True)
-        proc.log_path = log
-        self.procs.append((proc, log))
-        return proc
+        log = self.log_dir / f"{name}-{len(self.children.children)}.log"
+        return self.children.start(argv, name, env=env, log_path=log)
 
     @staticmethod
     def output(proc) -> str:
@@ -85,7 +86,8 @@ class ProcessGroup:
 
     @staticmethod
     def stop(proc, sig=signal.SIGINT, timeout: float = 5.0):
-        """Send `sig`, wait up to `timeout` s; returns the exit code (None if still alive)."""
+        """Send `sig` (to the process only), wait up to `timeout` s; returns the exit
+        code (None if it is still alive: :meth:`close` stops it)."""
         if proc.poll() is None:
             proc.send_signal(sig)
             try:
@@ -94,25 +96,9 @@ class ProcessGroup:
                 return None
         return proc.returncode
 
-    def close(self):
-        for proc, _ in self.procs:
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        deadline = time.monotonic() + 3.0
-        for proc, _ in self.procs:
-            try:
-                proc.wait(timeout=max(0.05, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                pass
-            # The whole group: a node may have children of its own.
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
-            try:
-                proc.wait(timeout=2.0)
-            except subprocess.TimeoutExpired:
-                pass
+    def close(self) -> dict:
+        """Stop every process (and its process group); their exit codes by name."""
+        return self.children.stop_all()
 
 
 @pytest.fixture
@@ -120,6 +106,31 @@ def processes(tmp_path, ros_domain):
     group = ProcessGroup(tmp_path)
     yield group
     group.close()
+
+
+#: Seconds a process the test started gets to exit after the test before it counts as
+#: left behind (one stopped on the test's last line may still be shutting down).
+LEFT_BEHIND_GRACE = 3.0
+
+
+@pytest.fixture(autouse=True)
+def nothing_left_running():
+    """Fail a test that leaves a process running: a descendant of this process, or a
+    member of a process group a test started, alive after the test and not before it.
+
+    What is found is killed (so that the next tests are not disturbed) and named.
+    """
+    before = snapshot()
+    yield
+    left = left_running(before, LEFT_BEHIND_GRACE)
+    if left:
+        for info in left:
+            try:
+                os.kill(info.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        pytest.fail(f"the test left {len(left)} process(es) running (now killed): "
+                    + "; ".join(map(str, left)), pytrace=False)
 
 
 @pytest.fixture

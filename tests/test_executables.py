@@ -48,14 +48,17 @@ def test_experiment_runner_prints_usage_with_help():
     assert "--out" in out.stdout
 
 
-def test_launch_file_is_installed_and_starts_the_four_nodes():
+def test_launch_file_is_installed_and_can_start_every_node():
+    # (what it starts in which layout: test_launch_file.py)
     import ast
     from conftest import INSTALL
     path = INSTALL / "uam_control" / "share" / "uam_control" / "launch" / "uam.launch.py"
     tree = ast.parse(path.read_text())
-    executables = {kw.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
-                   for kw in node.keywords if kw.arg == "executable"}
-    assert executables == {"sim_node", "controller_node", "supervisor_node", "recorder_node"}
+    executables = {node.values[i].value for node in ast.walk(tree) if isinstance(node, ast.Dict)
+                   for i, key in enumerate(node.keys)
+                   if isinstance(key, ast.Constant) and key.value == "executable"}
+    assert executables == {"control_loop", "sim_node", "controller_node", "supervisor_node",
+                           "recorder_node"}
 
 
 @pytest.mark.timeout(60)

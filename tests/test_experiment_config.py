@@ -72,6 +72,27 @@ def test_a_composed_realtime_experiment_pairs_exactly_with_the_loop_under_fifo()
     assert params["controller_node"]["realtime_priority"] == 50
 
 
+@pytest.mark.parametrize("mode,layout,expected", [
+    ("realtime", None, "composed"), ("realtime", "auto", "composed"),
+    ("realtime", "separate", "separate"), ("realtime", "composed", "composed"),
+    ("lockstep", None, "separate"), ("lockstep", "separate", "separate")])
+def test_realtime_runs_composed_unless_the_file_asks_for_separate(mode, layout, expected):
+    doc = copy.deepcopy(document("pr_fault_realtime"))
+    doc["experiment"]["mode"] = mode
+    doc["experiment"].pop("layout", None)
+    if layout is not None:
+        doc["experiment"]["layout"] = layout
+    assert experiment_from_document(doc)["layout"] == expected
+
+
+def test_a_realtime_experiment_without_a_layout_pairs_exactly_through_control_loop(tmp_path):
+    from uam_control.experiment_runner import node_parameters
+    doc = copy.deepcopy(document("pr_fault_realtime"))
+    doc["experiment"].pop("layout")
+    params = node_parameters(experiment_from_document(doc), tmp_path / "bag")
+    assert params["supervisor_node"]["fault_detection.command_lag"] == 0
+
+
 def test_a_fault_on_a_passive_joint_is_refused():
     doc = copy.deepcopy(document("pr_fault"))
     doc["experiment"]["robot"] = "pr"

@@ -1,10 +1,13 @@
 """experiment CONFIG --out DIR: run one uam experiment end to end.
 
 Writes ``DIR/bag`` (rosbag2, MCAP), ``DIR/summary.json`` (phase end times,
-iterations, final errors, fault detection delays, peak efforts, criteria met),
-the paper's figures for the experiment as ``DIR/*.png``, and the nodes' logs
-and params in ``DIR/logs``, ``DIR/params``. Exits 0 when every criterion is
-met, 1 when one is missed, 2 on a bad experiment file.
+iterations, final errors, fault detection delays, peak efforts, criteria met,
+the outcome), the paper's figures for the experiment as ``DIR/*.png``, and the
+nodes' logs and params in ``DIR/logs``, ``DIR/params``. Exits 0 when every
+criterion is met, 1 when one is missed, 2 on a bad experiment file, 3 when the
+run failed after the simulator or the controller reported a realtime overrun
+(the machine did not keep the rate), 128 + N when signal N (Ctrl-C: 130,
+SIGTERM: 143) interrupted it; the nodes are stopped in every case.
 """
 
 from __future__ import annotations
@@ -24,32 +27,38 @@ def main(args=None) -> None:
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     options = parser.parse_args(args)
-    # SIGTERM (a timeout, a CI job stop) must run the clean-up that stops the nodes.
-    import signal
-    signal.signal(signal.SIGTERM, _terminate)
-
     from uam_control.experiment_config import load_experiment
+    from uam_control import experiment_runner as runner
     try:
         experiment = load_experiment(options.config)
     except ParameterError as error:
         print(f"experiment: {options.config}: {error}", file=sys.stderr)
-        sys.exit(2)
+        sys.exit(runner.EXIT_BAD_EXPERIMENT)
     out = Path(options.out)
     progress = (lambda *_: None) if options.quiet else (lambda line: print(line, flush=True))
 
     from uam_control.experiment_analysis import load_run, summarize
-    from uam_control.experiment_runner import run
     try:
-        outcome = run(experiment, out, progress)
+        outcome = runner.run(experiment, out, progress)
     except FileExistsError as error:
         print(f"experiment: --out: {error}", file=sys.stderr)
-        sys.exit(2)
-    except KeyboardInterrupt:
-        print(f"experiment: interrupted; the nodes were stopped; partial bag in {out / 'bag'}",
-              file=sys.stderr)
-        sys.exit(130)
+        sys.exit(runner.EXIT_BAD_EXPERIMENT)
+    except KeyboardInterrupt as stop:  # a signal while the nodes were being stopped
+        code = getattr(stop, "exit_code", 130)
+        print(f"experiment: interrupted ({stop}); the nodes were stopped; partial bag in "
+              f"{out / 'bag'}", file=sys.stderr)
+        sys.exit(code)
+    if outcome.interrupted:
+        _interrupted(experiment, outcome, out)
     run_data = load_run(out / "bag", experiment.robot)
     summary = summarize(experiment, run_data, outcome)
+    label, code, message = runner.classify(outcome, bool(summary["criteria_met"]))
+    summary["outcome"] = label
+    summary["outcome_message"] = message
+    summary["exit_code"] = code
+    summary["realtime_overrun"] = runner.worst_overrun(outcome)
+    summary["realtime_reports"] = _report_counts(outcome)
+    summary["stopped_with"] = outcome.stopped_with
     figures = []
     if not options.no_figures:
         from uam_control.experiment_figures import draw_figures
@@ -59,17 +68,39 @@ def main(args=None) -> None:
             summary["figure_error"] = f"{type(error).__name__}: {error}"
     summary["figures"] = [str(Path(f).name) for f in figures]
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_plain) + "\n")
-    verdict = "criteria met" if summary["criteria_met"] else "CRITERIA MISSED"
-    progress(f"[{experiment.name}] {verdict}:")
+    progress(f"[{experiment.name}] {message}:")
     for check, ok in summary.get("criteria", {}).items():
         progress(f"    {'ok  ' if ok else 'FAIL'} {check}")
+    if label == "realtime_overrun":
+        # Not a control failure: say so where a user looks, also with --quiet.
+        print(f"[{experiment.name}] {message} (not a criteria failure: the machine did "
+              f"not keep the realtime rate; see the README on layouts)", file=sys.stderr)
     progress(f"[{experiment.name}] outputs in {out}: bag/, summary.json"
              + (", " + ", ".join(summary["figures"]) if figures else ""))
-    sys.exit(0 if summary["criteria_met"] else 1)
+    sys.exit(code)
 
 
-def _terminate(signum, frame):
-    raise KeyboardInterrupt(f"signal {signum}")
+def _interrupted(experiment, outcome, out: Path) -> None:
+    """Ctrl-C or SIGTERM of the runner: the nodes are stopped; say so and exit 128 + N."""
+    summary = {"experiment": experiment.name, "outcome": "interrupted",
+               "outcome_message": f"interrupted by {outcome.interrupted}",
+               "exit_code": outcome.interrupt_exit_code, "exit_codes": outcome.exit_codes,
+               "stopped_with": outcome.stopped_with, "wall_time_s": outcome.wall_time,
+               "criteria_met": False}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_plain) + "\n")
+    codes = ", ".join(f"{name} {code}" for name, code in outcome.exit_codes.items())
+    print(f"experiment: interrupted by {outcome.interrupted}; the nodes were stopped "
+          f"(exit codes: {codes}); partial bag in {out / 'bag'}", file=sys.stderr)
+    sys.exit(outcome.interrupt_exit_code)
+
+
+def _report_counts(outcome) -> dict:
+    """How many behind / overrun reports each node sent (as far as the runner saw)."""
+    counts: dict = {}
+    for report in outcome.realtime_reports:
+        node = counts.setdefault(report["node"], {"behind": 0, "overrun": 0})
+        node[report["state"]] += 1
+    return counts
 
 
 def _plain(value):

@@ -25,6 +25,19 @@ from uam_sim.robot_spec import RobotSpec, load_robot
 from uam_sim.sim_parameters import SIM_PARAMETERS
 
 FAULT_KINDS = ("torque_loss", "partial", "stuck")
+LAYOUTS = ("auto", "composed", "separate")
+
+
+def resolve_layout(mode: str, layout: str = "auto") -> str:
+    """The process layout an experiment runs in.
+
+    ``auto`` is ``composed`` in realtime (the one that keeps 1 kHz on a 2-core machine:
+    no DDS round trip in the control path) and ``separate`` in lockstep (control_loop is
+    realtime only; lockstep pairs every state with its command anyway).
+    """
+    if layout == "auto":
+        return "composed" if mode == "realtime" else "separate"
+    return layout
 
 EXPERIMENT_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("experiment.name", "str", None, "", "experiment name (the file stem)"),
@@ -33,10 +46,12 @@ EXPERIMENT_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("experiment.robot", "str", None, "", "robot name in config/robots"),
     ParameterSpec("experiment.mode", "str", "lockstep", "", "sim time mode",
                   choices=("realtime", "lockstep")),
-    ParameterSpec("experiment.layout", "str", "separate", "",
-                  "separate: sim_node and controller_node; composed (realtime only): "
-                  "control_loop, both in one process, each command asked for on the "
-                  "simulator's loop thread", choices=("separate", "composed")),
+    ParameterSpec("experiment.layout", "str", "auto", "",
+                  "composed (realtime only): control_loop, sim_node and controller_node "
+                  "in one process, each command asked for on the simulator's loop thread; "
+                  "separate: sim_node and controller_node as processes of their own; "
+                  "auto: composed in realtime, separate in lockstep",
+                  choices=LAYOUTS),
     ParameterSpec("experiment.duration", "float", None, "s",
                   "longest sim time the experiment may take", min=0.0, exclusive_min=True),
     ParameterSpec("experiment.wall_timeout", "float", 900.0, "s",
@@ -167,6 +182,8 @@ def experiment_from_document(document: Mapping[str, Any], path: str = "") -> Exp
             if not robot.position_min[i] <= v <= robot.position_max[i]:
                 raise ParameterError(f"experiment.{key}", f"joint '{name}' value {v} is "
                                                           f"outside its range")
+    values["experiment.layout"] = resolve_layout(values["experiment.mode"],
+                                                 values["experiment.layout"])
     if values["experiment.layout"] == "composed" and values["experiment.mode"] != "realtime":
         raise ParameterError("experiment.layout", "composed runs in realtime only "
                                                   "(lockstep pairs every state already)")

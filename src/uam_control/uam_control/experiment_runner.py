@@ -1,13 +1,19 @@
 """Run one experiment end to end: processes, goal, progress, shutdown.
 
-The runner starts ``recorder_node``, ``sim_node``, ``controller_node`` and
-``supervisor_node`` as processes (the installed executables, what ``ros2 run``
-starts) in a ROS domain of their own, each with a params file written from the
-experiment, injects the experiment's faults through ``/sim/inject_fault``,
-sends the goal to ``/regulate`` or ``/track``, prints progress from the
-action feedback, and stops everything with SIGINT once the goal ends (or the
-experiment's sim-time or wall-time budget runs out). It does not depend on
-``launch``.
+The runner starts ``recorder_node``, the loop (``control_loop`` in the
+``composed`` layout, the realtime default; ``sim_node`` and ``controller_node``
+in the ``separate`` one) and ``supervisor_node`` as processes (the installed
+executables, what ``ros2 run`` starts) in a ROS domain of their own, each with a
+params file written from the experiment, injects the experiment's faults
+through ``/sim/inject_fault``, sends the goal to ``/regulate`` or ``/track``,
+prints progress from the action feedback, and stops everything once the goal
+ends (or the experiment's sim-time or wall-time budget runs out, or the runner
+gets SIGINT, SIGTERM or SIGHUP): SIGINT, then SIGTERM, then SIGKILL of each
+process group (:mod:`uam_sim.child_processes`). It does not depend on ``launch``.
+
+It records every ``behind`` or ``overrun`` report of the simulator and the
+controller on ``/diagnostics``; a run that misses its criteria after an overrun
+is classified as a realtime overrun, not a criteria failure (:func:`classify`).
 
 In lockstep the controller is started with ``wait_for_command``: the
 simulator then waits at t = 0 until the goal's first controller command, so
@@ -19,9 +25,8 @@ from __future__ import annotations
 
 import os
 import random
+import re
 import signal
-import subprocess
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,21 +34,12 @@ from pathlib import Path
 import yaml
 
 from uam_control.experiment_config import Experiment
+from uam_sim.child_processes import ChildProcesses, Interrupted
 
 PACKAGE_OF = {"sim_node": "uam_sim", "controller_node": "uam_control",
               "supervisor_node": "uam_control", "recorder_node": "uam_control",
               "control_loop": "uam_control"}
 FAULT_CODES = {"torque_loss": 1, "partial": 2, "stuck": 3}
-
-
-def _die_with_parent() -> None:
-    """In the child: get SIGINT when the runner dies, however it dies (Linux prctl)."""
-    try:
-        import ctypes
-        PR_SET_PDEATHSIG = 1
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGINT)
-    except OSError:
-        pass
 
 
 def install_dir() -> Path:
@@ -78,6 +74,129 @@ class RunOutcome:
     goal_wall_time: float = float("nan")   # s of wall time from goal sent to its result
     goal_sim_time: float = float("nan")    # s of sim time at the result
     goal_accepted_sim_time: float = float("nan")  # s of sim time when the goal was accepted
+    stopped_with: dict = field(default_factory=dict)  # node -> last signal it needed
+    interrupted: str = ""            # the signal that interrupted the runner, if one did
+    interrupt_exit_code: int = 0     # 128 + that signal
+    realtime_reports: list = field(default_factory=list)  # see realtime_report()
+
+
+#: Exit codes of ``experiment``.
+EXIT_CRITERIA_MET = 0
+EXIT_CRITERIA_MISSED = 1
+EXIT_BAD_EXPERIMENT = 2
+EXIT_REALTIME_OVERRUN = 3
+
+#: /diagnostics status names of the nodes that report whether they keep their rate.
+REALTIME_STATUS_NODES = {"uam_sim: sim_node": "sim_node",
+                         "uam_control: controller_node": "controller_node"}
+#: Realtime states recorded (``ok`` and ``n/a`` are not).
+REPORTED_REALTIME_STATES = ("behind", "overrun")
+#: How many reports a run keeps (a long overrun reports every diagnostics period).
+MAX_REALTIME_REPORTS = 200
+_RATE_OF_TARGET = re.compile(r"(\d+(?:\.\d+)?) Hz of (\d+(?:\.\d+)?) Hz")
+
+
+def _number(text) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def realtime_report(status, sim_time: float = float("nan")) -> dict | None:
+    """A ``behind`` or ``overrun`` report of sim_node or controller_node, else None.
+
+    Parameters
+    ----------
+    status : diagnostic_msgs.msg.DiagnosticStatus
+        Or anything with ``name``, ``message`` and ``values`` of ``key``/``value``.
+    sim_time : float
+        When the runner saw it, s of sim time.
+
+    Returns
+    -------
+    dict or None
+        ``node``, ``state``, ``rate_hz``, ``target_hz``, ``window_s``, ``message``,
+        ``sim_time``.
+    """
+    node = REALTIME_STATUS_NODES.get(status.name)
+    if node is None:
+        return None
+    values = {kv.key: kv.value for kv in status.values}
+    state = values.get("realtime_state", "")
+    # (a lockstep simulator is not paced: its rate is no overrun, whatever it says)
+    if state not in REPORTED_REALTIME_STATES or values.get("mode") == "lockstep":
+        return None
+    return {"node": node, "state": state, "rate_hz": _number(values.get("realtime_rate_hz")),
+            "target_hz": _number(values.get("realtime_target_hz")),
+            "window_s": _number(values.get("realtime_window_s")),
+            "message": status.message, "sim_time": sim_time}
+
+
+#: How the supervisor's abort of a goal names an overrun (``sim_node cannot keep its
+#: period: 312 Hz of 1000 Hz over the last 1 s``), and the nodes' own message.
+OVERRUN_PHRASES = ("cannot keep its period", "realtime overrun")
+
+
+def _overrun_from_goal_message(message: str) -> dict | None:
+    """The supervisor aborts a goal on an overrun with a message naming the rate."""
+    if not any(phrase in message.lower() for phrase in OVERRUN_PHRASES):
+        return None
+    rate = _RATE_OF_TARGET.search(message)
+    node = next((n for n in ("sim_node", "controller_node", "control_loop") if n in message),
+                "the realtime loop")
+    return {"node": node, "state": "overrun",
+            "rate_hz": float(rate.group(1)) if rate else float("nan"),
+            "target_hz": float(rate.group(2)) if rate else float("nan"),
+            "window_s": float("nan"), "message": message, "sim_time": float("nan")}
+
+
+def worst_overrun(outcome: RunOutcome) -> dict | None:
+    """The overrun report with the lowest share of its target rate (sim_node's first on
+    a tie); if no node's report reached the runner, the supervisor's, from the goal's
+    message; None without either."""
+    overruns = [r for r in outcome.realtime_reports if r["state"] == "overrun"]
+    if not overruns:
+        return _overrun_from_goal_message(outcome.goal_message)
+
+    def share(report):
+        ratio = report["rate_hz"] / report["target_hz"] if report["target_hz"] else 1.0
+        return (ratio if ratio == ratio else 1.0, report["node"] != "sim_node")
+    return min(overruns, key=share)
+
+
+def overrun_message(report: dict) -> str:
+    """``realtime overrun: sim_node achieved 312 Hz of 1000 Hz``."""
+    def hz(value):
+        return "?" if value != value else f"{value:.0f}"
+    return (f"realtime overrun: {report['node']} achieved {hz(report['rate_hz'])} Hz of "
+            f"{hz(report['target_hz'])} Hz")
+
+
+def classify(outcome: RunOutcome, criteria_met: bool) -> tuple[str, int, str]:
+    """The run's outcome, its exit code and a one-line message.
+
+    A run that misses its criteria while a node reported a realtime overrun failed
+    because the machine did not keep the rate, not because the control did not work:
+    it is a ``realtime_overrun`` (exit 3), not a criteria failure (exit 1). A run that
+    meets its criteria is a success whatever was reported on the way.
+
+    Returns
+    -------
+    outcome : str
+        ``interrupted``, ``criteria_met``, ``realtime_overrun`` or ``criteria_missed``.
+    exit_code : int
+    message : str
+    """
+    if outcome.interrupted:
+        return ("interrupted", outcome.interrupt_exit_code or 128 + signal.SIGINT,
+                f"interrupted by {outcome.interrupted}; the nodes were stopped")
+    if criteria_met:
+        return "criteria_met", EXIT_CRITERIA_MET, "criteria met"
+    overrun = worst_overrun(outcome)
+    if overrun is not None:
+        return "realtime_overrun", EXIT_REALTIME_OVERRUN, overrun_message(overrun)
+    return "criteria_missed", EXIT_CRITERIA_MISSED, "CRITERIA MISSED"
 
 
 #: SCHED_FIFO priority of the simulator and the controller (ros2_control's default for
@@ -143,27 +262,19 @@ def _unflatten(flat: dict) -> dict:
     return tree
 
 
-class Processes:
-    """Children of the runner; stopped by pid (never by name)."""
+class Processes(ChildProcesses):
+    """The nodes of one run: each in a session of its own with a parent-death signal,
+    stopped SIGINT -> SIGTERM -> SIGKILL by process group (never by name)."""
 
-    def __init__(self, log_dir: Path):
-        self.log_dir = log_dir
-        self.procs: dict[str, subprocess.Popen] = {}
-
-    def start(self, name: str, *params_files: Path) -> subprocess.Popen:
-        log = open(self.log_dir / f"{name}.log", "wb")
+    def start_node(self, name: str, *params_files: Path):
         args = [str(executable(name)), "--ros-args"]
         for path in params_files:
             args += ["--params-file", str(path)]
-        proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
-                                env=dict(os.environ, PYTHONUNBUFFERED="1"),
-                                start_new_session=True, preexec_fn=_die_with_parent)
-        self.procs[name] = proc
-        return proc
+        return self.start(args, name)
 
     def log_text(self, name: str) -> str:
-        path = self.log_dir / f"{name}.log"
-        return path.read_text(errors="replace") if path.exists() else ""
+        child = self.by_name(name)
+        return child.output() if child is not None else ""
 
     def wait_up(self, names, timeout: float = 60.0) -> None:
         deadline = time.monotonic() + timeout
@@ -174,36 +285,22 @@ class Processes:
                 if ("sim_node is up" if name == "control_loop" else "is up") in \
                         self.log_text(name):
                     pending.remove(name)
-                elif self.procs[name].poll() is not None:
-                    raise RuntimeError(f"{name} exited with {self.procs[name].returncode}:\n"
+                elif self.by_name(name).poll() is not None:
+                    raise RuntimeError(f"{name} exited with {self.by_name(name).returncode}:\n"
                                        f"{self.log_text(name)[-2000:]}")
             time.sleep(0.05)
         if pending:
             raise RuntimeError(f"{pending} did not come up within {timeout} s")
 
-    def stop(self, order, timeout: float = 5.0) -> dict:
+    def stop_in_order(self, waves) -> dict:
+        """Stop the nodes wave by wave (each wave together); exit codes by name."""
         codes = {}
-        for name in order:
-            proc = self.procs.get(name)
-            if proc is None:
-                continue
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-                try:
-                    proc.wait(timeout=timeout)
-                except subprocess.TimeoutExpired:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                    proc.wait(timeout=5)
-            codes[name] = proc.returncode
+        for wave in waves:
+            present = [name for name in wave if self.by_name(name) is not None]
+            if present:
+                codes.update(self.stop(*present))
+        codes.update(self.stop_all())   # anything not named
         return codes
-
-    def kill_all(self) -> None:
-        for proc in self.procs.values():
-            if proc.poll() is None:
-                try:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
 
 
 def run(experiment: Experiment, out: Path, progress=print) -> RunOutcome:
@@ -223,31 +320,42 @@ def run(experiment: Experiment, out: Path, progress=print) -> RunOutcome:
         path.write_text(yaml.safe_dump({name: {"ros__parameters": _unflatten(values)}},
                                        sort_keys=False))
         files[name] = path
-    procs = Processes(out / "logs")
     outcome = RunOutcome()
     started = time.monotonic()
-    try:
-        procs.start("recorder_node", files["recorder_node"])
-        loop = ["sim_node", "controller_node"]
-        if experiment["layout"] == "composed":
-            loop = ["control_loop"]
-            procs.start("control_loop", files["sim_node"], files["controller_node"])
-        else:
-            for name in loop:
-                procs.start(name, files[name])
-        procs.start("supervisor_node", files["supervisor_node"])
-        procs.wait_up(["recorder_node", *loop, "supervisor_node"])
-        progress(f"[{experiment.name}] nodes up (ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']})")
-        _drive(experiment, outcome, progress, started)
-    except Exception as error:  # noqa: BLE001 - reported in the summary, never lost
-        outcome.error = f"{type(error).__name__}: {error}"
-        progress(f"[{experiment.name}] error: {outcome.error}")
-    finally:
-        # Recorder last, so that it gets everything the others said on the way out.
-        outcome.exit_codes = procs.stop(["supervisor_node", "controller_node", "sim_node",
-                                         "control_loop", "recorder_node"])
-        procs.kill_all()
-        outcome.wall_time = time.monotonic() - started
+    # As a context manager the processes turn SIGINT, SIGTERM and SIGHUP of the runner
+    # into Interrupted, and nothing leaves the block running.
+    with Processes(out / "logs") as procs:
+        try:
+            procs.start_node("recorder_node", files["recorder_node"])
+            loop = ["sim_node", "controller_node"]
+            if experiment["layout"] == "composed":
+                loop = ["control_loop"]
+                procs.start_node("control_loop", files["sim_node"], files["controller_node"])
+            else:
+                for name in loop:
+                    procs.start_node(name, files[name])
+            procs.start_node("supervisor_node", files["supervisor_node"])
+            procs.wait_up(["recorder_node", *loop, "supervisor_node"])
+            progress(f"[{experiment.name}] nodes up (ROS_DOMAIN_ID "
+                     f"{os.environ['ROS_DOMAIN_ID']}, layout {experiment['layout']})")
+            _drive(experiment, outcome, progress, started)
+        except Exception as error:  # noqa: BLE001 - reported in the summary, never lost
+            outcome.error = f"{type(error).__name__}: {error}"
+            progress(f"[{experiment.name}] error: {outcome.error}")
+        except KeyboardInterrupt as stop:   # Ctrl-C, SIGTERM, SIGHUP of the runner
+            outcome.interrupted = stop.args[0] if isinstance(stop, Interrupted) else "SIGINT"
+            outcome.interrupt_exit_code = (stop.exit_code if isinstance(stop, Interrupted)
+                                           else 128 + signal.SIGINT)
+            progress(f"[{experiment.name}] interrupted ({outcome.interrupted}): "
+                     f"stopping the nodes")
+        finally:
+            # The supervisor first (it would report the loop it watches as lost), the
+            # recorder last, so that it gets everything the others said on the way out.
+            outcome.exit_codes = procs.stop_in_order(
+                [["supervisor_node"], ["control_loop", "controller_node", "sim_node"],
+                 ["recorder_node"]])
+            outcome.stopped_with = {c.name: c.stopped_with for c in procs.children}
+            outcome.wall_time = time.monotonic() - started
     return outcome
 
 
@@ -261,8 +369,12 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
     from uam_msgs.msg import SupervisorState
     from uam_msgs.srv import InjectFault
 
+    from rclpy.signals import SignalHandlerOptions
+
     context = rclpy.Context()
-    rclpy.init(context=context)
+    # SIGINT and SIGTERM are the runner's (Interrupted, then the nodes are stopped):
+    # rclpy's handlers would only end the spin.
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("experiment_runner", context=context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
@@ -283,6 +395,14 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
 
     def on_diagnostics(msg):
         for status in msg.status:
+            report = realtime_report(status, latest["t"])
+            if report is not None and len(outcome.realtime_reports) < MAX_REALTIME_REPORTS:
+                first_overrun = report["state"] == "overrun" and not any(
+                    r["state"] == "overrun" for r in outcome.realtime_reports)
+                outcome.realtime_reports.append(report)
+                if first_overrun:
+                    progress(f"[{experiment.name}] {report['node']}: "
+                             f"{status.message or overrun_message(report)}")
             if status.name == "uam_control: recorder_node":
                 recorder_matched.update({kv.key[len("publishers "):]: kv.value
                                          for kv in status.values
