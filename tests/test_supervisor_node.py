@@ -19,18 +19,22 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 
 def start_stack(processes, robot="pr", mode="realtime", initial="[1.0, -0.7853981633974483]",
                 command_timeout="0.05", fault_detection=True, composed=False,
-                supervisor_params=()):
+                supervisor_params=(), overrun_policy="warn"):
     """Sim, controller and supervisor. ``fault_detection=False`` for tests of something
     else: in realtime with the nodes apart the detector can still raise a false alarm
     when the simulator is starved (README "Known limits"), which would end their goals for
     the wrong reason. ``composed``: the simulator and the controller in one process
-    (control_loop, SCHED_FIFO), so that the supervisor pairs states and commands exactly."""
+    (control_loop, SCHED_FIFO), so that the supervisor pairs states and commands exactly.
+    ``overrun_policy`` (the supervisor's ``realtime_overrun_policy``): ``warn`` by default
+    for the same reason: on a loaded machine the realtime nodes may report an overrun,
+    which would refuse or end the goals of a test of something else
+    (``test_supervisor_reset.py`` tests the policy that aborts)."""
     sim = [f"robot:={robot}", f"mode:={mode}", f"initial_position:={initial}",
            f"command_timeout:={command_timeout}"]
     controller = [f"robot:={robot}"]
     supervisor = [f"robot:={robot}", "state_publish_rate:=20.0",
                   f"fault_detection.enabled:={'true' if fault_detection else 'false'}",
-                  *supervisor_params]
+                  f"realtime_overrun_policy:={overrun_policy}", *supervisor_params]
     if composed:
         loop = ([f"sim_node:{p}" for p in sim] + [f"controller_node:{p}" for p in controller]
                 + ["realtime_priority:=50"])

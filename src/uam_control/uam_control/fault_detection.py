@@ -47,6 +47,8 @@ Passive joints
     actuator failure; the supervisor sees the flag and decides).
 
 Every joint is reported at most once (until :meth:`FaultDetector.reset`).
+After a reset of the robot's state, :meth:`FaultMonitor.restart` starts the
+observer and the sample history again and keeps the reports made.
 """
 
 from __future__ import annotations
@@ -301,6 +303,32 @@ class FaultDetector:
         self.mismatch_joints: list[str] = []
         self.time = math.nan
 
+    def restart(self, since: float | None = None) -> None:
+        """Start the sample history again (the state was set: a reset), keeping the
+        reports already made (those actuators stay failed until :meth:`reset`).
+
+        Pending detections and the passive joints' alarms are forgotten; a model
+        mismatch flagged at or after sim time ``since`` (the reset, when it is learnt
+        of late) is forgotten too, an earlier one stays latched.
+        """
+        n = self.n
+        for st in self._joints:
+            if not st.reported:
+                st.count, st.crossing, st.detected, st.onset = 0, -1, -1, -1
+                st.detected_time = st.detected_residual = st.detected_threshold = math.nan
+            st.alarm = False
+        self._k = -1
+        for history in (self._t, self._r, self._u, self._th):
+            history.clear()
+        self.scale = np.zeros(n)
+        self.thresholds = self.base.copy()
+        self.residual = np.zeros(n)
+        self.time = math.nan
+        if self.model_mismatch and since is not None and self.model_mismatch_time >= since:
+            self.model_mismatch = False
+            self.model_mismatch_time = math.nan
+            self.mismatch_joints = []
+
     # ------------------------------------------------------------- queries
     @property
     def isolated(self) -> list[str]:
@@ -510,6 +538,13 @@ class FaultMonitor:
         self.detector.reset()
         if t is not None:
             self.detector.update(t, np.zeros(self.detector.n), np.zeros(self.detector.n))
+
+    def restart(self, t: float, q, qdot, since: float | None = None) -> None:
+        """The state was set (a reset): the observer starts again at ``(t, q, qdot)``,
+        the detector's history restarts, the reports made stay
+        (:meth:`FaultDetector.restart`)."""
+        self.observer.reset(t, q, qdot)
+        self.detector.restart(since)
 
     def update(self, t: float, q, qdot, tau_cmd, extra_scale=None) -> list[FaultReport]:
         """One sample: ``tau_cmd`` is the command held over ``[t_prev, t]``.

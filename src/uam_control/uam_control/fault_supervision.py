@@ -45,6 +45,18 @@ first command to ``stall_resume`` after it: it jumps from nothing to a full
 effort at a time known only to the latency (replayed runs here: the simulator
 took it one or two periods after the supervisor saw it, a 57 N step).
 
+A reset of the robot's state (``/sim/reset``) is not a motion: the node tells
+:meth:`FaultSupervision.restart`, which starts the observer again at the new
+state, drops the queued states, and does not judge the next ``settle`` s (the
+command held across a reset answered the old state: in lockstep the simulator
+steps the new state once with the answer to the old one). When the sim time
+went back (``reset_time``), the commands stored by stamp are from the old run
+and would pair with the new states of the same stamps: they are dropped, once,
+by whichever stream goes back first (the commands' stamps going back, or the
+restart), so that the new run's commands are kept. (In realtime, where commands
+may overtake each other by a few periods, stamps must go back by 0.1 s to count
+as a new run; after a shorter rewind the restart alone drops the old commands.)
+
 Faults isolated within ``grouping_window`` of the first are handed over
 together: losing both distal actuators of the XYRR robot is one event that
 leaves a robot with a controller, two separate events do not.
@@ -138,6 +150,16 @@ class FaultSupervision:
         self.reports: list[FaultReport] = []
         self._group: list[FaultReport] = []
         self._group_start: float | None = None
+        self._newest_state: float | None = None    # sim time of the newest state taken
+        self._newest_command: float | None = None  # stamp of the newest command taken
+        # After a time reset, which stream went back first (see the module docstring).
+        self._commands_restarted = False
+        self._awaiting_command_restart = False
+        # How far back a command's stamp must go to be a new run: in lockstep the stamps
+        # only increase; in realtime commands may overtake each other by a few periods.
+        self._command_rewind = 1e-9 if self.command_lag == 0 else 0.1
+        self.restarts = 0
+        self.last_restart: float | None = None     # sim time of the last restart
 
     def on_command(self, stamp: float, effort: np.ndarray, received: float | None = None,
                    arrival: float | None = None) -> None:
@@ -146,6 +168,12 @@ class FaultSupervision:
         ``received`` is the steady-clock receive time in s (for stall detection);
         ``arrival`` the DDS receive time in s (for ``pair_by_arrival``).
         """
+        if self._newest_command is not None and \
+                stamp < self._newest_command - self._command_rewind:
+            self._command_stream_restarted()
+            self._newest_command = stamp
+        self._newest_command = stamp if self._newest_command is None else max(
+            self._newest_command, stamp)
         if received is not None:
             if self._last_receive is not None and self._last_stamp is not None and \
                     received - self._last_receive > self.stall_guard:
@@ -179,6 +207,68 @@ class FaultSupervision:
             for old in self._command_times[:1000]:
                 self._commands.pop(old, None)
             del self._command_times[:1000]
+
+    def _purge_commands(self) -> None:
+        self._command_times.clear()
+        self._commands.clear()
+
+    def _command_stream_restarted(self) -> None:
+        """The commands' stamps went back (a reset of the sim time): what is stored is
+        from the old run."""
+        self._purge_commands()
+        self._last_stamp = None
+        if self._awaiting_command_restart:
+            self._awaiting_command_restart = False   # the restart came first
+        else:
+            self._commands_restarted = True
+
+    def restart(self, t: float, q, qdot, settle: float = 0.0, since: float | None = None,
+                forget_reports: bool = False) -> None:
+        """The robot's state was set (a reset): start again from the state at ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Sim time of the state to start from (s); it may be earlier than the states
+            taken so far (the sim time was reset).
+        q, qdot : array_like, shape (n,)
+            That state.
+        settle : float
+            s of sim time after ``t`` not judged.
+        since : float, optional
+            Sim time of the reset when it is learnt of after states of the new start were
+            taken (a model mismatch flagged since then is forgotten).
+        forget_reports : bool
+            Also forget the faults reported (the robot was repaired).
+        """
+        back = self._newest_state is not None and t < self._newest_state
+        self._states.clear()
+        self._times.clear()
+        self._recent.clear()
+        if back:
+            self.stalls = []
+            self._state_arrivals.clear()
+            if self._commands_restarted:
+                self._commands_restarted = False     # the commands went back first
+            else:
+                self._purge_commands()
+                self._awaiting_command_restart = True
+            if self._group_start is not None:
+                self._group_start = -math.inf        # hand them over at once
+        if forget_reports:
+            self.monitor.detector.reset()
+            self.reports = []
+            self._group, self._group_start = [], None
+        self.monitor.restart(t, q, qdot, since)
+        self._prev_time = t
+        self._times.append(t)
+        self._running = True
+        self._pending_restart = (t, np.asarray(q, dtype=float), np.asarray(qdot, dtype=float))
+        self._newest_state = t
+        if settle > 0.0:
+            self.stalls.append((t, t + settle))
+        self.restarts += 1
+        self.last_restart = t
 
     def law_switched(self, t: float, settle: float = 0.05) -> None:
         """A new law starts at sim time ``t``: its first command is a step.
@@ -222,6 +312,7 @@ class FaultSupervision:
         last = self._states[-1][0] if self._states else self._prev_time
         if last is not None and t <= last:
             return []  # a repeated (lockstep re-publication) or older state
+        self._newest_state = t
         by_arrival = self.pair_by_arrival and arrival is not None
         if by_arrival:
             self._state_arrivals.append((arrival, t))

@@ -8,6 +8,8 @@ Phases (``uam_msgs/msg/SupervisorState.PHASE_*``)::
          ... --cancel / timeout / no law--> hold
          any --actuator fault--> fault --> (the law for the remaining robot) ...
          any --states or controller lost--> fault (goal aborted; safe state)
+         any --state set by /sim/reset--> hold (goal aborted)
+         fault --faults cleared--> hold or idle (the nominal robot again)
 
 The machine decides and returns :class:`Action` objects; the node carries them
 out (sends ``/controller/command``, finishes the action goal, publishes). Law
@@ -300,6 +302,43 @@ class PhaseMachine:
         self._law_done = False
         return [Action("command", request=request),
                 Action("log", message=self.message, level="error")]
+
+    def on_reset(self, t: float, why: str) -> list[Action]:
+        """The robot's state was set (``/sim/reset``), not reached.
+
+        A running goal is aborted: its plan, its errors and the law's iterations refer
+        to a motion the robot is no longer on, and whoever set the state is better told
+        than surprised by a law that carries on from somewhere else. The robot holds
+        where it now is; with no goal, a law still in force (a hold, or the last goal's
+        law holding its goal) is replaced by a hold captured at the new state, which
+        would otherwise pull the robot back to where it was before the reset.
+        """
+        if self.goal is not None:
+            actions = self.cancel(t, f"aborted: {why}; holding")
+            return actions + [Action("log", message=self.message, level="warn")]
+        if self.active_law in ("idle", "brake"):
+            return []
+        self.message = f"{why}; holding the new state"
+        return [Action("command", request=self._request("hold", t)),
+                Action("log", message=self.message)]
+
+    def clear_faults(self, t: float) -> list[Action]:
+        """The failed actuators were repaired: the robot is the nominal one again.
+
+        The node calls this only with no goal running. A hold is captured again with
+        every actuator (the law in force treated the failed ones as passive).
+        """
+        cleared, self.failed = list(self.failed), []
+        if self.phase == FAULT and not self.message.startswith("lost"):
+            self.phase = HOLD if self.active_law == "hold" else IDLE
+        self.message = (f"actuator faults of {cleared} cleared: the robot is "
+                        f"{describe(self.robot)} again" if cleared
+                        else "no actuator fault to clear")
+        actions = []
+        if cleared and self.active_law == "hold":
+            actions.append(Action("command", request=self._request("hold", t)))
+        return actions + [Action("log", message=self.message, level="warn" if cleared
+                                 else "info")]
 
     def on_health(self, states_ok: bool, controller_ok: bool, t: float) -> list[Action]:
         """Joint states or the controller are lost: abort the goal, go to the safe state."""

@@ -10,6 +10,19 @@ joint is marked passive and the law designed for the robot that remains takes
 over. If joint states or the controller stop (steady clock), the goal is
 aborted and the robot sent to its safe state; ``/supervisor/state`` and
 ``/diagnostics`` say so. The decisions are :mod:`uam_control.phase_machine`'s.
+
+A state set by ``/sim/reset`` is not a motion: a state that no motion within
+``reset_detection.max_acceleration`` reaches from the last one, or a sim time
+that goes back (:mod:`uam_control.state_jump`), or the simulator's
+``/sim/reset_event`` (it may come after the first states of the new start),
+restarts the fault observer there and aborts a running goal ("the robot's state
+was reset"). Faults already isolated stay: the supervisor learns of a repair
+only from the user, through ``/supervisor/clear_faults`` (std_srvs/Trigger;
+refused while a goal runs), not from ``clear_faults`` of ``/sim/reset``, which it
+does not see. While ``sim_node`` or ``controller_node`` report
+``realtime_state`` ``overrun`` on ``/diagnostics``
+(:mod:`uam_control.realtime_watch`), goals are refused and the running one is
+aborted.
 """
 
 from __future__ import annotations
@@ -27,6 +40,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
+from std_srvs.srv import Trigger
 
 from uam_control.fault_detection import FAULT_DETECTION_PARAMETERS, FaultDetectionConfig, \
     FaultMonitor
@@ -34,8 +48,11 @@ from uam_control.fault_supervision import FaultSupervision
 from uam_control.goal_validation import validate_goal
 from uam_control.law_factory import controller_model
 from uam_control.law_request import LawError
+from uam_control.law_selection import describe
 from uam_control.phase_machine import FAULT, PhaseMachine
 from uam_control.polled_subscription import polled_subscription, take_in_reception_order
+from uam_control.realtime_watch import WATCHED, OverrunWatch
+from uam_control.state_jump import StateJumpDetector
 from uam_control.supervisor_parameters import SUPERVISOR_PARAMETERS, goal_defaults
 from uam_control.xyrr_kinematics import cp4
 from uam_msgs.action import Regulate, TrackTrajectory
@@ -53,6 +70,9 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 EVENT_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: /diagnostics of the other nodes: periodic, a lost one is replaced by the next (best
+#: effort also matches a best-effort publisher).
+DIAGNOSTICS_IN_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
 KIND_CODES = {"unknown": ActuatorFault.KIND_UNKNOWN, "torque_loss": ActuatorFault.KIND_TORQUE_LOSS,
               "partial": ActuatorFault.KIND_PARTIAL, "stuck": ActuatorFault.KIND_STUCK}
 
@@ -76,6 +96,10 @@ class SupervisorNode(Node):
             detector_values = {k: (v[0] if isinstance(v, list) and len(v) == 1 else v)
                                for k, v in p.items() if k in detector_names}
             config = FaultDetectionConfig.from_parameters(detector_values).validated(robot.n)
+            self.jumps = StateJumpDetector(p["reset_detection.max_acceleration"],
+                                           p["reset_detection.position_tolerance"],
+                                           p["reset_detection.velocity_tolerance"])
+            self.overrun = OverrunWatch(p["overrun_report_timeout"])
         except (ParameterError, ValueError) as error:
             raise StartupError(self.get_name(), str(error)) from error
         self.robot = robot
@@ -123,6 +147,10 @@ class SupervisorNode(Node):
                                 STREAM_QOS)
         self.create_subscription(ControllerStatus, "/controller/status", self.on_status,
                                  STREAM_QOS)
+        self.create_subscription(Header, "/sim/reset_event", self.on_reset_event, EVENT_QOS)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics,
+                                 DIAGNOSTICS_IN_QOS)
+        self.create_service(Trigger, "/supervisor/clear_faults", self.on_clear_faults)
         self._servers = [
             ActionServer(self, Regulate, "/regulate", execute_callback=self.execute_regulate,
                          goal_callback=self.on_goal_request, cancel_callback=self.on_cancel),
@@ -142,6 +170,14 @@ class SupervisorNode(Node):
         self._health_ok = True
         self._last_health = math.inf
         self._last_diag = -math.inf
+        self._first_state_time = None
+        self._reset_count_seen = 0
+        self._restarts_since_event = []   # sim times the state was found set, since the
+        self._overrun_text = ""           # last /sim/reset_event
+        # A reset announced before its states came: goals wait for the new start (or for
+        # the deadline, steady s: a reset too small to be seen in the states).
+        self._new_start: Future | None = None
+        self._new_start_deadline = -math.inf
         self.create_timer(1.0 / p["state_publish_rate"], self.on_publish_timer,
                           clock=self._steady)
         self.create_timer(0.02, self.on_health_timer, clock=self._steady)
@@ -235,6 +271,12 @@ class SupervisorNode(Node):
             return
         t = to_seconds(msg.header.stamp)
         self._time, self._q, self._qdot = t, q, qdot
+        if self._first_state_time is None:
+            self._first_state_time = t
+        jump = self.jumps.check(t, q, qdot)
+        if jump is not None:
+            self._state_was_set(f"the robot's state was reset: {jump}")
+            self._new_start_seen()
         if self.faults is not None:
             for report in self.faults.on_state(t, q, qdot, _arrival(info)):
                 self.get_logger().error(f"FAULT: {report.message()}")
@@ -252,8 +294,103 @@ class SupervisorNode(Node):
             progress.stamp = msg.header.stamp
             self.progress_pub.publish(progress)
 
+    def _state_was_set(self, why: str, since: float | None = None) -> None:
+        """The state at ``self._time`` was set (/sim/reset), not reached: the observer and
+        the sim-time bookkeeping start again there, a running goal ends."""
+        t = self._time
+        self._next_progress = -math.inf   # tell a lockstep simulator at once
+        self._last_command_time = min(self._last_command_time, t)
+        if self.faults is not None:
+            self.faults.restart(t, self._q, self._qdot,
+                                settle=self.params["reset_detection.settle"], since=since)
+        self._restarts_since_event.append(t)
+        self.get_logger().warn(f"{why}; fault observer restarted at t = {t:.6f} s")
+        self._apply(self.machine.on_reset(t, why))
+
+    def on_reset_event(self, msg: Header) -> None:
+        """/sim/reset_event: stamp = sim time of the new state, frame_id = reset count."""
+        try:
+            count = int(msg.frame_id)
+        except ValueError:
+            return
+        t_reset = to_seconds(msg.stamp)
+        first = self._reset_count_seen == 0
+        if count <= self._reset_count_seen:
+            return
+        self._reset_count_seen = count
+        settle = self.params["reset_detection.settle"]
+        seen = any(t_reset - 1e-9 <= t <= t_reset + settle for t in self._restarts_since_event)
+        self._restarts_since_event = []
+        if self._q is None or seen:
+            return
+        if first and t_reset < self._first_state_time:
+            return  # (transient local) a reset from before this node took any state
+        self._state_was_set(f"the robot's state was reset (/sim/reset #{count} at t = "
+                            f"{t_reset:.3f} s)", since=t_reset)
+        # The states of the new start may still be on their way (another topic): a goal
+        # sent now would start from the old state and be aborted by the jump.
+        if self._new_start is None or self._new_start.done():
+            self._new_start = Future()
+        self._new_start_deadline = self._steady_now() + 0.5
+
+    def _new_start_seen(self) -> None:
+        if self._new_start is not None and not self._new_start.done():
+            self._new_start.set_result(True)
+
+    def on_clear_faults(self, request, response):
+        """/supervisor/clear_faults: the user repaired the actuators."""
+        if self._active is not None:
+            response.success = False
+            response.message = ("refused: a goal is running; cancel it or let it end, then "
+                                "clear the faults with the robot at rest")
+            return response
+        failed = list(self.machine.failed)
+        self._apply(self.machine.clear_faults(self._time))
+        restarted = ""
+        if self.faults is not None:
+            if self._q is not None:
+                self.faults.restart(self._time, self._q, self._qdot,
+                                    settle=self.params["reset_detection.settle"],
+                                    forget_reports=True)
+            else:
+                self.faults.monitor.detector.reset()
+            restarted = "; fault observer restarted"
+        response.success = True
+        response.message = ((f"cleared the actuator faults of {failed}: the robot is "
+                             f"{describe(self.robot)} again" if failed
+                             else "no actuator fault to clear") + restarted)
+        self._last_diag = -math.inf
+        return response
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        now = self._steady_now()
+        for status in msg.status:
+            if status.name in WATCHED:
+                self.overrun.on_status(status.name, status.message,
+                                       {kv.key: kv.value for kv in status.values}, now)
+        self._check_overrun(now)
+
+    def _check_overrun(self, now: float) -> None:
+        text = "; ".join(self.overrun.overruns(now))
+        abort = self.params["realtime_overrun_policy"] == "abort"
+        if text and abort and self._active is not None:
+            self._apply(self.machine.cancel(self._time, f"{text}; goal aborted"))
+        if text == self._overrun_text:
+            return
+        self._overrun_text = text
+        self._last_diag = -math.inf   # say so now
+        if text and abort:
+            self.get_logger().error(f"{text}: goals are refused until it keeps its period")
+        elif text:
+            self.get_logger().warn(f"{text} (realtime_overrun_policy warn: goals go on)")
+        else:
+            self.get_logger().info("realtime periods kept again")
+
     def on_effort_command(self, msg: JointState, info) -> None:
-        self._last_command_time = max(self._last_command_time, to_seconds(msg.header.stamp))
+        stamp = to_seconds(msg.header.stamp)
+        # (a command time ahead of the states is from before a reset of the sim time)
+        if stamp > self._last_command_time or self._last_command_time > self._time + 1.0:
+            self._last_command_time = stamp
         self._last_command_steady = self._steady_now()
         if self.faults is None:
             return
@@ -324,12 +461,16 @@ class SupervisorNode(Node):
     async def _execute(self, goal_handle, action_type, kind, fields):
         p = self.params
         defaults = goal_defaults(p)
+        if self._new_start is not None and not self._new_start.done():
+            await self._new_start
         try:
             if self._q is None:
                 raise LawError("goal", "no /joint_states received yet: the robot's state is "
                                        "unknown")
             if self.machine.phase == FAULT and not self._health_ok:
                 raise LawError("goal", f"the stack is not healthy: {self.machine.message}")
+            if self._overrun_text and p["realtime_overrun_policy"] == "abort":
+                raise LawError("goal", f"{self._overrun_text}; goal refused")
             goal = validate_goal(self.robot, self.machine.effective, kind, now=self._time,
                                  defaults=defaults, q_now=self._q, **fields)
         except LawError as error:
@@ -423,6 +564,8 @@ class SupervisorNode(Node):
 
     def on_health_timer(self) -> None:
         now = self._steady_now()
+        if now > self._new_start_deadline:
+            self._new_start_seen()
         late = now - self._last_health > 0.1
         self._last_health = now
         if late:
@@ -440,15 +583,24 @@ class SupervisorNode(Node):
             else:
                 self.get_logger().info("joint states and controller status arrive again")
         now = self._steady_now()
-        if now - self._last_diag < 1.0 and healthy:
+        self._check_overrun(now)   # (a report not repeated expires)
+        overrun = self._overrun_text
+        if now - self._last_diag < 1.0 and healthy and not overrun:
             return
         if now - self._last_diag < 0.2:
             return
         self._last_diag = now
+        behind = "; ".join(self.overrun.behind(now))
         if not healthy:
             level, message = ERROR, self.machine.message
+        elif overrun and self.params["realtime_overrun_policy"] == "abort":
+            level, message = ERROR, f"{overrun}: goals refused"
+        elif overrun:
+            level, message = WARN, overrun
         elif self.machine.failed:
             level, message = WARN, f"running without the actuators of {self.machine.failed}"
+        elif behind:
+            level, message = WARN, behind
         else:
             level, message = OK, f"phase {self.machine.phase}"
         values = {"phase": self.machine.phase, "active_law": self.machine.active_law,
@@ -456,7 +608,10 @@ class SupervisorNode(Node):
                   "failed_joints": ",".join(self.machine.failed),
                   "fdi_samples": self.faults.samples if self.faults else 0,
                   "fdi_paused_samples": self.faults.paused_samples if self.faults else 0,
-                  "fdi_state_gaps": self.faults.gaps if self.faults else 0}
+                  "fdi_state_gaps": self.faults.gaps if self.faults else 0,
+                  "fdi_restarts": self.faults.restarts if self.faults else 0,
+                  "state_resets_seen": self.jumps.jumps, "sim_reset_count": self._reset_count_seen,
+                  "realtime_overrun": overrun, "realtime_behind": behind}
         self.diag_pub.publish(diagnostic_array(to_time(self._time), "uam_control: supervisor_node",
                                                self.robot.name, level, message, values))
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from uam_control.fault_detection import FAULT_DETECTION_PARAMETERS
+from uam_control.state_jump import STATE_JUMP_DEFAULTS
 from uam_sim.parameters import ParameterSpec
 
 
@@ -85,6 +86,29 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "observer model masses = robot masses x this", min=0.1, max=10.0),
     ParameterSpec("model.inertia_scale", "float", 1.0, "",
                   "observer model inertias = robot inertias x this", min=0.1, max=10.0),
+    ParameterSpec("reset_detection.max_acceleration", "float", STATE_JUMP_DEFAULTS[0],
+                  "m/s^2 or rad/s^2",
+                  "a state whose change from the last one needs a larger acceleration than "
+                  "this was set (/sim/reset), not reached: the fault observer restarts "
+                  "there and a running goal is aborted", min=0.0),
+    ParameterSpec("reset_detection.position_tolerance", "float", STATE_JUMP_DEFAULTS[1],
+                  "m or rad", "position change allowed beyond max_acceleration (sensor noise)",
+                  min=0.0),
+    ParameterSpec("reset_detection.velocity_tolerance", "float", STATE_JUMP_DEFAULTS[2],
+                  "m/s or rad/s", "velocity change allowed beyond max_acceleration (sensor "
+                  "noise)", min=0.0),
+    ParameterSpec("reset_detection.settle", "float", 0.05, "s",
+                  "sim time after a reset the fault observer does not judge (the command "
+                  "held across a reset answered the old state)", min=0.0, max=10.0),
+    ParameterSpec("realtime_overrun_policy", "str", "abort", "",
+                  "while sim_node or controller_node report realtime_state 'overrun' on "
+                  "/diagnostics: abort = refuse goals and abort the running one (ERROR); "
+                  "warn = only say so (WARN), for runs that accept a degraded period",
+                  choices=("abort", "warn")),
+    ParameterSpec("overrun_report_timeout", "float", 5.0, "s",
+                  "steady time after which a realtime_state 'overrun' that a node has not "
+                  "repeated on /diagnostics is forgotten (a node that stopped reporting)",
+                  min=0.1, max=3600.0),
     ParameterSpec("fault_detection.enabled", "bool", True, "",
                   "run the generalized-momentum fault detector"),
     ParameterSpec("fault_detection.grouping_window", "float", 0.02, "s",

@@ -67,6 +67,7 @@ class LoopStats:
     on_time_periods: int = 0     # ... whose command answered the state they started from
     supervisor_waits: int = 0
     supervisor_timeouts: int = 0
+    resets: int = 0              # states set by reset()
 
 
 class SimLoop:
@@ -205,6 +206,8 @@ class SimLoop:
         """The supervisor has processed the states up to ``stamp`` (s of sim time)."""
         state = None
         with self.lock:
+            if stamp > self.engine.time + 0.25 * self.engine.physics_dt:
+                return  # progress through states from before a reset of the sim time
             self._supervisor_stamp = stamp if self._supervisor_stamp is None else max(
                 self._supervisor_stamp, stamp)
             self._supervisor_seen_steady = self.steady()
@@ -362,8 +365,15 @@ class SimLoop:
             self._published_at.append((state.time, self._last_publish_steady))
 
     # ------------------------------------------------------------ services
-    def reset(self, q, qdot, reset_time: bool, clear_faults: bool) -> None:
-        """Set the state (validated by the engine; raises ValueError naming the field)."""
+    def reset(self, q, qdot, reset_time: bool, clear_faults: bool,
+              announce: Callable[[int, float], None] | None = None) -> int:
+        """Set the state (validated by the engine; raises ValueError naming the field).
+
+        Returns the reset count (1 for the first). ``announce(count, time)`` is called
+        with the lock held, once the state is set and before any state of the new start
+        is published (``time``: its sim time), so that an announcement on another topic
+        leaves before the first state it announces.
+        """
         with self.lock:
             t = 0.0 if reset_time else self.engine.time
             self.engine.reset(q, qdot, time=t)
@@ -371,8 +381,14 @@ class SimLoop:
                 self.engine.clear_faults()
             self._command_stamp = None
             self._step_pending = False
+            if reset_time:
+                self._supervisor_stamp = None  # its progress so far is of the old times
             self._last_publish_steady = -float("inf")  # lockstep: publish the new state now
+            self.stats.resets += 1
+            if announce is not None:
+                announce(self.stats.resets, t)
             self._wake.notify_all()
+            return self.stats.resets
 
     def inject_fault(self, joint_name: str, kind: str, fraction: float, at_time):
         with self.lock:

@@ -4,7 +4,9 @@ Publishes ``/joint_states`` (all joints: position, velocity, applied effort)
 and ``/clock``; applies ``/effort_command`` (sensor_msgs/JointState, by joint
 name); rejects and counts bad commands; brakes the actuated joints when valid
 commands stop (steady-clock watchdog); serves ``/sim/inject_fault`` and
-``/sim/reset``; reports on ``/diagnostics``. The loop itself is
+``/sim/reset`` (each reset counted, announced on ``/sim/reset_event``,
+std_msgs/Header: stamp = sim time of the new state, frame_id = the count, before the
+first state of the new start); reports on ``/diagnostics``. The loop itself is
 :class:`uam_sim.sim_loop.SimLoop` (no rclpy); this file is the ROS shell.
 """
 
@@ -46,6 +48,9 @@ COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
+#: /sim/reset_event: a node that subscribes late still learns of the last reset.
+RESET_EVENT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def to_time(seconds: float) -> Time:
@@ -105,6 +110,7 @@ class SimNode(Node):
                                      COMMAND_QOS)
         self.create_service(InjectFault, "/sim/inject_fault", self.on_inject_fault)
         self.create_service(ResetSim, "/sim/reset", self.on_reset)
+        self.reset_pub = self.create_publisher(Header, "/sim/reset_event", RESET_EVENT_QOS)
         self._state_msg = JointState(name=list(robot.joint_names))
         self._publish_lock = threading.Lock()
         self._published = 0
@@ -256,13 +262,21 @@ class SimNode(Node):
                 for k, value in enumerate(values):
                     if not math.isfinite(value):
                         raise ValueError(f"{label}[{k}]: must be finite, got {value}")
-            self.loop.reset(q, qdot, request.reset_time, request.clear_faults)
+            count = self.loop.reset(q, qdot, request.reset_time, request.clear_faults,
+                                    announce=self._announce_reset)
         except ValueError as error:
             response.message = str(error)
             return response
         response.success = True
-        response.message = f"state set to q = {q.tolist()}, qdot = {qdot.tolist()}"
+        response.message = (f"state set to q = {q.tolist()}, qdot = {qdot.tolist()} "
+                            f"(reset #{count})")
         return response
+
+    def _announce_reset(self, count: int, time: float) -> None:
+        # Called with the loop's lock held, before the first state of the new start.
+        event = Header(frame_id=str(count))
+        event.stamp = to_time(time)
+        self.reset_pub.publish(event)
 
     def on_diagnostics_timer(self) -> None:
         now = self._steady.now().nanoseconds * 1e-9
@@ -305,6 +319,7 @@ class SimNode(Node):
                   "periods": stats.periods, "on_time_periods": stats.on_time_periods,
                   "latency_p50_ms": self._recent_latency_p50_ms(),
                   "supervisor_timeouts": stats.supervisor_timeouts,
+                  "reset_count": stats.resets,
                   "faults": ",".join(faults),
                   "last_rejection": stats.last_rejection}
         for reason, count in self.loop.rejection_counts().items():

@@ -1,0 +1,315 @@
+"""The supervisor through ROS across /sim/reset: a reset is not a fault, a fault can be
+cleared, and a node that cannot keep its realtime period stops goals.
+
+The reset tests run the stack in lockstep (the supervisor pairs states and commands
+exactly, so a false alarm there is a bug, not load). The overrun test feeds the
+supervisor alone from this test node, with a fake /diagnostics publisher.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+
+from conftest import executable, wait_for
+from ros_helpers import LATCHED, RELIABLE, diagnostic_values, seconds
+from test_supervisor_node import result_of, send_goal, start_stack, \
+    wait_until_the_supervisor_sees_the_stack
+
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(300)]
+
+SUPERVISOR = "uam_control: supervisor_node"
+
+
+def call(node, spin_until, srv_type, name, request, timeout=20.0):
+    client = node.create_client(srv_type, name)
+    assert spin_until(client.service_is_ready, 20), f"{name} never came up"
+    future = client.call_async(request)
+    assert spin_until(future.done, timeout), f"{name} did not answer"
+    return future.result()
+
+
+def reset(node, spin_until, positions, **fields):
+    from uam_msgs.srv import ResetSim
+    reply = call(node, spin_until, ResetSim, "/sim/reset",
+                 ResetSim.Request(positions=list(positions), **fields))
+    assert reply.success, reply.message
+    return reply
+
+
+def clear_faults(node, spin_until):
+    from std_srvs.srv import Trigger
+    return call(node, spin_until, Trigger, "/supervisor/clear_faults", Trigger.Request())
+
+
+def logs(processes):
+    """The logs of the processes this test started."""
+    return "\n".join(f"--- {log.name}\n{log.read_text(errors='replace')}"
+                     for log in sorted(Path(processes.log_dir).glob("*.log")))
+
+
+def test_goals_resets_and_new_goals_in_lockstep_raise_no_fault(processes, ros_node):
+    from uam_msgs.action import Regulate, TrackTrajectory
+    from uam_msgs.msg import ActuatorFault, SupervisorState
+    node, spin_until = ros_node
+    start_stack(processes, robot="pr_full", mode="lockstep",
+                supervisor_params=("regulate_duration:=1.0",))
+    wait_until_the_supervisor_sees_the_stack(node, spin_until)
+    faults, supervisor, events, diagnostics = [], [], [], []
+    node.create_subscription(ActuatorFault, "/faults", faults.append, RELIABLE)
+    node.create_subscription(SupervisorState, "/supervisor/state", supervisor.append, RELIABLE)
+    node.create_subscription(Header, "/sim/reset_event", events.append, LATCHED)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, RELIABLE)
+    resets = 0
+
+    def reset_and_check(positions, **fields):
+        nonlocal resets
+        reply = reset(node, spin_until, positions, **fields)
+        resets += 1
+        assert f"reset #{resets}" in reply.message, reply.message
+        assert spin_until(lambda: events and events[-1].frame_id == str(resets), 10), \
+            [e.frame_id for e in events]
+
+    def goal_succeeds(action_type, name, goal):
+        _, handle = send_goal(node, spin_until, action_type, name, goal)
+        result = result_of(spin_until, handle, timeout=90)
+        assert result.success, (result.message, [f.message for f in faults], logs(processes))
+
+    # The user's report: a time reset, then a goal whose motion passes the sim time of
+    # before the reset (there the old supervisor took the new motion for the old one).
+    reset_and_check((0.5, 1.0), reset_time=True)
+    goal_succeeds(TrackTrajectory, "/track",
+                  TrackTrajectory.Goal(positions=[0.0, math.pi / 4], duration=1.0))
+    reset_and_check((-0.8, -2.0), reset_time=True)
+    goal_succeeds(TrackTrajectory, "/track",
+                  TrackTrajectory.Goal(positions=[1.0, -1.0], duration=3.0))
+    reset_and_check((1.5, 0.3))
+    goal_succeeds(Regulate, "/regulate", Regulate.Goal(positions=[-0.5, 2.0]))
+    assert faults == [], [f.message for f in faults]
+    # A goal running when the state is reset ends, saying so; the next one runs.
+    _, handle = send_goal(node, spin_until, TrackTrajectory, "/track",
+                          TrackTrajectory.Goal(positions=[0.0, 0.0], duration=3.0))
+    assert spin_until(lambda: supervisor and supervisor[-1].phase == "tracking", 20)
+    spin_until(lambda: False, 0.5)
+    reset_and_check((1.0, 1.0), velocities=[0.2, -0.3])
+    result = result_of(spin_until, handle, timeout=30)
+    assert not result.success and "reset" in result.message, result.message
+    goal_succeeds(Regulate, "/regulate", Regulate.Goal(positions=[0.2, 0.2]))
+    assert faults == [], [f.message for f in faults]
+    assert spin_until(lambda: supervisor[-1].failed_joints == [] and
+                      supervisor[-1].phase in ("hold", "done"), 10), supervisor[-1]
+
+    def sim_count():
+        counts = [diagnostic_values(d).get("reset_count") for d in diagnostics
+                  if d.status[0].name == "uam_sim: sim_node"]
+        return counts[-1] if counts else None
+
+    assert spin_until(lambda: sim_count() == str(resets), 10), sim_count()
+
+
+def test_a_torque_loss_after_a_reset_is_still_isolated_within_50_ms(processes, ros_node):
+    from uam_msgs.action import Regulate
+    from uam_msgs.msg import ActuatorFault, ControllerStatus
+    from uam_msgs.srv import InjectFault
+    node, spin_until = ros_node
+    start_stack(processes, robot="pr_full", mode="lockstep",
+                supervisor_params=("regulate_duration:=2.0",))
+    wait_until_the_supervisor_sees_the_stack(node, spin_until)
+    status, faults = [], []
+    node.create_subscription(ControllerStatus, "/controller/status", status.append, RELIABLE)
+    node.create_subscription(ActuatorFault, "/faults", faults.append, RELIABLE)
+    injector = node.create_client(InjectFault, "/sim/inject_fault")
+    assert spin_until(injector.service_is_ready, 20)
+    _, first = send_goal(node, spin_until, Regulate, "/regulate",
+                         Regulate.Goal(positions=[0.0, math.pi / 4]))
+    assert spin_until(lambda: status and status[-1].law == "computed_torque", 20)
+    spin_until(lambda: False, 0.5)
+    reset(node, spin_until, (0.5, 0.5), velocities=[0.3, 0.0], reset_time=True)
+    assert not result_of(spin_until, first).success
+    since = len(status)
+    send_goal(node, spin_until, Regulate, "/regulate", Regulate.Goal(positions=[-1.5, 3.0]))
+
+    def new_motion():
+        return [seconds(m.header.stamp) for m in status[since:]
+                if m.law == "computed_torque" and seconds(m.header.stamp) < 0.5]
+
+    assert spin_until(lambda: bool(new_motion()), 20)
+    # Into the motion, far past the reset's settle time, where q2 carries its largest
+    # torque (near the peak acceleration of the 2 s quintic): lost, it shows at once.
+    started = new_motion()[0]
+    reply = injector.call_async(InjectFault.Request(
+        joint_name="q2", kind=InjectFault.Request.TORQUE_LOSS, at_time=started + 0.5))
+    assert spin_until(reply.done, 10) and reply.result().success, reply.result().message
+    onset = reply.result().onset_time
+    assert onset == pytest.approx(started + 0.5, abs=2e-3), "the fault came too late"
+    assert faults == [], [f.message for f in faults]
+    assert spin_until(lambda: bool(faults), 20), "the torque loss was not reported"
+    assert [f.joint_name for f in faults] == ["q2"], [f.message for f in faults]
+    assert faults[0].kind == ActuatorFault.KIND_TORQUE_LOSS, faults[0].message
+    isolated = faults[0].header.stamp.sec + faults[0].header.stamp.nanosec * 1e-9
+    assert onset <= faults[0].detection_time and isolated <= onset + 0.05, \
+        (onset, faults[0].message)
+    assert spin_until(lambda: status[-1].law == "iterative_steering", 10)
+
+
+def test_clear_faults_restores_goal_acceptance_after_an_isolated_fault(processes, ros_node):
+    from uam_msgs.action import Regulate
+    from uam_msgs.msg import ActuatorFault, ControllerStatus, SupervisorState
+    from uam_msgs.srv import InjectFault
+    node, spin_until = ros_node
+    start_stack(processes, robot="pr_full", mode="lockstep",
+                supervisor_params=("regulate_duration:=3.0",))
+    wait_until_the_supervisor_sees_the_stack(node, spin_until)
+    status, faults, supervisor = [], [], []
+    node.create_subscription(ControllerStatus, "/controller/status", status.append, RELIABLE)
+    node.create_subscription(ActuatorFault, "/faults", faults.append, RELIABLE)
+    node.create_subscription(SupervisorState, "/supervisor/state", supervisor.append, RELIABLE)
+    _, running = send_goal(node, spin_until, Regulate, "/regulate",
+                           Regulate.Goal(positions=[0.0, math.pi / 4]))
+    assert spin_until(lambda: status and status[-1].law == "computed_torque", 20)
+    refused = clear_faults(node, spin_until)
+    assert not refused.success and "goal is running" in refused.message, refused.message
+    spin_until(lambda: False, 0.5)
+    reply = call(node, spin_until, InjectFault, "/sim/inject_fault", InjectFault.Request(
+        joint_name="q1", kind=InjectFault.Request.TORQUE_LOSS, at_once=True))
+    assert reply.success, reply.message
+    result = result_of(spin_until, running, timeout=30)
+    assert not result.success and "no regulate controller" in result.message, result.message
+    assert [f.joint_name for f in faults] == ["q1"], [f.message for f in faults]
+
+    def refused_goal(needle):
+        _, handle = send_goal(node, spin_until, Regulate, "/regulate",
+                              Regulate.Goal(positions=[0.5, 0.0]))
+        result = result_of(spin_until, handle)
+        assert not result.success and needle in result.message, result.message
+
+    refused_goal("no regulate controller is designed for the P_u R_a robot")
+    # Repairing the simulated actuator is not something the supervisor may see (it
+    # learns of faults from measurements only): it still refuses, until told.
+    reset(node, spin_until, (1.0, 0.0), clear_faults=True)
+    refused_goal("no regulate controller")
+    cleared = clear_faults(node, spin_until)
+    assert cleared.success and "q1" in cleared.message, cleared.message
+    assert spin_until(lambda: supervisor and supervisor[-1].failed_joints == [], 10)
+    _, handle = send_goal(node, spin_until, Regulate, "/regulate",
+                          Regulate.Goal(positions=[0.5, 0.0]))
+    assert spin_until(lambda: status[-1].law == "computed_torque", 20)
+    result = result_of(spin_until, handle, timeout=90)
+    assert result.success, (result.message, logs(processes))
+    assert [f.joint_name for f in faults] == ["q1"], [f.message for f in faults]
+    again = clear_faults(node, spin_until)
+    assert again.success and "no actuator fault" in again.message, again.message
+
+
+def test_a_reported_realtime_overrun_aborts_the_goal_and_refuses_new_ones_until_it_clears(
+        processes, ros_node):
+    from uam_msgs.action import Regulate
+    from uam_msgs.msg import ControllerStatus
+    node, spin_until = ros_node
+    args = [executable("uam_control", "supervisor_node"), "--ros-args",
+            "-p", "robot:=pr", "-p", "fault_detection.enabled:=false",
+            "-p", "state_publish_rate:=20.0"]
+    proc = processes.start(args, name="supervisor_node")
+    assert wait_for(lambda: "is up" in processes.output(proc) or proc.poll() is not None, 40)
+    # This node is the simulator and the controller: a robot at rest, answered.
+    states = node.create_publisher(JointState, "/joint_states", RELIABLE)
+    commands = node.create_publisher(JointState, "/effort_command", RELIABLE)
+    statuses = node.create_publisher(ControllerStatus, "/controller/status", RELIABLE)
+    fake = node.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE)
+    clock = {"t": 0.0}
+    reports = {}   # status name -> (level, message, values) repeated by the feed
+
+    def feed():
+        clock["t"] += 0.005
+        nanoseconds = int(round(clock["t"] * 1e9))
+        stamp = Header().stamp
+        stamp.sec, stamp.nanosec = nanoseconds // 10**9, nanoseconds % 10**9
+        state = JointState(name=["q1", "q2"], position=[1.0, -0.7], velocity=[0.0, 0.0],
+                           effort=[0.0, 0.0])
+        state.header.stamp = stamp
+        states.publish(state)
+        command = JointState(name=["q1"], effort=[0.0])
+        command.header.stamp = stamp
+        commands.publish(command)
+        status = ControllerStatus(law="idle", phase="idle")
+        status.header.stamp = stamp
+        statuses.publish(status)
+
+    def diagnose():
+        for name, (level, message, values) in reports.items():
+            fake.publish(DiagnosticArray(status=[DiagnosticStatus(
+                level=bytes([level]), name=name, message=message, hardware_id="pr",
+                values=[KeyValue(key=k, value=v) for k, v in values.items()])]))
+
+    node.create_timer(0.005, feed)
+    node.create_timer(0.2, diagnose)
+    heard = []
+    node.create_subscription(DiagnosticArray, "/diagnostics",
+                             lambda m: heard.extend(s for s in m.status if s.name == SUPERVISOR),
+                             RELIABLE)
+    wait_until_the_supervisor_sees_the_stack(node, spin_until)
+
+    def report(node_name, state, rate="312", level=0, mode="realtime"):
+        """What the node would say (the controller does not say its mode: None)."""
+        name = {"sim_node": "uam_sim: sim_node",
+                "controller_node": "uam_control: controller_node"}[node_name]
+        values = {"realtime_state": state, "realtime_rate_hz": rate,
+                  "realtime_target_hz": "1000", "realtime_window_s": "1.0"}
+        if mode is not None:
+            values["mode"] = mode
+        reports[name] = (level, f"realtime {state}: {rate} Hz of 1000 Hz over the last 1 s",
+                         values)
+
+    def running_goal():
+        _, handle = send_goal(node, spin_until, Regulate, "/regulate",
+                              Regulate.Goal(positions=[0.0, math.pi / 4]))
+        future = handle.get_result_async()
+        assert not spin_until(future.done, 1.0), future.result().result.message
+        return handle, future
+
+    def refused(needle):
+        _, handle = send_goal(node, spin_until, Regulate, "/regulate",
+                              Regulate.Goal(positions=[0.0, math.pi / 4]))
+        result = result_of(spin_until, handle)
+        assert not result.success and needle in result.message, result.message
+
+    def supervisor_says(level, needle):
+        heard.clear()
+        return spin_until(lambda: any(s.level == bytes([level]) and needle in s.message
+                                      for s in heard), 10)
+
+    # With the simulator in lockstep no rate counts, whatever a node says.
+    report("sim_node", "n/a", mode="lockstep")
+    report("controller_node", "overrun", rate="150", level=2, mode=None)
+    spin_until(lambda: False, 0.5)
+    handle, future = running_goal()
+    report("controller_node", "ok", mode=None)
+    # Behind only warns.
+    report("sim_node", "behind", rate="900", level=1)
+    assert supervisor_says(1, "sim_node"), [s.message for s in heard]
+    assert not spin_until(future.done, 0.5)
+    # Overrun: the goal is aborted, naming the node and the rate.
+    report("sim_node", "overrun", level=2)
+    assert spin_until(future.done, 10)
+    result = future.result().result
+    assert not result.success
+    assert "sim_node cannot keep its period: 312 Hz of 1000 Hz" in result.message, \
+        result.message
+    assert "goal aborted" in result.message
+    assert supervisor_says(2, "sim_node cannot keep its period"), [s.message for s in heard]
+    refused("sim_node cannot keep its period")
+    report("sim_node", "ok")
+    report("controller_node", "overrun", rate="150", level=2, mode=None)
+    assert spin_until(lambda: any("controller_node" in s.message for s in heard), 10)
+    refused("controller_node cannot keep its period: 150 Hz of 1000 Hz")
+    # Both keep their period again: goals are accepted.
+    report("controller_node", "behind", rate="950", level=1, mode=None)
+    assert supervisor_says(1, "controller_node"), [s.message for s in heard]
+    handle, future = running_goal()
+    cancel = handle.cancel_goal_async()
+    assert spin_until(cancel.done, 10)
