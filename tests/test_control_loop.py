@@ -16,7 +16,8 @@ STEERING = ["-p", "robot:=pr", "-p", "sim_node:initial_position:=[1.0, -0.785398
             "-p", "controller_node:goal_position:=[0.0, 0.7853981633974483]"]
 
 
-def sim_diagnostics(node, spin_until, count, timeout=30.0):
+def sim_diagnostics_until(node, spin_until, enough, timeout=60.0):
+    """sim_node's /diagnostics values until ``enough(first, last)`` holds."""
     seen = []
 
     def on_diagnostics(msg):
@@ -24,24 +25,29 @@ def sim_diagnostics(node, spin_until, count, timeout=30.0):
             if status.name == "uam_sim: sim_node":
                 seen.append({kv.key: kv.value for kv in status.values})
     sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, RELIABLE)
-    assert spin_until(lambda: len(seen) >= count, timeout), seen
+    assert spin_until(lambda: len(seen) >= 2 and enough(seen[0], seen[-1]), timeout), seen[-1:]
     node.destroy_subscription(sub)
     return seen
 
 
+def periods_between(first, last) -> int:
+    return int(last["periods"]) - int(first["periods"])
+
+
 def test_every_period_steps_with_the_command_of_the_state_it_starts_from(processes, ros_node):
     # Through DDS a command lands 1-5 periods late here; in one process it is asked for
-    # on the loop thread before the next step, whatever the machine load: not a timing
-    # figure (those are in bench/) but the layout's invariant.
+    # on the loop thread before the next step, whatever the machine load or speed: not
+    # a timing figure (those are in bench/) but the layout's invariant, so the test
+    # waits for 500 periods however long they take.
     node, spin_until = ros_node
     proc = processes.start([executable("uam_control", "control_loop"), "--ros-args",
                             *STEERING], name="control_loop")
     assert wait_for(lambda: processes.output(proc).count("is up") == 2 or
                     proc.poll() is not None, 40), processes.output(proc)
-    first, *_, last = sim_diagnostics(node, spin_until, 8)
-    periods = int(last["periods"]) - int(first["periods"])
+    first, *_, last = sim_diagnostics_until(
+        node, spin_until, lambda first, last: periods_between(first, last) >= 500)
+    periods = periods_between(first, last)
     on_time = int(last["on_time_periods"]) - int(first["on_time_periods"])
-    assert periods > 500
     assert on_time == periods
     assert int(last["watchdog_trips"]) == 0
     assert proc.poll() is None

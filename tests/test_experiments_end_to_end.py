@@ -2,10 +2,13 @@
 
 import json
 import subprocess
+import types
 
 import pytest
 
 from conftest import CONFIG, executable
+from uam_sim import child_processes
+from realtime_machine import require_realtime_machine
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -14,9 +17,14 @@ EXPECTED_TOPICS = {"/joint_states", "/effort_command", "/clock", "/controller/st
 
 
 def run_experiment(name, out):
-    proc = subprocess.run([str(executable("uam_control", "experiment")),
-                           str(CONFIG / "experiments" / f"{name}.yaml"), "--out", str(out)],
-                          capture_output=True, text=True, timeout=1200)
+    """The experiment CLI to its end (stopped by process group on a timeout); returns
+    (exit code and output as ``returncode``, ``stdout``, ``stderr``; summary.json)."""
+    log = out.parent / f"{name}.log"
+    child = child_processes.run([executable("uam_control", "experiment"),
+                                 CONFIG / "experiments" / f"{name}.yaml", "--out", out],
+                                timeout=1200, name=name, log_path=log)
+    text = log.read_text(errors="replace")
+    proc = types.SimpleNamespace(returncode=child.returncode, stdout=text, stderr="")
     summary = json.loads((out / "summary.json").read_text())
     return proc, summary
 
@@ -90,10 +98,15 @@ def test_a_bad_experiment_file_exits_2_naming_the_field(tmp_path):
 
 @pytest.mark.timeout(600)
 def test_pr_fault_in_realtime_with_the_controller_in_the_simulators_process(
-        tmp_path, ros_domain):
+        tmp_path, ros_domain, processes):
     # control_loop: every command answers its state, so the supervisor pairs exactly and
     # the fault is isolated as in lockstep (17 ms / 37 ms there), at 1 kHz of wall clock.
+    require_realtime_machine(processes)
     proc, summary = run_experiment("pr_fault_realtime", tmp_path / "pr_fault_realtime")
+    if summary.get("outcome") == "realtime_overrun":   # the load changed since the measure
+        assert proc.returncode == 3
+        pytest.skip(f"the machine did not hold the rate during the run: "
+                    f"{summary['outcome_message']}")
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert summary["criteria_met"], summary["criteria"]
     (fault,) = summary["detected_faults"]

@@ -88,13 +88,14 @@ def test_pr_full_losing_q2_is_detected_within_50_ms_isolated_and_regulated_by_st
     assert e < 1e-3 and v < 1e-3
 
 
-def test_no_nominal_experiment_raises_a_fault_even_with_position_noise():
-    for name in ("pr_setpoint", "xyrr_dfl"):
-        exp = experiment(name)
-        result = run_offline(exp, overrides={
-            "sim_node": {"position_noise": 1e-4},
-            "supervisor_node": {"fault_detection.enabled": True}})
-        assert result.faults == [], name
+@pytest.mark.parametrize("name", ["pr_setpoint", "xyrr_dfl"])
+def test_no_nominal_experiment_raises_a_fault_even_with_position_noise(name):
+    # (pr_setpoint with noise settles for ~200 s of sim time: the longest offline test)
+    exp = experiment(name)
+    result = run_offline(exp, overrides={
+        "sim_node": {"position_noise": 1e-4},
+        "supervisor_node": {"fault_detection.enabled": True}})
+    assert result.faults == [], name
 
 
 def with_values(exp, **changes):

@@ -12,6 +12,7 @@ from rclpy.action import ActionClient
 from sensor_msgs.msg import JointState
 
 from conftest import executable, wait_for
+from realtime_machine import RealtimeWatch, require_realtime_machine
 from ros_helpers import RELIABLE, StateLog, diagnostic_values
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
@@ -232,29 +233,31 @@ def test_in_realtime_a_torque_loss_is_isolated_and_no_false_alarm_comes_before(
     from uam_msgs.msg import ActuatorFault, ControllerStatus
     from uam_msgs.srv import InjectFault
     node, spin_until = ros_node
+    require_realtime_machine(processes)
     start_stack(processes, robot="pr_full", composed=True, supervisor_params=(
         "regulate_duration:=6.0", "fault_detection.threshold_base:=[0.5, 0.2]"))
     wait_until_the_supervisor_sees_the_stack(node, spin_until)
-    status, faults = [], []
-    node.create_subscription(ControllerStatus, "/controller/status", status.append, RELIABLE)
-    node.create_subscription(ActuatorFault, "/faults", faults.append, RELIABLE)
-    # Discovered before the goal: found seconds later under load, the fault would land
-    # after the motion, on a joint at rest that carries no torque.
-    client = node.create_client(InjectFault, "/sim/inject_fault")
-    assert spin_until(client.service_is_ready, 20)
-    send_goal(node, spin_until, Regulate, "/regulate",
-              Regulate.Goal(positions=[0.0, math.pi / 4]))
-    assert spin_until(lambda: status and status[-1].law == "computed_torque", 20)
-    spin_until(lambda: False, 1.0)   # through the start of the motion
-    assert faults == [], [f.message for f in faults]
-    assert status[-1].law == "computed_torque"   # still moving (a 6 s motion)
-    reply = client.call_async(InjectFault.Request(joint_name="q2",
-                                                  kind=InjectFault.Request.TORQUE_LOSS,
-                                                  at_once=True))
-    assert spin_until(reply.done, 10) and reply.result().success, reply.result().message
-    onset = reply.result().onset_time
-    assert spin_until(lambda: bool(faults), 10), "the torque loss was not reported"
-    assert [f.joint_name for f in faults] == ["q2"], [f.message for f in faults]
-    assert faults[0].kind == ActuatorFault.KIND_TORQUE_LOSS, faults[0].message
-    assert onset <= faults[0].detection_time <= onset + 0.1, (onset, faults[0].message)
-    assert spin_until(lambda: status[-1].law == "iterative_steering", 10)
+    with RealtimeWatch(node):
+        status, faults = [], []
+        node.create_subscription(ControllerStatus, "/controller/status", status.append, RELIABLE)
+        node.create_subscription(ActuatorFault, "/faults", faults.append, RELIABLE)
+        # Discovered before the goal: found seconds later under load, the fault would land
+        # after the motion, on a joint at rest that carries no torque.
+        client = node.create_client(InjectFault, "/sim/inject_fault")
+        assert spin_until(client.service_is_ready, 20)
+        send_goal(node, spin_until, Regulate, "/regulate",
+                  Regulate.Goal(positions=[0.0, math.pi / 4]))
+        assert spin_until(lambda: status and status[-1].law == "computed_torque", 20)
+        spin_until(lambda: False, 1.0)   # through the start of the motion
+        assert faults == [], [f.message for f in faults]
+        assert status[-1].law == "computed_torque"   # still moving (a 6 s motion)
+        reply = client.call_async(InjectFault.Request(joint_name="q2",
+                                                      kind=InjectFault.Request.TORQUE_LOSS,
+                                                      at_once=True))
+        assert spin_until(reply.done, 10) and reply.result().success, reply.result().message
+        onset = reply.result().onset_time
+        assert spin_until(lambda: bool(faults), 10), "the torque loss was not reported"
+        assert [f.joint_name for f in faults] == ["q2"], [f.message for f in faults]
+        assert faults[0].kind == ActuatorFault.KIND_TORQUE_LOSS, faults[0].message
+        assert onset <= faults[0].detection_time <= onset + 0.1, (onset, faults[0].message)
+        assert spin_until(lambda: status[-1].law == "iterative_steering", 10)

@@ -36,7 +36,8 @@ from uam_control.law_request import LawError, LawRequest, goal_in_robot_order
 from uam_msgs.msg import ControllerCommand, ControllerStatus
 from uam_sim.node_main import StartupError, run_node
 from uam_sim.parameters import ParameterError
-from uam_sim.realtime_priority import use_realtime_priority
+from uam_sim.realtime_priority import RealtimeThread, ensure_normal_scheduler, log_realtime
+from uam_sim.realtime_rate import BEHIND, OVERRUN, RateMonitor, StampGaps
 from uam_sim.robot_spec import load_robot
 from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from uam_sim.ros_parameters import declare_parameters
@@ -116,13 +117,32 @@ class ControllerNode(Node):
         # ticks the core while /controller/command arrives on the executor thread.
         self._core_lock = threading.Lock()
         self.create_timer(0.01, self.on_watchdog_timer, clock=self._steady)
-        use_realtime_priority(self.get_logger(), p["realtime_priority"])
+        try:
+            self._rate = RateMonitor(None, p["realtime_window"], p["realtime_warn_ratio"],
+                                     p["realtime_error_ratio"])
+        except ValueError as error:
+            raise StartupError(self.get_name(), str(error)) from error
+        self._gaps = StampGaps()
+        self._rate_state = "ok"
+        self._in_process = in_process
+        # The thread that answers the states is the control thread: this one (the
+        # executor's) when the controller runs alone; the simulator's loop thread in
+        # control_loop, which is under sim_node's realtime_priority.
+        self._realtime = RealtimeThread(0 if in_process else p["realtime_priority"],
+                                        p["realtime_budget"])
+        if in_process and p["realtime_priority"]:
+            self.get_logger().info("realtime_priority: in control_loop the controller runs "
+                                   "on the simulator's loop thread (sim_node's parameter)")
+        entered = self._realtime.enter()
+        log_realtime(self.get_logger(), entered, self._realtime.state == "refused")
         self.get_logger().info(
             f"controller_node is up: robot '{robot.name}', law '{p['law']}' at "
             f"{p['control_rate']:g} Hz")
 
     # ------------------------------------------------------------ laws
     def _build_law(self, robot, effective, request, time, q, qdot, settings, control_period):
+        if threading.get_native_id() != self._realtime.thread_id:
+            ensure_normal_scheduler()   # a builder thread inherited the control thread's
         law = make_law(robot, effective, request, time, q, qdot, settings, control_period)
         self.get_logger().info(f"law '{request.law}' (#{request.sequence}) starts at "
                                f"t = {time:.3f} s")
@@ -219,6 +239,10 @@ class ControllerNode(Node):
 
     def _answer(self, stamp_msg, q, qdot) -> JointState:
         stamp = to_seconds(stamp_msg)
+        self._rate.record(1, self._gaps.expected(stamp))
+        demoted = self._realtime.check()
+        if demoted is not None:
+            log_realtime(self.get_logger(), demoted, True)
         switches = len(self.core.switch_log)
         tick = self.core.on_state(stamp, q, qdot)
         for t, law, note in self.core.switch_log[switches:]:
@@ -292,13 +316,20 @@ class ControllerNode(Node):
                                         f"(the simulator's watchdog brakes the robot)")
             else:
                 self.get_logger().info("/joint_states again")
-        elif now - self._last_diag < self.params["diagnostics_period"]:
+        elif now - self._last_diag < self.params["diagnostics_period"] and \
+                self._rate_report().state == self._rate_state:
             return
         self._last_diag = now
+        rate = self._rate_report()
+        self._say_rate(rate)
         if timed_out:
             level, message = ERROR, f"no /joint_states for {age:.3f} s"
         elif age is None:
             level, message = WARN, "waiting for /joint_states"
+        elif rate.state == OVERRUN:
+            level, message = ERROR, rate.message
+        elif rate.state == BEHIND:
+            level, message = WARN, rate.message
         elif self._bad_states:
             level, message = WARN, f"running; {self._bad_states} bad states ignored"
         else:
@@ -311,10 +342,30 @@ class ControllerNode(Node):
                   "bad_states": self._bad_states, "last_bad_state": self._last_bad_state,
                   "note": core.last_note,
                   "passive_joints": ",".join(np.asarray(core.effective.joint_names)
-                                             [~core.effective.actuated])}
+                                             [~core.effective.actuated]),
+                  **rate.values(), "realtime_scheduler": self._realtime.state,
+                  "realtime_cpu_share": self._realtime.measured_share}
         stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(diagnostic_array(stamp, "uam_control: controller_node",
                                                self.robot.name, level, message, values))
+
+    def _rate_report(self):
+        """Whether the states are answered as they come; only once they come at all."""
+        if self._last_state_steady is None or self._state_timed_out:
+            self._rate.restart()   # no states is the state watchdog's business
+        return self._rate.report()
+
+    def _say_rate(self, rate) -> None:
+        """Log a change of the realtime state (one call site per severity)."""
+        if rate.state == self._rate_state:
+            return
+        self._rate_state = rate.state
+        if rate.state == OVERRUN:
+            self.get_logger().error(f"{rate.message}: states are skipped, not answered")
+        elif rate.state == BEHIND:
+            self.get_logger().warn(rate.message)
+        else:
+            self.get_logger().info(f"realtime rate {rate.state} again ({rate.rate_hz:.0f} Hz)")
 
 
 def main(args=None):

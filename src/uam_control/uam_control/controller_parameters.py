@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from uam_control.law_request import LAWS
 from uam_sim.parameters import ParameterSpec
-from uam_sim.realtime_priority import REALTIME_PRIORITY_PARAMETER
+from uam_sim.realtime_priority import REALTIME_BUDGET_PARAMETER, REALTIME_PRIORITY_PARAMETER
+from uam_sim.realtime_rate import RATE_MONITOR_PARAMETERS
 
 CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("robot", "str", "pr", "", "robot name in config/robots or a path"),
@@ -39,6 +40,8 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "steady-clock time without /joint_states before diagnostics report ERROR",
                   min=0.001, max=60.0),
     REALTIME_PRIORITY_PARAMETER,
+    REALTIME_BUDGET_PARAMETER,
+    *RATE_MONITOR_PARAMETERS,
     ParameterSpec("status_decimation", "int", 10, "",
                   "publish /controller/status every N evaluated ticks (a status costs ~0.2 ms "
                   "in rclpy: 1 kHz of them would eat the control period)", min=1, max=10000),

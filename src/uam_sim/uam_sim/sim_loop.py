@@ -38,6 +38,8 @@ import numpy as np
 
 from uam_sim.effort_command import REASONS, CommandRejected, validate_effort_command
 from uam_sim.engine import SimEngine
+from uam_sim.realtime_priority import RealtimeThread
+from uam_sim.realtime_rate import RateMonitor, RateReport, not_applicable
 
 
 @dataclass
@@ -134,6 +136,13 @@ class SimLoop:
         #: :meth:`on_command` before the next step, as ros2_control's read -> update ->
         #: write does.
         self.answer_in_process: Callable[[StateSample], None] | None = None
+        #: Realtime: the loop thread's SCHED_FIFO and its CPU budget (set by the node).
+        self.realtime = RealtimeThread(0)
+        #: Realtime: called on the loop thread with what the scheduler did,
+        #: ``(message, warning)``.
+        self.on_realtime_note: Callable[[str, bool], None] = lambda message, warning: None
+        #: Realtime: periods done against the target, over a window of wall time.
+        self.rate = RateMonitor(1.0 / self.period)
 
     # ------------------------------------------------------------ commands
     def on_command(self, names, efforts, stamp: float,
@@ -305,8 +314,23 @@ class SimLoop:
         else:
             self._run_lockstep(publish)
 
+    def rate_report(self) -> RateReport:
+        """Whether the realtime loop holds its period (n/a in lockstep)."""
+        if self.mode != "realtime":
+            return not_applicable(1.0 / self.period)
+        return self.rate.report()
+
     def _run_realtime(self, publish) -> None:
+        entered = self.realtime.enter()
+        self.on_realtime_note(entered, self.realtime.state == "refused")
+        self.rate.restart()
         next_deadline = self.steady() + self.period
+        try:
+            self._realtime_periods(publish, next_deadline)
+        finally:
+            self.realtime.leave()
+
+    def _realtime_periods(self, publish, next_deadline: float) -> None:
         while not self._stop.is_set():
             delay = next_deadline - self.steady()
             if delay > 0:
@@ -321,6 +345,10 @@ class SimLoop:
             self._publish(publish, state)
             if self.answer_in_process is not None:
                 self.answer_in_process(state)
+            self.rate.record()
+            demoted = self.realtime.check()
+            if demoted is not None:
+                self.on_realtime_note(demoted, True)
 
     def _run_lockstep(self, publish) -> None:
         """Supervise lockstep: re-publish while waiting, brake and free-run on timeout.

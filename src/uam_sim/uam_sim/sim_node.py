@@ -12,6 +12,7 @@ first state of the new start); reports on ``/diagnostics``. The loop itself is
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import threading
@@ -30,7 +31,8 @@ from uam_msgs.srv import InjectFault, ResetSim
 from uam_sim.engine import SimEngine
 from uam_sim.node_main import StartupError, run_node
 from uam_sim.parameters import ParameterError
-from uam_sim.realtime_priority import use_realtime_priority
+from uam_sim.realtime_priority import RealtimeThread, log_realtime
+from uam_sim.realtime_rate import BEHIND, OVERRUN, RateMonitor
 from uam_sim.robot_spec import load_robot
 from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from uam_sim.ros_parameters import declare_parameters
@@ -129,8 +131,16 @@ class SimNode(Node):
         # On SIGINT rclpy shuts the context down first; stop the loop before it publishes
         # into a dead context.
         self.context.on_shutdown(self.loop.stop)
-        # Before the loop thread starts: it inherits the policy.
-        use_realtime_priority(self.get_logger(), p["realtime_priority"])
+        # Only the loop thread runs under SCHED_FIFO (it enters it itself): the executor,
+        # which handles the services and the signals, stays under the normal scheduler.
+        self.loop.realtime = RealtimeThread(p["realtime_priority"], p["realtime_budget"])
+        self.loop.on_realtime_note = functools.partial(log_realtime, self.get_logger())
+        try:
+            self.loop.rate = RateMonitor(p["publish_rate"], p["realtime_window"],
+                                         p["realtime_warn_ratio"], p["realtime_error_ratio"])
+        except ValueError as error:
+            raise StartupError(self.get_name(), str(error)) from error
+        self._rate_state = "ok"
         self._thread = threading.Thread(target=self._run_loop, name="sim_loop", daemon=True)
         self._thread.start()
         self.get_logger().info(
@@ -281,7 +291,9 @@ class SimNode(Node):
     def on_diagnostics_timer(self) -> None:
         now = self._steady.now().nanoseconds * 1e-9
         braking = self.loop.braking
-        if braking == self._last_braking and now - self._last_diag < self._diag_every:
+        rate = self.loop.rate_report()
+        if braking == self._last_braking and rate.state == self._rate_state and \
+                now - self._last_diag < self._diag_every:
             return
         mark_time, mark_count = self._rate_mark
         published = self.loop.stats.published
@@ -291,10 +303,15 @@ class SimNode(Node):
         self._last_diag = now
         stats = self.loop.stats
         age = self.loop.watchdog_age()
+        self._say_rate(rate)
         if braking:
             level, message = ERROR, (f"watchdog: no valid /effort_command for "
                                      f"{age:.3f} s (> {self.params['command_timeout']} s); "
                                      f"actuated joints braked")
+        elif rate.state == OVERRUN:
+            level, message = ERROR, rate.message
+        elif rate.state == BEHIND:
+            level, message = WARN, rate.message
         elif sum(stats.rejected.values()):
             level, message = WARN, f"running; {sum(stats.rejected.values())} commands rejected"
         else:
@@ -321,11 +338,25 @@ class SimNode(Node):
                   "supervisor_timeouts": stats.supervisor_timeouts,
                   "reset_count": stats.resets,
                   "faults": ",".join(faults),
-                  "last_rejection": stats.last_rejection}
+                  "last_rejection": stats.last_rejection,
+                  **rate.values(), "realtime_scheduler": self.loop.realtime.state,
+                  "realtime_cpu_share": self.loop.realtime.measured_share}
         for reason, count in self.loop.rejection_counts().items():
             values[f"rejected_{reason}"] = count
         self.diag_pub.publish(diagnostic_array(to_time(sim_time), "uam_sim: sim_node",
                                                self.robot.name, level, message, values))
+
+    def _say_rate(self, rate) -> None:
+        """Log a change of the realtime state (one call site per severity)."""
+        if rate.state == self._rate_state:
+            return
+        self._rate_state = rate.state
+        if rate.state == OVERRUN:
+            self.get_logger().error(f"{rate.message}: the loop cannot keep its period")
+        elif rate.state == BEHIND:
+            self.get_logger().warn(rate.message)
+        else:
+            self.get_logger().info(f"realtime rate {rate.state} again ({rate.rate_hz:.0f} Hz)")
 
     # ------------------------------------------------------------ lifecycle
     def _open_viewer(self, engine):

@@ -5,14 +5,15 @@ from __future__ import annotations
 from typing import Any
 
 from uam_sim.parameters import ParameterError, ParameterSpec
-from uam_sim.realtime_priority import REALTIME_PRIORITY_PARAMETER
+from uam_sim.realtime_priority import REALTIME_BUDGET_PARAMETER, REALTIME_PRIORITY_PARAMETER
+from uam_sim.realtime_rate import RATE_MONITOR_PARAMETERS
 from uam_sim.robot_spec import RobotSpec
 
 SIM_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("robot", "str", "pr", "",
                   "robot name in config/robots (pr, pr_full, xyrr, xyrr_full) or a path"),
     ParameterSpec("physics_dt", "float", 0.001, "s", "MuJoCo integration step",
-                  min=1e-5, max=0.01),
+                  min=1e-6, max=0.01),
     ParameterSpec("publish_rate", "float", 1000.0, "Hz",
                   "rate of /joint_states and /clock; a whole number of physics steps per period",
                   min=1.0, max=10000.0),
@@ -59,6 +60,8 @@ SIM_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "lockstep: stop waiting for a supervisor silent this long (steady clock)",
                   min=0.01, max=600.0),
     REALTIME_PRIORITY_PARAMETER,
+    REALTIME_BUDGET_PARAMETER,
+    *RATE_MONITOR_PARAMETERS,
     ParameterSpec("latency_log", "str", "", "",
                   "on shutdown, write the state-to-command latencies (s, one per accepted "
                   "command) to this .npy file (benchmarks)"),
