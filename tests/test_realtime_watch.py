@@ -45,14 +45,25 @@ def test_in_lockstep_nothing_counts_and_other_statuses_are_ignored():
 
 def test_a_report_that_is_not_repeated_expires():
     watch = OverrunWatch(report_timeout=2.0)
-    watch.on_status(SIM, "", values("overrun"), now=10.0)
+    watch.on_status(SIM, "", values("overrun", mode="realtime"), now=10.0)
     assert watch.overruns(11.9)
     assert watch.overruns(12.1) == []
 
 
 def test_a_report_without_numbers_says_what_the_node_said():
     watch = OverrunWatch()
-    watch.on_status(SIM, "loop stalled", {"realtime_state": "overrun"}, now=0.0)
+    watch.on_status(SIM, "loop stalled", {"realtime_state": "overrun", "mode": "realtime"},
+                    now=0.0)
     assert watch.overruns(0.0) == ["sim_node cannot keep its period: loop stalled"]
     with pytest.raises(ValueError, match="report_timeout"):
         OverrunWatch(report_timeout=0.0)
+
+
+def test_nothing_counts_before_the_simulator_has_said_it_runs_in_realtime():
+    # The controller reports skipped states in both modes; only the simulator knows.
+    watch = OverrunWatch()
+    watch.on_status(CONTROLLER, "", values("overrun"), now=0.0)
+    assert watch.overruns(0.1) == []
+    watch.on_status(SIM, "", values("ok", mode="realtime"), now=0.2)
+    watch.on_status(CONTROLLER, "", values("overrun"), now=0.3)
+    assert [t.split(" ")[0] for t in watch.overruns(0.4)] == ["controller_node"]

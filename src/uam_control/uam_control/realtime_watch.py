@@ -59,8 +59,10 @@ class OverrunWatch:
             raise ValueError(f"report_timeout: must be > 0 s, got {report_timeout!r}")
         self.report_timeout = float(report_timeout)
         self._reports: dict[str, _Report] = {}
-        #: The simulator's last reported mode is lockstep.
-        self.lockstep = False
+        #: The simulator's last reported mode is lockstep; None until it reported one
+        #: (the controller cannot tell the modes apart: it reports skipped states in
+        #: both, so nothing counts before the simulator has said it runs in realtime).
+        self.lockstep: bool | None = None
 
     def on_status(self, name: str, message: str, values: Mapping[str, str],
                   now: float) -> None:
@@ -96,7 +98,7 @@ class OverrunWatch:
         self._reports[node] = _Report(state, text, float(now))
 
     def _fresh(self, state: str, now: float) -> list[str]:
-        if self.lockstep:
+        if self.lockstep is not False:
             return []
         return [r.text for _, r in sorted(self._reports.items())
                 if r.state == state and now - r.seen <= self.report_timeout]
