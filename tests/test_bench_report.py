@@ -236,6 +236,12 @@ def run_all(monkeypatch):
         def stop_all(self):
             pass
 
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
     data = results()
     monkeypatch.setattr(module, "isolate", lambda: 170)
     monkeypatch.setattr(module, "Children", NoChildren, raising=False)

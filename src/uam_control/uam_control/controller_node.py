@@ -37,7 +37,7 @@ from uam_msgs.msg import ControllerCommand, ControllerStatus
 from uam_sim.node_main import StartupError, run_node
 from uam_sim.parameters import ParameterError
 from uam_sim.realtime_priority import RealtimeThread, ensure_normal_scheduler, log_realtime
-from uam_sim.realtime_rate import BEHIND, OVERRUN, RateMonitor, StampGaps
+from uam_sim.realtime_rate import BEHIND, OVERRUN, RateMonitor, StampGaps, log_rate_change
 from uam_sim.robot_spec import load_robot
 from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from uam_sim.ros_parameters import declare_parameters
@@ -356,16 +356,8 @@ class ControllerNode(Node):
         return self._rate.report()
 
     def _say_rate(self, rate) -> None:
-        """Log a change of the realtime state (one call site per severity)."""
-        if rate.state == self._rate_state:
-            return
-        self._rate_state = rate.state
-        if rate.state == OVERRUN:
-            self.get_logger().error(f"{rate.message}: states are skipped, not answered")
-        elif rate.state == BEHIND:
-            self.get_logger().warn(rate.message)
-        else:
-            self.get_logger().info(f"realtime rate {rate.state} again ({rate.rate_hz:.0f} Hz)")
+        self._rate_state = log_rate_change(self.get_logger(), self._rate_state, rate,
+                                           "states are skipped, not answered")
 
 
 def main(args=None):

@@ -126,6 +126,20 @@ class RateMonitor:
         return expected / elapsed if elapsed > 0 else rate
 
 
+def log_rate_change(logger, previous: str, report: RateReport, consequence: str) -> str:
+    """Log a change of the realtime state on a node's ``logger`` (one call site per
+    severity, as rclpy wants); ``consequence`` completes the overrun line. Returns the
+    new state."""
+    if report.state != previous:
+        if report.state == OVERRUN:
+            logger.error(f"{report.message}: {consequence}")
+        elif report.state == BEHIND:
+            logger.warn(report.message)
+        else:
+            logger.info(f"realtime rate {report.state} again ({report.rate_hz:.0f} Hz)")
+    return report.state
+
+
 def not_applicable(target_hz: float) -> RateReport:
     """The report of a loop that has no realtime period to hold (lockstep)."""
     return RateReport(NOT_APPLICABLE, 0.0, target_hz, 0.0)

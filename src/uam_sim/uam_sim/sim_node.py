@@ -32,7 +32,7 @@ from uam_sim.engine import SimEngine
 from uam_sim.node_main import StartupError, run_node
 from uam_sim.parameters import ParameterError
 from uam_sim.realtime_priority import RealtimeThread, log_realtime
-from uam_sim.realtime_rate import BEHIND, OVERRUN, RateMonitor
+from uam_sim.realtime_rate import BEHIND, OVERRUN, RateMonitor, log_rate_change
 from uam_sim.robot_spec import load_robot
 from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
 from uam_sim.ros_parameters import declare_parameters
@@ -347,16 +347,8 @@ class SimNode(Node):
                                                self.robot.name, level, message, values))
 
     def _say_rate(self, rate) -> None:
-        """Log a change of the realtime state (one call site per severity)."""
-        if rate.state == self._rate_state:
-            return
-        self._rate_state = rate.state
-        if rate.state == OVERRUN:
-            self.get_logger().error(f"{rate.message}: the loop cannot keep its period")
-        elif rate.state == BEHIND:
-            self.get_logger().warn(rate.message)
-        else:
-            self.get_logger().info(f"realtime rate {rate.state} again ({rate.rate_hz:.0f} Hz)")
+        self._rate_state = log_rate_change(self.get_logger(), self._rate_state, rate,
+                                           "the loop cannot keep its period")
 
     # ------------------------------------------------------------ lifecycle
     def _open_viewer(self, engine):
