@@ -95,34 +95,60 @@ class FakeClocks:
 
 
 def fake_thread(monkeypatch, budget):
+    """A RealtimeThread on fake clocks: its sleeps advance the wall clock."""
     from uam_sim import realtime_priority
     calls = []
     monkeypatch.setattr(realtime_priority.os, "sched_setscheduler",
                         lambda pid, policy, param: calls.append(policy))
     clocks = FakeClocks()
+    sleeps = []
+
+    def sleep(seconds):
+        sleeps.append(seconds)
+        clocks.wall += seconds
     rt = RealtimeThread(50, budget=budget, window=1.0, steady=lambda: clocks.wall,
-                        cpu=lambda: clocks.cpu)
+                        cpu=lambda: clocks.cpu, sleep=sleep, horizon=0.02)
     rt.enter()
-    return rt, clocks, calls
+    return rt, clocks, calls, sleeps
 
 
-def test_a_thread_within_its_budget_keeps_fifo(monkeypatch):
-    rt, clocks, calls = fake_thread(monkeypatch, budget=0.8)
-    for _ in range(5):
-        clocks.wall += 1.0
-        clocks.cpu += 0.5
-        assert rt.check() is None
-    assert rt.state == "fifo" and calls == [FIFO]
-    assert rt.measured_share == pytest.approx(0.5)
+def run_periods(rt, clocks, period, work, seconds):
+    """Periods of ``work`` s of CPU each, sleeping to the next deadline when there is time."""
+    end = clocks.wall + seconds
+    warnings = []
+    while clocks.wall < end and rt.state == "fifo":
+        start = clocks.wall
+        clocks.wall += work
+        clocks.cpu += work
+        warning = rt.check()
+        if warning:
+            warnings.append(warning)
+        idle = period - (clocks.wall - start)
+        if idle > 0:
+            clocks.wall += idle
+    return warnings
 
 
-def test_a_thread_over_its_budget_for_a_window_returns_to_the_normal_scheduler(monkeypatch):
-    rt, clocks, calls = fake_thread(monkeypatch, budget=0.8)
-    clocks.wall, clocks.cpu = 0.5, 0.5     # busy, but less than a window: not judged yet
-    assert rt.check() is None and rt.state == "fifo"
-    clocks.wall, clocks.cpu = 1.0, 0.95
-    warning = rt.check()
+def test_a_thread_within_its_budget_keeps_fifo_and_is_never_paced(monkeypatch):
+    rt, clocks, calls, sleeps = fake_thread(monkeypatch, budget=0.8)
+    assert run_periods(rt, clocks, period=0.001, work=0.0005, seconds=5.0) == []
+    assert rt.state == "fifo" and calls == [FIFO] and sleeps == []
+    assert rt.measured_share == pytest.approx(0.5, abs=0.02)
+
+
+def test_a_loop_that_overruns_is_paced_to_its_budget_at_once(monkeypatch):
+    # 3 ms of work per 1 ms period: without pacing a core would be taken whole.
+    rt, clocks, calls, sleeps = fake_thread(monkeypatch, budget=0.8)
+    run_periods(rt, clocks, period=0.001, work=0.003, seconds=0.5)
+    assert rt.state == "fifo" and sleeps              # not a whole window yet: paced only
+    assert clocks.cpu / clocks.wall <= 0.8 + 0.01     # the rest got a fifth of the core
+
+
+def test_a_thread_paced_through_a_window_returns_to_the_normal_scheduler(monkeypatch):
+    rt, clocks, calls, sleeps = fake_thread(monkeypatch, budget=0.8)
+    warnings = run_periods(rt, clocks, period=0.001, work=0.003, seconds=5.0)
     assert rt.state == "demoted" and calls == [FIFO, OTHER]
-    assert "95% of a core" in warning and "budget 80%" in warning
-    clocks.wall, clocks.cpu = 5.0, 4.9     # once demoted, it stays so and says nothing more
-    assert rt.check() is None and calls == [FIFO, OTHER]
+    assert 1.0 <= clocks.wall <= 1.1                  # after one window
+    (warning,) = warnings
+    assert "needed 100% of a core" in warning and "budget 80%" in warning
+    assert rt.check() is None                         # once demoted, it says nothing more

@@ -12,6 +12,7 @@ from scipy.integrate import solve_ivp
 from sensor_msgs.msg import JointState
 
 from conftest import executable, wait_for
+from realtime_machine import RealtimeWatch
 from ros_helpers import RELIABLE, StateLog, diagnostic_values, effort_command, seconds
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
@@ -162,35 +163,38 @@ def test_watchdog_brakes_within_twice_the_timeout_when_commands_stop_and_says_so
         processes, ros_node):
     node, spin_until = ros_node
     start_sim(processes, "robot:=pr", "command_timeout:=0.05", "diagnostics_period:=0.5")
-    states, diags = StateLog(), []
-    node.create_subscription(JointState, "/joint_states", states, RELIABLE)
-    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, RELIABLE)
-    pub = node.create_publisher(JointState, "/effort_command", RELIABLE)
-    assert spin_until(lambda: len(states.msgs) > 10, 30)
+    # Timed in wall clock: where the realtime loop did not hold its rate meanwhile, a
+    # failure says nothing about the watchdog.
+    with RealtimeWatch(node):
+        states, diags = StateLog(), []
+        node.create_subscription(JointState, "/joint_states", states, RELIABLE)
+        node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, RELIABLE)
+        pub = node.create_publisher(JointState, "/effort_command", RELIABLE)
+        assert spin_until(lambda: len(states.msgs) > 10, 30)
 
-    def push():
-        pub.publish(effort_command(states.msgs[-1].header.stamp, ["q1"], [20.0]))
+        def push():
+            pub.publish(effort_command(states.msgs[-1].header.stamp, ["q1"], [20.0]))
 
-    deadline = len(states.msgs) + 300
-    while len(states.msgs) < deadline:
-        push()
-        spin_until(lambda: False, 0.005)
-    moving = states.msgs[-1]
-    assert moving.velocity[0] > 1.0
-    stopped_at = seconds(moving.header.stamp)
+        deadline = len(states.msgs) + 300
+        while len(states.msgs) < deadline:
+            push()
+            spin_until(lambda: False, 0.005)
+        moving = states.msgs[-1]
+        assert moving.velocity[0] > 1.0
+        stopped_at = seconds(moving.header.stamp)
 
-    def braking_reported():
-        return any(diagnostic_values(d).get("watchdog_braking") == "True" for d in diags)
+        def braking_reported():
+            return any(diagnostic_values(d).get("watchdog_braking") == "True" for d in diags)
 
-    assert spin_until(braking_reported, 5)
-    braking_msg = next(d for d in diags if diagnostic_values(d).get("watchdog_braking") == "True")
-    assert "watchdog" in braking_msg.status[0].message
-    assert braking_msg.status[0].level == DiagnosticStatusLevel.ERROR
-    # The brake acts within 2 x command_timeout: the applied effort opposes the motion.
-    braked = [m for m in states.msgs if seconds(m.header.stamp) > stopped_at and m.effort[0] < 0]
-    assert braked, "no braking effort seen"
-    assert seconds(braked[0].header.stamp) - stopped_at < 2 * 0.05 + 0.02
-    assert spin_until(lambda: abs(states.msgs[-1].velocity[0]) < 1e-3, 10)
+        assert spin_until(braking_reported, 5)
+        braking_msg = next(d for d in diags if diagnostic_values(d).get("watchdog_braking") == "True")
+        assert "watchdog" in braking_msg.status[0].message
+        assert braking_msg.status[0].level == DiagnosticStatusLevel.ERROR
+        # The brake acts within 2 x command_timeout: the applied effort opposes the motion.
+        braked = [m for m in states.msgs if seconds(m.header.stamp) > stopped_at and m.effort[0] < 0]
+        assert braked, "no braking effort seen"
+        assert seconds(braked[0].header.stamp) - stopped_at < 2 * 0.05 + 0.02
+        assert spin_until(lambda: abs(states.msgs[-1].velocity[0]) < 1e-3, 10)
 
 
 class DiagnosticStatusLevel:

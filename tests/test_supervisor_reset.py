@@ -180,7 +180,9 @@ def test_clear_faults_restores_goal_acceptance_after_an_isolated_fault(processes
     assert reply.success, reply.message
     result = result_of(spin_until, running, timeout=30)
     assert not result.success and "no regulate controller" in result.message, result.message
-    assert [f.joint_name for f in faults] == ["q1"], [f.message for f in faults]
+    # (/faults and the action's result are two topics: either may arrive first)
+    assert spin_until(lambda: [f.joint_name for f in faults] == ["q1"], 10), \
+        [f.message for f in faults]
 
     def refused_goal(needle):
         _, handle = send_goal(node, spin_until, Regulate, "/regulate",

@@ -217,6 +217,9 @@ class ControllerNode(Node):
             return
         with self._core_lock:
             self._answer(msg.header.stamp, q, qdot)
+        demoted = self._realtime.check()   # (it may pace: outside the lock)
+        if demoted is not None:
+            log_realtime(self.get_logger(), demoted, True)
 
     def answer_in_process(self, stamp_msg, q: np.ndarray, qdot: np.ndarray):
         """The command for one state, for a simulator in this process (``control_loop``).
@@ -240,9 +243,6 @@ class ControllerNode(Node):
     def _answer(self, stamp_msg, q, qdot) -> JointState:
         stamp = to_seconds(stamp_msg)
         self._rate.record(1, self._gaps.expected(stamp))
-        demoted = self._realtime.check()
-        if demoted is not None:
-            log_realtime(self.get_logger(), demoted, True)
         switches = len(self.core.switch_log)
         tick = self.core.on_state(stamp, q, qdot)
         for t, law, note in self.core.switch_log[switches:]:
