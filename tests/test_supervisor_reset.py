@@ -69,11 +69,17 @@ def test_goals_resets_and_new_goals_in_lockstep_raise_no_fault(processes, ros_no
 
     def reset_and_check(positions, **fields):
         nonlocal resets
+        since = len(supervisor)
         reply = reset(node, spin_until, positions, **fields)
         resets += 1
         assert f"reset #{resets}" in reply.message, reply.message
         assert spin_until(lambda: events and events[-1].frame_id == str(resets), 10), \
             [e.frame_id for e in events]
+        # A goal sent before the supervisor has the new start would start from the old
+        # state and end as soon as the reset shows (README, known limits): a user, like
+        # this test, waits until /supervisor/state says the state was reset.
+        assert spin_until(lambda: any("reset" in m.message for m in supervisor[since:]), 10), \
+            supervisor[-1].message
 
     def goal_succeeds(action_type, name, goal):
         _, handle = send_goal(node, spin_until, action_type, name, goal)
@@ -132,11 +138,16 @@ def test_a_torque_loss_after_a_reset_is_still_isolated_within_50_ms(processes, r
     reset(node, spin_until, (0.5, 0.5), velocities=[0.3, 0.0], reset_time=True)
     assert not result_of(spin_until, first).success
     since = len(status)
+    # The new goal's law by its command sequence: on a slow machine the old goal's law
+    # still answers the first states of the new start before the supervisor aborts it.
+    assert spin_until(lambda: status[-1].law != "computed_torque", 20), status[-1].law
+    old_sequence = status[-1].command_sequence
     send_goal(node, spin_until, Regulate, "/regulate", Regulate.Goal(positions=[-1.5, 3.0]))
 
     def new_motion():
         return [seconds(m.header.stamp) for m in status[since:]
-                if m.law == "computed_torque" and seconds(m.header.stamp) < 0.5]
+                if m.law == "computed_torque" and m.command_sequence > old_sequence
+                and seconds(m.header.stamp) < 0.5]
 
     assert spin_until(lambda: bool(new_motion()), 20)
     # Into the motion, far past the reset's settle time, where q2 carries its largest

@@ -317,6 +317,7 @@ class PhaseMachine:
             actions = self.cancel(t, f"aborted: {why}; holding")
             return actions + [Action("log", message=self.message, level="warn")]
         if self.active_law in ("idle", "brake"):
+            self.message = why   # nothing to re-capture, but /supervisor/state says so
             return []
         self.message = f"{why}; holding the new state"
         return [Action("command", request=self._request("hold", t)),

@@ -98,6 +98,10 @@ def subscription_qos(topic: TopicSpec, depth: int) -> QoSProfile:
                                   else DurabilityPolicy.VOLATILE))
 
 
+#: What the graph says of a publisher whose node discovery has not named yet.
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
+
+
 class RecorderNode(Node):
     def __init__(self):
         super().__init__("recorder_node")
@@ -276,6 +280,8 @@ class RecorderNode(Node):
         for _, sub in self._polled:
             topic = TOPICS_BY_NAME[sub.topic]
             for info in self.get_publishers_info_by_topic(sub.topic):
+                if info.node_name == UNKNOWN_NODE_NAME:
+                    continue   # discovery has not told the node's name yet: a later tick
                 reason = incompatibility(topic, info.qos_profile)
                 key = (sub.topic, info.node_namespace, info.node_name, reason)
                 if reason and key not in self._reported_incompatible:
