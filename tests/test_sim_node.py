@@ -191,9 +191,13 @@ def test_watchdog_brakes_within_twice_the_timeout_when_commands_stop_and_says_so
         assert "watchdog" in braking_msg.status[0].message
         assert braking_msg.status[0].level == DiagnosticStatusLevel.ERROR
         # The brake acts within 2 x command_timeout: the applied effort opposes the motion.
-        braked = [m for m in states.msgs if seconds(m.header.stamp) > stopped_at and m.effort[0] < 0]
-        assert braked, "no braking effort seen"
-        assert seconds(braked[0].header.stamp) - stopped_at < 2 * 0.05 + 0.02
+        def braked():
+            return [m for m in states.msgs
+                    if seconds(m.header.stamp) > stopped_at and m.effort[0] < 0]
+
+        # (braking may have been reported before the states after stopped_at came in)
+        assert spin_until(lambda: bool(braked()), 5), "no braking effort seen"
+        assert seconds(braked()[0].header.stamp) - stopped_at < 2 * 0.05 + 0.02
         assert spin_until(lambda: abs(states.msgs[-1].velocity[0]) < 1e-3, 10)
 
 
