@@ -119,13 +119,20 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
         node.create_subscription(ControllerStatus, "/controller/status", on_status, qos)
         if not spin_until(lambda: seen["ready"], 30):
             raise RuntimeError("the supervisor never saw joint states and controller")
+        why = ""
         for _ in range(3):
             goal = client.send_goal_async(Regulate.Goal(positions=[0.0, 0.7853981633974483]))
             spin_until(goal.done, 10)
             if spin_until(lambda: seen["law"] == "iterative_steering", 10):
                 break
+            handle = goal.result() if goal.done() else None
+            if handle is not None:
+                result = handle.get_result_async()
+                if spin_until(result.done, 2) and result.result() is not None:
+                    why = result.result().result.message
         else:
-            raise RuntimeError("the steering law never started")
+            raise RuntimeError("the steering law never started" +
+                               (f": the supervisor said '{why}'" if why else ""))
         spin_until(lambda: False, 1.0)
         cpu0 = {name: cpu_seconds(p.pid) for name, p in procs.items()}
         start = time.perf_counter()

@@ -360,6 +360,8 @@ def print_table(r: dict) -> None:
                                         "recorder (latency x = over the ping-pong of its executor)")
     for key, o in (data or {}).items():
         if not _ok(o):
+            if isinstance(o, dict) and "error" in o:
+                print(f"  {key:16s}: failed: {o['error']}")
             continue
         y = q.get("realtime_1khz", {}).get(key, {})
         fb = y.get("floors_beside", {})

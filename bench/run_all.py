@@ -151,9 +151,18 @@ REALTIME_CONFIGS = {
 
 
 def realtime_section(children, seconds: float) -> dict:
-    return {name: realtime_loop.run(children, seconds, executor, realtime_priority=priority,
-                                    supervisor_intake=intake, layout=layout)
-            for name, (executor, priority, intake, layout) in REALTIME_CONFIGS.items()}
+    """Every configuration; one that fails (e.g. goals refused on a machine that cannot
+    hold the rate) records its error and the others still run."""
+    out = {}
+    for name, (executor, priority, intake, layout) in REALTIME_CONFIGS.items():
+        try:
+            out[name] = realtime_loop.run(children, seconds, executor,
+                                          realtime_priority=priority,
+                                          supervisor_intake=intake, layout=layout)
+        except RuntimeError as error:
+            out[name] = {"error": str(error), "executor": executor, "layout": layout}
+            print(f"  realtime {name} failed: {error}", flush=True)
+    return out
 
 
 def main(argv=None) -> int:
