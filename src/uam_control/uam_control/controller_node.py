@@ -124,7 +124,6 @@ class ControllerNode(Node):
             raise StartupError(self.get_name(), str(error)) from error
         self._gaps = StampGaps()
         self._rate_state = "ok"
-        self._in_process = in_process
         # The thread that answers the states is the control thread: this one (the
         # executor's) when the controller runs alone; the simulator's loop thread in
         # control_loop, which is under sim_node's realtime_priority.
@@ -316,9 +315,8 @@ class ControllerNode(Node):
                                         f"(the simulator's watchdog brakes the robot)")
             else:
                 self.get_logger().info("/joint_states again")
-        elif now - self._last_diag < self.params["diagnostics_period"] and \
-                self._rate_report().state == self._rate_state:
-            return
+        elif now - self._last_diag < self.params["diagnostics_period"]:
+            return   # (the rate is judged at this period too: it is a window of ~1 s)
         self._last_diag = now
         rate = self._rate_report()
         self._say_rate(rate)

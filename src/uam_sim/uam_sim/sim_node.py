@@ -291,10 +291,9 @@ class SimNode(Node):
     def on_diagnostics_timer(self) -> None:
         now = self._steady.now().nanoseconds * 1e-9
         braking = self.loop.braking
+        if braking == self._last_braking and now - self._last_diag < self._diag_every:
+            return   # (the rate is judged at this period too: it is a window of ~1 s)
         rate = self.loop.rate_report()
-        if braking == self._last_braking and rate.state == self._rate_state and \
-                now - self._last_diag < self._diag_every:
-            return
         mark_time, mark_count = self._rate_mark
         published = self.loop.stats.published
         if now - mark_time >= 0.5 * self._diag_every:
