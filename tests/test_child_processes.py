@@ -88,6 +88,21 @@ def first_pid(text: str, label: str) -> int | None:
     return int(found.group(1)) if found else None
 
 
+def start_runner(log, tmp_path, grace):
+    """The RUNNER script with a stubborn child (SIGINT grace ``grace`` s), its output in
+    ``log``; returns (runner, the child's pid) once the child is up."""
+    with open(log, "wb") as out:
+        runner = subprocess.Popen([sys.executable, "-c", RUNNER, grace, str(tmp_path)],
+                                  stdout=out, stderr=subprocess.STDOUT)
+    try:
+        assert wait_for(lambda: first_pid(log.read_text(), "child"), 10), log.read_text()
+    except AssertionError:
+        runner.kill()
+        runner.wait(timeout=10)
+        raise
+    return runner, first_pid(log.read_text(), "child")
+
+
 @pytest.fixture
 def children(tmp_path):
     kids = ChildProcesses(tmp_path, sigint_grace=0.5, sigterm_grace=0.5, handle_signals=False)
@@ -132,12 +147,8 @@ def test_a_grandchild_left_in_the_group_is_stopped_too(children):
 def test_the_runners_own_sigint_or_sigterm_stops_its_children(tmp_path):
     for sig in (signal.SIGINT, signal.SIGTERM):
         log = tmp_path / f"runner_{sig.name}.log"
-        with open(log, "wb") as out:
-            runner = subprocess.Popen([sys.executable, "-c", RUNNER, "0.3", str(tmp_path)],
-                                      stdout=out, stderr=subprocess.STDOUT)
+        runner, child = start_runner(log, tmp_path, grace="0.3")
         try:
-            assert wait_for(lambda: first_pid(log.read_text(), "child"), 10), log.read_text()
-            child = first_pid(log.read_text(), "child")
             runner.send_signal(sig)
             assert runner.wait(timeout=10) == 128 + sig, log.read_text()
         finally:
@@ -149,12 +160,8 @@ def test_the_runners_own_sigint_or_sigterm_stops_its_children(tmp_path):
 
 def test_a_second_sigint_while_stopping_skips_the_grace(tmp_path):
     log = tmp_path / "runner.log"
-    with open(log, "wb") as out:
-        runner = subprocess.Popen([sys.executable, "-c", RUNNER, "60", str(tmp_path)],
-                                  stdout=out, stderr=subprocess.STDOUT)
+    runner, child = start_runner(log, tmp_path, grace="60")
     try:
-        assert wait_for(lambda: first_pid(log.read_text(), "child"), 10), log.read_text()
-        child = first_pid(log.read_text(), "child")
         runner.send_signal(signal.SIGINT)
         # the child's own log says when the runner has begun stopping it
         assert wait_for(lambda: "got SIGINT" in (tmp_path / "stubborn.log").read_text(), 10)
@@ -170,15 +177,9 @@ def test_a_second_sigint_while_stopping_skips_the_grace(tmp_path):
 
 def test_children_of_a_runner_killed_with_sigkill_die_with_it(tmp_path):
     log = tmp_path / "runner.log"
-    with open(log, "wb") as out:
-        runner = subprocess.Popen([sys.executable, "-c", RUNNER, "60", str(tmp_path)],
-                                  stdout=out, stderr=subprocess.STDOUT)
-    try:
-        assert wait_for(lambda: first_pid(log.read_text(), "child"), 10), log.read_text()
-        child = first_pid(log.read_text(), "child")
-    finally:
-        runner.kill()          # no clean-up in the runner: the parent-death signal
-        runner.wait(timeout=10)
+    runner, child = start_runner(log, tmp_path, grace="60")
+    runner.kill()          # no clean-up in the runner: the parent-death signal
+    runner.wait(timeout=10)
     assert wait_for(lambda: not alive(child), 5)
 
 
