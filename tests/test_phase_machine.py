@@ -169,3 +169,26 @@ def test_a_goal_no_law_is_designed_for_fails_at_once():
     actions = m.start_goal(goal("track", duration=5.0), 0.0)
     assert commands(actions) == []
     assert not finishes(actions)[0].success
+
+
+def test_clearing_faults_while_the_stack_is_lost_keeps_it_lost_and_sends_nothing():
+    m = PhaseMachine(load_robot("pr_full"))
+    m.start_goal(goal(), 0.0)
+    m.on_fault(["q2"], 1.0)
+    m.on_health(states_ok=False, controller_ok=True, t=2.0)
+    actions = m.clear_faults(2.5)
+    assert m.failed == [] and m.phase == FAULT and m.message.startswith("lost")
+    assert commands(actions) == []
+    # still lost: no second brake, as before the clear
+    assert m.on_health(states_ok=False, controller_ok=True, t=3.0) == []
+
+
+def test_clearing_faults_recaptures_a_hold_with_every_actuator_from_a_fault_tolerant_law():
+    m = PhaseMachine(load_robot("pr_full"))
+    m.start_goal(goal(), 0.0)
+    m.on_fault(["q2"], 1.0)            # iterative steering for the P_a R_u that remains
+    m.cancel(2.0)
+    actions = m.clear_faults(2.5)
+    (hold,) = commands(actions)
+    assert hold.law == "hold" and hold.passive_joints == ()
+    assert m.phase == HOLD and m.failed == []

@@ -34,6 +34,7 @@ from pathlib import Path
 import yaml
 
 from uam_control.experiment_config import Experiment
+from uam_control.realtime_watch import BEHIND, OVERRUN, WATCHED, diagnostic_number
 from uam_sim.child_processes import ChildProcesses, Interrupted
 
 PACKAGE_OF = {"sim_node": "uam_sim", "controller_node": "uam_control",
@@ -87,20 +88,12 @@ EXIT_BAD_EXPERIMENT = 2
 EXIT_REALTIME_OVERRUN = 3
 
 #: /diagnostics status names of the nodes that report whether they keep their rate.
-REALTIME_STATUS_NODES = {"uam_sim: sim_node": "sim_node",
-                         "uam_control: controller_node": "controller_node"}
+REALTIME_STATUS_NODES = WATCHED
 #: Realtime states recorded (``ok`` and ``n/a`` are not).
-REPORTED_REALTIME_STATES = ("behind", "overrun")
+REPORTED_REALTIME_STATES = (BEHIND, OVERRUN)
 #: How many reports a run keeps (a long overrun reports every diagnostics period).
 MAX_REALTIME_REPORTS = 200
 _RATE_OF_TARGET = re.compile(r"(\d+(?:\.\d+)?) Hz of (\d+(?:\.\d+)?) Hz")
-
-
-def _number(text) -> float:
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        return float("nan")
 
 
 def realtime_report(status, sim_time: float = float("nan")) -> dict | None:
@@ -127,9 +120,10 @@ def realtime_report(status, sim_time: float = float("nan")) -> dict | None:
     # (a lockstep simulator is not paced: its rate is no overrun, whatever it says)
     if state not in REPORTED_REALTIME_STATES or values.get("mode") == "lockstep":
         return None
-    return {"node": node, "state": state, "rate_hz": _number(values.get("realtime_rate_hz")),
-            "target_hz": _number(values.get("realtime_target_hz")),
-            "window_s": _number(values.get("realtime_window_s")),
+    return {"node": node, "state": state,
+            "rate_hz": diagnostic_number(values.get("realtime_rate_hz")),
+            "target_hz": diagnostic_number(values.get("realtime_target_hz")),
+            "window_s": diagnostic_number(values.get("realtime_window_s")),
             "message": status.message, "sim_time": sim_time}
 
 

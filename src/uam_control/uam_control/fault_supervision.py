@@ -159,7 +159,6 @@ class FaultSupervision:
         # only increase; in realtime commands may overtake each other by a few periods.
         self._command_rewind = 1e-9 if self.command_lag == 0 else 0.1
         self.restarts = 0
-        self.last_restart: float | None = None     # sim time of the last restart
 
     def on_command(self, stamp: float, effort: np.ndarray, received: float | None = None,
                    arrival: float | None = None) -> None:
@@ -268,7 +267,6 @@ class FaultSupervision:
         if settle > 0.0:
             self.stalls.append((t, t + settle))
         self.restarts += 1
-        self.last_restart = t
 
     def law_switched(self, t: float, settle: float = 0.05) -> None:
         """A new law starts at sim time ``t``: its first command is a step.

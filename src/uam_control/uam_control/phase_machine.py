@@ -330,16 +330,21 @@ class PhaseMachine:
         every actuator (the law in force treated the failed ones as passive).
         """
         cleared, self.failed = list(self.failed), []
-        if self.phase == FAULT and not self.message.startswith("lost"):
-            self.phase = HOLD if self.active_law == "hold" else IDLE
-        self.message = (f"actuator faults of {cleared} cleared: the robot is "
-                        f"{describe(self.robot)} again" if cleared
-                        else "no actuator fault to clear")
+        said = (f"actuator faults of {cleared} cleared: the robot is {describe(self.robot)} "
+                f"again" if cleared else "no actuator fault to clear")
+        # (a lost stack stays lost, and its message says so: on_health keys on it)
+        lost = self.phase == FAULT and self.message.startswith("lost")
+        # Any law still in force (a hold, a fault-tolerant law holding its goal) treats the
+        # failed joints as passive: a hold is captured again with every actuator.
+        recapture = bool(cleared) and not lost and self.active_law not in ("idle", "brake")
+        if self.phase == FAULT and not lost:
+            self.phase = HOLD if recapture else IDLE
+        if not lost:
+            self.message = said
         actions = []
-        if cleared and self.active_law == "hold":
+        if recapture:
             actions.append(Action("command", request=self._request("hold", t)))
-        return actions + [Action("log", message=self.message, level="warn" if cleared
-                                 else "info")]
+        return actions + [Action("log", message=said, level="warn" if cleared else "info")]
 
     def on_health(self, states_ok: bool, controller_ok: bool, t: float) -> list[Action]:
         """Joint states or the controller are lost: abort the goal, go to the safe state."""

@@ -23,19 +23,26 @@ import math
 from dataclasses import dataclass
 from typing import Mapping
 
-__all__ = ["OverrunWatch", "WATCHED", "OK", "BEHIND", "OVERRUN", "NOT_APPLICABLE"]
+from uam_sim.realtime_rate import BEHIND, NOT_APPLICABLE, OK, OVERRUN
 
-OK, BEHIND, OVERRUN, NOT_APPLICABLE = "ok", "behind", "overrun", "n/a"
+__all__ = ["OverrunWatch", "WATCHED", "OK", "BEHIND", "OVERRUN", "NOT_APPLICABLE",
+           "diagnostic_number"]
 
-#: /diagnostics status name -> the node's name in messages.
+#: /diagnostics status name -> the node's name in messages: the nodes that report
+#: whether they keep their rate (the supervisor and the experiment runner watch them).
 WATCHED = {"uam_sim: sim_node": "sim_node", "uam_control: controller_node": "controller_node"}
 
 
-def _number(values: Mapping[str, str], key: str) -> float:
+def diagnostic_number(text) -> float:
+    """A /diagnostics value as a float (NaN when missing or not a number)."""
     try:
-        return float(values.get(key, "nan"))
-    except ValueError:
+        return float(text)
+    except (TypeError, ValueError):
         return math.nan
+
+
+def _number(values: Mapping[str, str], key: str) -> float:
+    return diagnostic_number(values.get(key))
 
 
 @dataclass
