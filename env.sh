@@ -7,7 +7,7 @@ if [ -f "$_uam_here/install/setup.bash" ]; then
   set +u; source "$_uam_here/install/setup.bash"; set -u 2>/dev/null || true
   # The executables by name too (`experiment config/experiments/NAME.yaml --out DIR`),
   # as `ros2 run PKG EXE` would find them.
-  for _uam_pkg in uam_sim uam_control; do
+  for _uam_pkg in uam_sim uam_control uam_experiments; do
     case ":$PATH:" in
       *":$_uam_here/install/$_uam_pkg/lib/$_uam_pkg:"*) ;;
       *) PATH="$_uam_here/install/$_uam_pkg/lib/$_uam_pkg:$PATH" ;;

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uam_sim.child_processes import ChildProcesses
+from uam_experiments.child_processes import ChildProcesses
 
 REPO = Path(__file__).resolve().parents[1]
 INSTALL = Path(os.environ.get("UAM_INSTALL_DIR", REPO / "install"))
@@ -29,7 +29,7 @@ def isolate() -> int:
 
 
 class Children(ChildProcesses):
-    """Processes started by a benchmark (:class:`uam_sim.child_processes.ChildProcesses`):
+    """Processes started by a benchmark (:class:`uam_experiments.child_processes.ChildProcesses`):
     each in a session of its own with a parent-death signal, stopped SIGINT -> SIGTERM
     -> SIGKILL by process group; as a context manager a SIGINT or SIGTERM of the
     benchmark stops them too."""

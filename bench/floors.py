@@ -58,7 +58,7 @@ def mujoco_step_rate(robot_name: str, seconds: float = 2.0) -> float:
     import mujoco
 
     from uam_sim.mjcf import build_mjcf
-    from uam_sim.robot_spec import load_robot
+    from uam_common.robot_spec import load_robot
 
     model = mujoco.MjModel.from_xml_string(build_mjcf(load_robot(robot_name)))
     data = mujoco.MjData(model)

@@ -57,13 +57,13 @@ def run(children: Children, seconds: float = 30.0, executor: str = "single",
                             "-p", "robot:=pr", "-p", f"realtime_priority:={realtime_priority}"],
         "supervisor_node": [executable("uam_control", "supervisor_node"), "--ros-args",
                             "-p", "robot:=pr", "-p", f"stream_intake:={supervisor_intake}"],
-        "recorder_node": [executable("uam_control", "recorder_node"), "--ros-args",
+        "recorder_node": [executable("uam_experiments", "recorder_node"), "--ros-args",
                           "-p", f"output_dir:={bag_dir}"],
     }
     if layout == "composed":
         sim_args = nodes.pop("sim_node")[2:]
         nodes.pop("controller_node")
-        composed = [executable("uam_control", "control_loop"), "--ros-args"]
+        composed = [executable("uam_experiments", "control_loop"), "--ros-args"]
         for i in range(0, len(sim_args), 2):   # ["-p", "name:=value"] -> per node
             composed += ["-p", f"sim_node:{sim_args[i + 1]}"]
         composed += ["-p", "controller_node:robot:=pr",

@@ -23,8 +23,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from uam_control.experiment_config import load_experiment
-from uam_control.offline_runner import run_offline
+from uam_experiments.experiment_config import load_experiment
+from uam_experiments.offline_runner import run_offline
 
 CASES = {
     "model_mismatch": [{"controller_node": {"model.mass_scale": m, "model.inertia_scale": i},

@@ -25,7 +25,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from common import REPO, Children, executable, isolate, percentiles, write_json  # noqa: E402
-from uam_sim import child_processes  # noqa: E402
+from uam_experiments import child_processes  # noqa: E402
 import floors  # noqa: E402
 import report  # noqa: E402
 from report import print_table  # noqa: E402,F401 - the table lives with the ratios
@@ -36,7 +36,7 @@ CONFIG = REPO / "config"
 
 
 def experiment(name, **changes):
-    from uam_control.experiment_config import load_experiment
+    from uam_experiments.experiment_config import load_experiment
     exp = load_experiment(str(CONFIG / "experiments" / f"{name}.yaml"))
     if changes:
         values = dict(exp.values)
@@ -46,7 +46,7 @@ def experiment(name, **changes):
 
 
 def offline(name, **kw):
-    from uam_control.offline_runner import run_offline
+    from uam_experiments.offline_runner import run_offline
     result = run_offline(experiment(name), **kw)
     return result
 
@@ -70,7 +70,7 @@ def lockstep(name: str, executor: str, out_dir: Path, realtime_priority: int = 5
     path.write_text(yaml.safe_dump(config))
     # On a timeout or an exception (SIGINT of the benchmark) the experiment is stopped with
     # SIGINT first, so that it stops its own nodes; SIGKILL only after 30 s.
-    proc = child_processes.run([executable("uam_control", "experiment"), str(path),
+    proc = child_processes.run([executable("uam_experiments", "experiment"), str(path),
                                 "--out", str(out), "--no-figures", "--quiet"], timeout=3600,
                                name=f"experiment_{label}", log_path=out_dir / f"{label}.log",
                                env={"UAM_EXECUTOR": executor}, sigint_grace=30.0)
@@ -100,7 +100,7 @@ def floors_section(children) -> dict:
 
 
 def laws_section() -> dict:
-    from uam_control.offline_runner import run_offline
+    from uam_experiments.offline_runner import run_offline
     no_fault = {"faults.joints": [], "faults.kinds": [], "faults.at_times": [],
                 "faults.fractions": [], "criteria.expected_faults": []}
     runs = {"iterative_steering": run_offline(experiment("pr_setpoint")),

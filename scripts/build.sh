@@ -7,12 +7,12 @@ source scripts/ros_env.sh
 # Python3_EXECUTABLE: CMake must generate the interfaces for this interpreter, not another one.
 colcon --log-base log build --base-paths src --event-handlers console_cohesion- summary+ \
   --cmake-args "-DPython3_EXECUTABLE=$VIRTUAL_ENV/bin/python3" 2>&1 \
-  | { grep -vE "byte-compiling is disabled|^--- stderr: uam_(sim|control)|^---$|^$|local_setup\.\*' files" || true; }
+  | { grep -vE "byte-compiling is disabled|^--- stderr: uam_(common|sim|control|experiments)|^---$|^$|local_setup\.\*' files" || true; }
 status=${PIPESTATUS[0]}
 [ "$status" -eq 0 ] || { echo "build: colcon build failed (exit $status); see log/latest_build" >&2; exit "$status"; }
 test -f install/uam_msgs/share/uam_msgs/package.xml || { echo "build: uam_msgs was not installed" >&2; exit 1; }
 for exe in uam_sim/lib/uam_sim/sim_node uam_control/lib/uam_control/controller_node \
-           uam_control/lib/uam_control/supervisor_node uam_control/lib/uam_control/recorder_node \
-           uam_control/lib/uam_control/experiment; do
+           uam_control/lib/uam_control/supervisor_node uam_experiments/lib/uam_experiments/recorder_node \
+           uam_experiments/lib/uam_experiments/control_loop uam_experiments/lib/uam_experiments/experiment; do
   test -x "install/$exe" || { echo "build: install/$exe missing" >&2; exit 1; }
 done

@@ -14,7 +14,7 @@ for name in $EXPERIMENTS; do
   rm -rf "$out"
   # Each experiment in a ROS domain of its own.
   export ROS_DOMAIN_ID=$(( (RANDOM % 90) + 110 ))
-  install/uam_control/lib/uam_control/experiment "config/experiments/$name.yaml" --out "$out" \
+  install/uam_experiments/lib/uam_experiments/experiment "config/experiments/$name.yaml" --out "$out" \
     || status=1
 done
 python3 scripts/summarize_runs.py $(for n in $EXPERIMENTS; do echo "runs/$n"; done)

@@ -16,4 +16,3 @@ if [ ! -f /opt/ros/jazzy/setup.bash ]; then
     export CMAKE_PREFIX_PATH="$VIRTUAL_ENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}";; esac
 fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
-export UAM_CONFIG_DIR="$_uam_root/config"

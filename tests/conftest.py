@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from uam_sim.child_processes import ChildProcesses, left_running, snapshot
+from uam_experiments.child_processes import ChildProcesses, left_running, snapshot
 
 REPO = Path(__file__).resolve().parents[1]
 # UAM_INSTALL_DIR: test another install tree (e.g. a private colcon --install-base).
@@ -65,7 +65,7 @@ def ros_domain() -> int:
 class ProcessGroup:
     """Processes started by one test; all of them are gone when it ends.
 
-    A thin layer over :class:`uam_sim.child_processes.ChildProcesses`: each process in
+    A thin layer over :class:`uam_experiments.child_processes.ChildProcesses`: each process in
     a session of its own with a parent-death signal, stopped SIGINT -> SIGTERM ->
     SIGKILL by process group.
     """

@@ -53,7 +53,7 @@ def measure_realtime_loop(processes, seconds: float = 3.0) -> tuple[float, float
             if status.name == "uam_sim: sim_node":
                 reports.append({kv.key: kv.value for kv in status.values})
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, RELIABLE)
-    proc = processes.start([executable("uam_control", "control_loop"), "--ros-args",
+    proc = processes.start([executable("uam_experiments", "control_loop"), "--ros-args",
                             "-p", "robot:=pr", "-p", "realtime_priority:=50",
                             "-p", "sim_node:initial_position:=[1.0, -0.7853981633974483]",
                             "-p", "sim_node:diagnostics_period:=0.5",

@@ -3,7 +3,7 @@
 <package format="3">
   <name>uam_control</name>
   <version>0.1.0</version>
-  <description>Control core (PFL, iterative steering, DFL, fault detection; no rclpy) and the controller, supervisor and recorder nodes and experiment runner.</description>
+  <description>Control laws (PFL, iterative steering, DFL, computed torque), models, estimation and fault detection (no rclpy), and the controller and supervisor nodes. Runs without the simulator or MuJoCo.</description>
   <maintainer email="dev@uam.example.org">uam developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -14,9 +14,7 @@
     <exec_depend>std_msgs</exec_depend>
     <exec_depend>std_srvs</exec_depend>
     <exec_depend>uam_msgs</exec_depend>
-    <exec_depend>uam_sim</exec_depend>
-    <exec_depend>launch</exec_depend>
-    <exec_depend>launch_ros</exec_depend>
+    <exec_depend>uam_common</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

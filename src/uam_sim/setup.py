@@ -1,7 +1,4 @@
 """Install uam_sim; executables go to lib/uam_sim so that `ros2 run uam_sim EXE` finds them."""
-import os
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = 'uam_sim'
@@ -13,7 +10,6 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        (os.path.join('share', package_name, 'launch'), glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -29,7 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
-from uam_sim.robot_spec import RobotSpec
+from uam_common.robot_spec import RobotSpec
 
 #: Rejection reason codes, in the order they are checked.
 REASONS = ("empty", "length_mismatch", "unknown_joint", "passive_joint", "duplicate_joint",

@@ -31,7 +31,7 @@ import numpy as np
 
 from uam_sim.actuator_faults import FAULT_KINDS, ActuatorFault, apply_faults, pending
 from uam_sim.mjcf import build_mjcf, resolve_overrides
-from uam_sim.robot_spec import RobotSpec
+from uam_common.robot_spec import RobotSpec
 
 def _vector(field: str, value, n: int) -> np.ndarray:
     """``value`` as a finite float array of shape (n,), or ValueError naming ``field``."""

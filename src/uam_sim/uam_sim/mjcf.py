@@ -1,7 +1,7 @@
 """Generate the MuJoCo model (MJCF XML) of a planar robot from its parameters.
 
 The XML is never hand-written: :func:`build_mjcf` turns a
-:class:`~uam_sim.robot_spec.RobotSpec` into a serial chain of bodies whose
+:class:`~uam_common.robot_spec.RobotSpec` into a serial chain of bodies whose
 dynamics are exactly the rigid-body model of the paper (eq. 1, no gravity, no
 contacts), plus viscous friction ``b_i qdot_i`` at every joint.
 
@@ -25,7 +25,7 @@ Modelling choices (the reasons are in the comments of :func:`build_mjcf`)
 * no armature, no friction loss; joint damping = viscous friction ``b_i``;
 * slide joints limited to ``[position_min, position_max]``; hinges unlimited
   unless both their bounds are finite and below
-  :data:`uam_sim.robot_spec.UNLIMITED` in magnitude.
+  :data:`uam_common.robot_spec.UNLIMITED` in magnitude.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from uam_sim.robot_spec import UNLIMITED, RobotSpec
+from uam_common.robot_spec import UNLIMITED, RobotSpec
 
 #: Rotational inertia (kg m^2) given to bodies that only translate, because
 #: MuJoCo rejects moving bodies with an inertia component below mjMINVAL.

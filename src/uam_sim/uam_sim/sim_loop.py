@@ -38,8 +38,8 @@ import numpy as np
 
 from uam_sim.effort_command import REASONS, CommandRejected, validate_effort_command
 from uam_sim.engine import SimEngine
-from uam_sim.realtime_priority import RealtimeThread
-from uam_sim.realtime_rate import RateMonitor, RateReport, not_applicable
+from uam_common.realtime_priority import RealtimeThread
+from uam_common.realtime_rate import RateMonitor, RateReport, not_applicable
 
 
 @dataclass

@@ -18,7 +18,6 @@ import sys
 import threading
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -29,13 +28,14 @@ from std_msgs.msg import Header
 
 from uam_msgs.srv import InjectFault, ResetSim
 from uam_sim.engine import SimEngine
-from uam_sim.node_main import StartupError, run_node
-from uam_sim.parameters import ParameterError
-from uam_sim.realtime_priority import RealtimeThread, log_realtime
-from uam_sim.realtime_rate import BEHIND, OVERRUN, RateMonitor, log_rate_change
-from uam_sim.robot_spec import load_robot
-from uam_sim.ros_diagnostics import ERROR, OK, WARN, diagnostic_array
-from uam_sim.ros_parameters import declare_parameters
+from uam_common.ros.node_main import StartupError, run_node
+from uam_common.parameters import ParameterError
+from uam_common.realtime_priority import RealtimeThread, log_realtime
+from uam_common.realtime_rate import BEHIND, OVERRUN, RateMonitor, log_rate_change
+from uam_common.robot_spec import load_robot
+from uam_common.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
+from uam_common.ros.parameters import declare_parameters
+from uam_common.ros.stamps import to_seconds, to_time
 from uam_sim.sim_loop import SimLoop, StateSample
 from uam_sim.sim_parameters import SIM_PARAMETERS, per_joint, steps_per_publish
 
@@ -53,16 +53,6 @@ DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 #: /sim/reset_event: a node that subscribes late still learns of the last reset.
 RESET_EVENT_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def to_time(seconds: float) -> Time:
-    """Sim time in s to builtin_interfaces/Time (exact for whole nanoseconds)."""
-    nanoseconds = int(round(seconds * 1e9))
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
-
-
-def to_seconds(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 class SimNode(Node):

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from uam_sim.parameters import ParameterError, ParameterSpec
-from uam_sim.realtime_priority import REALTIME_BUDGET_PARAMETER, REALTIME_PRIORITY_PARAMETER
-from uam_sim.realtime_rate import RATE_MONITOR_PARAMETERS
-from uam_sim.robot_spec import RobotSpec
+from uam_common.parameters import ParameterError, ParameterSpec
+from uam_common.realtime_priority import REALTIME_BUDGET_PARAMETER, REALTIME_PRIORITY_PARAMETER
+from uam_common.realtime_rate import RATE_MONITOR_PARAMETERS
+from uam_common.robot_spec import RobotSpec
 
 SIM_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("robot", "str", "pr", "",

@@ -101,7 +101,7 @@ class PRModel:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_spec(cls, spec, friction=None) -> "PRModel":
-        """Build from a :class:`uam_sim.robot_spec.RobotSpec` of structure ``"pr"``.
+        """Build from a :class:`uam_common.robot_spec.RobotSpec` of structure ``"pr"``.
 
         ``link_mass = (m1, m2)``, ``link_inertia[1] = I2``, ``link_com[1] = d2``.
         ``friction=None`` takes ``spec.viscous_friction``; pass ``(0, 0)`` for a

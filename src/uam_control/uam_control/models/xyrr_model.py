@@ -151,7 +151,7 @@ class XYRRModel:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_spec(cls, spec) -> "XYRRModel":
-        """Build from a :class:`uam_sim.robot_spec.RobotSpec` of structure ``"xyrr"``.
+        """Build from a :class:`uam_common.robot_spec.RobotSpec` of structure ``"xyrr"``.
 
         ``link_mass[0]`` is the x carriage, ``link_mass[1]`` the y carriage; bodies 2, 3
         are links 3, 4 (``link_com`` = d, ``link_inertia`` = I, ``link_length`` = l).

@@ -1,0 +1,255 @@
+"""The controller's tick logic: fixed rate, law switching, output guard (no rclpy).
+
+:class:`ControllerCore` is what ``controller_node`` calls for every
+``/joint_states`` message. It answers every state with a command (so that a
+lockstep simulator always gets one), but evaluates the law only at its fixed
+rate in sim time: between two ticks the last effort is held and re-sent with
+the new stamp. A state that repeats the previous stamp (the simulator
+re-publishing while it waits) gets the same command again, and the law is not
+run twice for one instant.
+
+Every effort that leaves the core is finite and within the limits of the
+robot as the active law treats it (zero on passive and failed joints); a law
+that returns something else is replaced by the brake for that tick, with a
+note saying why.
+
+A new law is built when the first state after its request arrives. Building
+takes from microseconds (hold) to ~0.1 s (a DFL plan searched from a moving
+state). With ``build_in_background`` (realtime) it is built on a worker
+thread while the running law keeps answering every state, already within the
+limits of the robot the new law is for (zero on newly failed joints), so that a
+realtime simulator does not brake for want of commands; without it (lockstep,
+offline) the switch happens at a state that does not depend on machine speed.
+"""
+
+from __future__ import annotations
+
+import threading
+import time as _time
+from dataclasses import dataclass
+from typing import Callable
+
+import math
+
+import numpy as np
+
+from uam_control.laws.safe.safe_laws import BrakeLaw
+from uam_control.laws.control_law import ControlLaw, ControlOutput
+from uam_control.laws.law_request import LawRequest, validate_request
+from uam_control.estimation.position_filter import PositionFilter
+from uam_common.robot_spec import RobotSpec
+
+LawFactory = Callable[[RobotSpec, RobotSpec, LawRequest, float, np.ndarray, np.ndarray],
+                      ControlLaw]
+
+
+@dataclass
+class Tick:
+    """The answer to one state.
+
+    Attributes
+    ----------
+    stamp : float
+        Sim time of the state answered, s (the command carries it).
+    effort : ndarray, shape (n,)
+        N or N m, robot order.
+    output : ControlOutput
+        The law's output of the last evaluation (held between ticks).
+    evaluated : bool
+        The law ran for this state (False: held or repeated).
+    compute_time : float
+        Wall time of the law evaluation, s (0 when not evaluated).
+    saturated : bool
+        An effort was clipped this tick.
+    """
+
+    stamp: float
+    effort: np.ndarray
+    output: ControlOutput
+    evaluated: bool
+    compute_time: float
+    saturated: bool
+
+
+class ControllerCore:
+    """Fixed-rate evaluation of the active law for one robot.
+
+    Parameters
+    ----------
+    robot : RobotSpec
+        The robot as built (its own actuation).
+    control_rate : float
+        Law evaluations per second of sim time, Hz.
+    factory : callable
+        ``factory(robot, effective_robot, request, time, q, qdot) -> ControlLaw``.
+    brake_damping : float
+        Damping of the fallback brake, N s/m or N m s/rad.
+    clock : callable
+        Wall clock for compute times (``time.perf_counter``).
+    position_filter_bandwidth : float
+        rad/s of the complementary filter the laws see positions through
+        (:mod:`uam_control.estimation.position_filter`); 0: raw measurements.
+    build_in_background : bool
+        Build requested laws on a worker thread (see the module docstring).
+    """
+
+    def __init__(self, robot: RobotSpec, control_rate: float, factory: LawFactory,
+                 brake_damping: float = 20.0, clock: Callable[[], float] = _time.perf_counter,
+                 position_filter_bandwidth: float = 0.0, build_in_background: bool = False):
+        self.robot = robot
+        self.period = 1.0 / float(control_rate)
+        self.factory = factory
+        self.brake_damping = float(brake_damping)
+        self.clock = clock
+        self.position_filter = PositionFilter(position_filter_bandwidth)
+        self.effective = robot
+        self.request = LawRequest("idle")
+        self.law: ControlLaw | None = None
+        self._pending: LawRequest | None = None
+        self.build_in_background = bool(build_in_background)
+        self._build = None  # (request, effective, thread, result box, start stamp)
+        self._next_tick = -np.inf
+        self._anchor = 0.0
+        self._last: Tick | None = None
+        self.ticks = 0
+        self.missed_deadlines = 0
+        self.compute_time_max = 0.0
+        self.last_note = ""
+        self.switch_log: list[tuple[float, str, str]] = []  # (time, law, note)
+
+    # ------------------------------------------------------------ requests
+    def request_law(self, request: LawRequest) -> RobotSpec:
+        """Validate a request now and apply it at the next state.
+
+        Raises
+        ------
+        LawError
+            Naming the field; the running law is unchanged.
+        """
+        effective = validate_request(self.robot, request)
+        self._pending = request
+        return effective
+
+    @property
+    def law_name(self) -> str:
+        return self.request.law
+
+    def _switch(self, request: LawRequest, t: float, q, qdot) -> None:
+        effective = validate_request(self.robot, request)
+        law = self.factory(self.robot, effective, request, t, q, qdot)
+        self.request, self.effective, self.law = request, effective, law
+        self._next_tick = -np.inf  # evaluate the new law at once
+        self.switch_log.append((t, request.law, ""))
+
+    def _start_build(self, request: LawRequest, t: float, q, qdot) -> None:
+        effective = validate_request(self.robot, request)
+        box: dict = {}
+        q, qdot = np.array(q, dtype=float), np.array(qdot, dtype=float)
+
+        def work():
+            try:
+                box["law"] = self.factory(self.robot, effective, request, t, q, qdot)
+            except Exception as error:  # noqa: BLE001 - reported by the loop
+                box["error"] = error
+
+        thread = threading.Thread(target=work, name=f"build {request.law}", daemon=True)
+        self._build = (request, effective, thread, box, t)
+        thread.start()
+
+    def _finish_build(self, stamp: float) -> None:
+        request, effective, thread, box, started = self._build
+        if thread.is_alive():
+            return
+        self._build = None
+        if "law" in box:
+            self.request, self.effective, self.law = request, effective, box["law"]
+            self._next_tick = -np.inf
+            self.switch_log.append((stamp, request.law, ""))
+            self.last_note = (f"switched to {request.law} (built in the background over "
+                              f"{stamp - started:.3f} s of sim time)")
+        else:
+            error = box.get("error")
+            self.last_note = (f"request {request.law} (#{request.sequence}) refused: "
+                              f"{type(error).__name__}: {error}")
+            self.switch_log.append((stamp, request.law, self.last_note))
+
+    @property
+    def building(self) -> str:
+        """Name of the law being built in the background ("" when none; a finished
+        build is taken over at the next state)."""
+        if self._build is None or not self._build[2].is_alive():
+            return ""
+        return self._build[0].law
+
+    # ------------------------------------------------------------ ticks
+    def on_state(self, stamp: float, q: np.ndarray, qdot: np.ndarray) -> Tick:
+        """Answer the state measured at ``stamp`` (s).
+
+        Raises nothing: a pending request that cannot be built is dropped with
+        a note, and the previous law stays in force.
+        """
+        if self._last is not None and stamp == self._last.stamp:
+            return self._last
+        q = self.position_filter(stamp, q, qdot)
+        if self._build is not None:
+            self._finish_build(stamp)
+        if self._pending is not None and self.build_in_background:
+            if self.law is None:
+                self._switch(LawRequest("idle"), stamp, q, qdot)
+            if self._build is None:  # (else the newest request waits for the running build)
+                request, self._pending = self._pending, None
+                try:
+                    self._start_build(request, stamp, q, qdot)
+                except Exception as error:  # noqa: BLE001 - a bad request must not stop the loop
+                    self.last_note = (f"request {request.law} (#{request.sequence}) refused: "
+                                      f"{type(error).__name__}: {error}")
+                    self.switch_log.append((stamp, request.law, self.last_note))
+        if self._pending is not None and not self.build_in_background:
+            request, self._pending = self._pending, None
+            try:
+                self._switch(request, stamp, q, qdot)
+                self.last_note = f"switched to {request.law}"
+            except Exception as error:  # noqa: BLE001 - a bad request must not stop the loop
+                self.last_note = (f"request {request.law} (#{request.sequence}) refused: "
+                                  f"{type(error).__name__}: {error}")
+                self.switch_log.append((stamp, request.law, self.last_note))
+        if self.law is None:
+            self._switch(LawRequest("idle"), stamp, q, qdot)
+        if stamp + 1e-9 < self._next_tick and self._last is not None:
+            held = Tick(stamp, self._last.effort, self._last.output, False, 0.0,
+                        self._last.saturated)
+            self._last = held
+            return held
+        # Ticks are anchored at the law's start, t0 + k * period; a state that comes
+        # after one or more whole scheduled ticks went by counts them as missed.
+        if np.isfinite(self._next_tick):
+            self.missed_deadlines += int((stamp - self._next_tick) / self.period + 1e-6)
+        else:
+            self._anchor = stamp
+        k = int((stamp - self._anchor) / self.period + 1e-6) + 1
+        self._next_tick = self._anchor + k * self.period
+        started = self.clock()
+        try:
+            output = self.law.update(stamp, q, qdot)
+            effort = np.asarray(output.effort, dtype=float)
+            if effort.shape != (self.robot.n,) or not math.isfinite(effort.sum()):
+                raise ValueError(f"law {self.request.law} returned a bad effort {effort!r}")
+        except Exception as error:  # noqa: BLE001 - the robot must get a safe command
+            output = BrakeLaw(self.effective.actuated, self.brake_damping,
+                              self.effective.effort_limit).update(stamp, q, qdot)
+            output.note = f"law failed ({error}); braking this tick"
+            effort = output.effort
+        compute = self.clock() - started
+        limit = self.effective.effort_limit
+        if self._build is not None:
+            # The law being built is for this robot: no effort on joints it has lost.
+            limit = np.minimum(limit, self._build[1].effort_limit)
+        clipped = np.minimum(np.maximum(effort, -limit), limit)
+        saturated = bool((clipped != effort).any())
+        self.ticks += 1
+        self.compute_time_max = max(self.compute_time_max, compute)
+        if compute > self.period:
+            self.missed_deadlines += 1
+        tick = Tick(stamp, clipped, output, True, compute, saturated)
+        self._last = tick
+        return tick

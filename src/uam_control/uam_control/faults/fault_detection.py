@@ -1,0 +1,573 @@
+"""Actuator fault detection, isolation and identification from momentum residuals (no rclpy).
+
+Inputs are only what the supervisor sees: measured ``q``, ``qdot`` and the
+*commanded* efforts. The residual ``r`` of
+:class:`uam_control.estimation.momentum_observer.MomentumObserver` follows
+``r' = K (tau_delivered - tau_cmd - r)`` joint by joint, so:
+
+Detection
+    ``|r_i| > th_i`` for ``persistence`` consecutive samples, with
+    ``th_i = base_i + relative_i * S_i`` where ``S_i`` is the effort scale
+    (:meth:`MomentumObserver.effort_scale`: term-by-term size of the effort
+    the model expects, ``>= |tau_cmd,i|``) filtered by the residual's own
+    first-order filter. The absolute part rejects measurement noise, the
+    relative part model mismatch: a relative error ``delta`` on the inertial
+    parameters gives residuals up to about ``delta * S_i``.
+Isolation
+    The joint whose residual crossed (structural: an actuator fault on joint
+    ``j`` leaves the other residuals at zero with an exact model).
+Onset
+    The time of the last sample before detection at which
+    ``|r_i| <= onset_band * th_i`` (the residual was in its noise band); the
+    fault acts from that sample on.
+Kind
+    Over the samples from the onset estimate to the report, the residual is
+    compared with what each kind predicts through the same filter
+    (``a = exp(-K dt)``, started at the onset)::
+
+        gain model   delivered = f tau_cmd :  r = a^m r_0 + (f - 1) F[tau_cmd]
+        stuck model  delivered = s         :  r = a^m r_0 + s F[1] - F[tau_cmd]
+
+    ``f`` and ``s`` by least squares. The stuck model wins when its squared
+    error is below ``stuck_ratio`` times the gain model's and ``|s|`` exceeds
+    the base threshold (stuck near zero is a torque loss); otherwise
+    ``f < loss_fraction`` -> ``torque_loss``, ``f < 1 - partial_margin`` ->
+    ``partial``, else ``unknown`` (e.g. an external push). Telling stuck from
+    partial needs the command to vary after the onset; with a constant command
+    the two are the same physics and the gain model is reported.
+    ``classification_window`` (s, after detection) trades the report's delay
+    for the quality of this estimate.
+Passive joints
+    Cannot fail. Their residual is a model-consistency check: the same
+    threshold test on a passive joint sets :attr:`FaultDetector.model_mismatch`
+    (latched, with the joints and the time) and every later report carries
+    ``model_consistent=False``; it is never reported as an actuator fault.
+    With ``inhibit_on_mismatch`` the detector stops reporting instead
+    (default off: an unknown friction or a payload must not mask a real
+    actuator failure; the supervisor sees the flag and decides).
+
+Every joint is reported at most once (until :meth:`FaultDetector.reset`).
+After a reset of the robot's state, :meth:`FaultMonitor.restart` starts the
+observer and the sample history again and keeps the reports made.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, fields
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from uam_control.estimation.momentum_observer import DEFAULT_GAIN, MomentumObserver
+from uam_control.models.closed_form import closed_form_model
+
+__all__ = ["FaultReport", "FaultDetectionConfig", "FaultDetector", "FaultMonitor",
+           "FAULT_DETECTION_PARAMETERS", "KINDS"]
+
+#: Kinds a report can carry (as in uam_msgs/msg/ActuatorFault KIND_*).
+KINDS = ("unknown", "torque_loss", "partial", "stuck")
+
+
+@dataclass(frozen=True)
+class FaultReport:
+    """One detected and isolated actuator fault.
+
+    Attributes
+    ----------
+    joint : int
+        Joint index in the robot's order.
+    joint_name : str
+    kind : str
+        One of :data:`KINDS`.
+    onset_time : float
+        s, estimate: last sample at which the residual was in its noise band.
+    detection_time : float
+        s, first sample of the persistent threshold crossing.
+    isolation_time : float
+        s, sample at which the report was made (detection, persistence and the
+        classification window elapsed).
+    residual : float
+        N or N m, residual at ``detection_time``.
+    threshold : float
+        N or N m, its threshold then.
+    delivered_fraction : float
+        Estimated delivered / commanded effort (gain model); NaN for ``stuck``.
+    stuck_effort : float
+        N or N m, estimated constant delivered effort for ``stuck``, else NaN.
+    fit_error : float
+        RMS of the chosen model's fit of the residual (N or N m).
+    model_consistent : bool
+        False if a passive joint's residual had flagged a model mismatch.
+    """
+
+    joint: int
+    joint_name: str
+    kind: str
+    onset_time: float
+    detection_time: float
+    isolation_time: float
+    residual: float
+    threshold: float
+    delivered_fraction: float
+    stuck_effort: float = math.nan
+    fit_error: float = math.nan
+    model_consistent: bool = True
+
+    def message(self) -> str:
+        """A human-readable one-liner."""
+        what = {"torque_loss": "lost its torque",
+                "partial": f"delivers {self.delivered_fraction:.2f} of the command",
+                "stuck": f"is stuck at {self.stuck_effort:.3g}",
+                "unknown": "misbehaves (unknown kind)"}[self.kind]
+        return (f"actuator of '{self.joint_name}' {what}: onset ~{self.onset_time:.3f} s, "
+                f"residual {self.residual:.3g} > {self.threshold:.3g} at "
+                f"{self.detection_time:.3f} s, isolated at {self.isolation_time:.3f} s"
+                + ("" if self.model_consistent else " (model mismatch flagged)"))
+
+
+@dataclass(frozen=True)
+class FaultDetectionConfig:
+    """Detector settings; per-joint entries accept a number (all joints) or a list.
+
+    Defaults are tuned for 1 kHz samples of the shipped robots, velocity noise
+    up to 1e-3 and inertial-parameter errors up to +-10 % (see the tests and
+    the report in ``tests/test_fault_detection.py``).
+    """
+
+    #: Residual gain K, 1/s (time constant 1/K).
+    gain: Any = DEFAULT_GAIN
+    #: Absolute part of the threshold, N or N m.
+    threshold_base: Any = 0.5
+    #: Relative part: times the filtered effort scale (dimensionless).
+    threshold_relative: Any = 0.2
+    #: Consecutive samples above threshold needed.
+    persistence: int = 5
+    #: Noise band for the onset estimate, as a fraction of the threshold.
+    onset_band: float = 0.25
+    #: Samples before the band exit searched for the onset (change point).
+    onset_search: int = 20
+    #: Seconds after detection before the kind is decided and reported.
+    classification_window: float = 0.02
+    #: Delivered fraction below which the fault is a torque loss.
+    loss_fraction: float = 0.2
+    #: Delivered fraction above 1 - this is not called a partial fault.
+    partial_margin: float = 0.1
+    #: The stuck model must fit this much better (squared error ratio).
+    stuck_ratio: float = 0.25
+    #: Stop reporting once a passive joint flags a model mismatch.
+    inhibit_on_mismatch: bool = False
+    #: Samples of history kept for the onset and kind estimates.
+    history: int = 2000
+
+    def per_joint(self, name: str, n: int) -> np.ndarray:
+        value = getattr(self, name)
+        arr = np.asarray(value, dtype=float)
+        if arr.ndim == 0:
+            arr = np.full(n, float(arr))
+        if arr.shape != (n,):
+            raise ValueError(f"{name}: expected a number or {n} numbers, got {value!r}")
+        return arr
+
+    def validated(self, n: int) -> "FaultDetectionConfig":
+        """Check every field (raises ValueError naming it); returns self."""
+        k = self.per_joint("gain", n)
+        if not np.all(np.isfinite(k)) or np.any(k <= 0.0):
+            raise ValueError(f"gain: must be finite and > 0 (1/s), got {self.gain!r}")
+        base = self.per_joint("threshold_base", n)
+        if not np.all(np.isfinite(base)) or np.any(base <= 0.0):
+            raise ValueError(f"threshold_base: must be finite and > 0, got {self.threshold_base!r}")
+        rel = self.per_joint("threshold_relative", n)
+        if not np.all(np.isfinite(rel)) or np.any(rel < 0.0) or np.any(rel >= 1.0):
+            raise ValueError(f"threshold_relative: must be in [0, 1), got "
+                             f"{self.threshold_relative!r}")
+        if isinstance(self.persistence, bool) or not isinstance(self.persistence, int) \
+                or self.persistence < 1:
+            raise ValueError(f"persistence: must be an integer >= 1, got {self.persistence!r}")
+        checks = (("onset_band", 0.0, 1.0), ("loss_fraction", 0.0, 1.0),
+                  ("partial_margin", 0.0, 1.0), ("stuck_ratio", 0.0, 1.0))
+        for name, lo, hi in checks:
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not lo < v < hi:
+                raise ValueError(f"{name}: must be in ({lo}, {hi}), got {v!r}")
+        w = self.classification_window
+        if not isinstance(w, (int, float)) or isinstance(w, bool) or not math.isfinite(w) \
+                or w < 0.0:
+            raise ValueError(f"classification_window: must be a finite time >= 0 s, got {w!r}")
+        if isinstance(self.onset_search, bool) or not isinstance(self.onset_search, int) \
+                or self.onset_search < 0:
+            raise ValueError(f"onset_search: must be an integer >= 0, got {self.onset_search!r}")
+        if isinstance(self.history, bool) or not isinstance(self.history, int) \
+                or self.history < 10:
+            raise ValueError(f"history: must be an integer >= 10, got {self.history!r}")
+        return self
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any], prefix: str = "fault_detection."
+                        ) -> "FaultDetectionConfig":
+        """Build from flat ROS-style parameters ``fault_detection.<field>``.
+
+        Unknown names under the prefix raise ValueError naming them; others
+        are ignored. Lists stay lists (per joint); validation happens when a
+        detector is built for a robot (it knows ``n``).
+        """
+        names = {f.name for f in fields(cls)}
+        kwargs = {}
+        for key, value in values.items():
+            if not key.startswith(prefix):
+                continue
+            name = key[len(prefix):]
+            if name not in names:
+                raise ValueError(f"{key}: unknown parameter; known: "
+                                 f"{sorted(prefix + x for x in names)}")
+            kwargs[name] = list(value) if isinstance(value, (list, tuple)) else value
+        return cls(**kwargs)
+
+
+#: Parameter declarations (name, default, unit, description) for nodes and the README.
+FAULT_DETECTION_PARAMETERS = (
+    ("fault_detection.gain", DEFAULT_GAIN, "1/s", "momentum residual gain K (per joint or one)"),
+    ("fault_detection.threshold_base", 0.5, "N or N m", "absolute threshold part"),
+    ("fault_detection.threshold_relative", 0.2, "", "threshold part relative to the effort scale"),
+    ("fault_detection.persistence", 5, "samples", "consecutive samples above threshold"),
+    ("fault_detection.onset_band", 0.25, "", "noise band for the onset, fraction of threshold"),
+    ("fault_detection.onset_search", 20, "samples", "samples searched back for the onset"),
+    ("fault_detection.classification_window", 0.02, "s", "wait after detection before the kind"),
+    ("fault_detection.loss_fraction", 0.2, "", "delivered fraction below which: torque_loss"),
+    ("fault_detection.partial_margin", 0.1, "", "fraction above 1 - this: not partial"),
+    ("fault_detection.stuck_ratio", 0.25, "", "stuck fit must beat the gain fit by this"),
+    ("fault_detection.inhibit_on_mismatch", False, "", "stop reporting on passive mismatch"),
+)
+
+
+@dataclass
+class _Joint:
+    count: int = 0              # consecutive samples above threshold
+    crossing: int = -1          # sample index of the first of them
+    detected: int = -1          # sample index of the crossing of a confirmed detection
+    detected_time: float = math.nan
+    detected_residual: float = math.nan
+    detected_threshold: float = math.nan
+    onset: int = -1             # sample index of the onset estimate
+    reported: bool = False
+    alarm: bool = False         # passive joints: current mismatch alarm
+
+
+class FaultDetector:
+    """Threshold, persistence, isolation and identification on residual samples.
+
+    Parameters
+    ----------
+    joint_names : sequence of str
+    actuated : sequence of bool
+        Which joints have an actuator that can fail; the others are passive
+        (model-consistency check only).
+    config : FaultDetectionConfig, optional
+
+    Notes
+    -----
+    Feed it with :meth:`update` once per residual sample (see
+    :class:`FaultMonitor` for the observer and the detector together).
+    """
+
+    def __init__(self, joint_names: Sequence[str], actuated: Sequence[bool],
+                 config: FaultDetectionConfig | None = None):
+        self.joint_names = tuple(joint_names)
+        n = len(self.joint_names)
+        self.n = n
+        self.actuated = np.array(actuated, dtype=bool)
+        if self.actuated.shape != (n,):
+            raise ValueError(f"actuated: expected {n} booleans, got {actuated!r}")
+        self.config = (config or FaultDetectionConfig()).validated(n)
+        c = self.config
+        self.gain = c.per_joint("gain", n)
+        self.base = c.per_joint("threshold_base", n)
+        self.relative = c.per_joint("threshold_relative", n)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all history, detections and reports."""
+        n = self.n
+        self._joints = [_Joint() for _ in range(n)]
+        self._k = -1
+        self._t = deque(maxlen=self.config.history)
+        self._r = deque(maxlen=self.config.history)
+        self._u = deque(maxlen=self.config.history)
+        self._th = deque(maxlen=self.config.history)
+        self.scale = np.zeros(n)
+        self.thresholds = self.base.copy()
+        self.residual = np.zeros(n)
+        self.reports: list[FaultReport] = []
+        self.model_mismatch = False
+        self.model_mismatch_time = math.nan
+        self.mismatch_joints: list[str] = []
+        self.time = math.nan
+
+    def restart(self, since: float | None = None) -> None:
+        """Start the sample history again (the state was set: a reset), keeping the
+        reports already made (those actuators stay failed until :meth:`reset`).
+
+        Pending detections and the passive joints' alarms are forgotten; a model
+        mismatch flagged at or after sim time ``since`` (the reset, when it is learnt
+        of late) is forgotten too, an earlier one stays latched.
+        """
+        n = self.n
+        for st in self._joints:
+            if not st.reported:
+                st.count, st.crossing, st.detected, st.onset = 0, -1, -1, -1
+                st.detected_time = st.detected_residual = st.detected_threshold = math.nan
+            st.alarm = False
+        self._k = -1
+        for history in (self._t, self._r, self._u, self._th):
+            history.clear()
+        self.scale = np.zeros(n)
+        self.thresholds = self.base.copy()
+        self.residual = np.zeros(n)
+        self.time = math.nan
+        if self.model_mismatch and since is not None and self.model_mismatch_time >= since:
+            self.model_mismatch = False
+            self.model_mismatch_time = math.nan
+            self.mismatch_joints = []
+
+    # ------------------------------------------------------------- queries
+    @property
+    def isolated(self) -> list[str]:
+        """Names of the joints reported as failed, in report order."""
+        return [r.joint_name for r in self.reports]
+
+    @property
+    def pending(self) -> list[str]:
+        """Joints detected but not yet reported (classification window running)."""
+        return [self.joint_names[i] for i, j in enumerate(self._joints)
+                if j.detected >= 0 and not j.reported]
+
+    def _index(self, k: int) -> int:
+        """Position in the history deques of absolute sample index k (or -1)."""
+        pos = len(self._t) - 1 - (self._k - k)
+        return pos if pos >= 0 else -1
+
+    # -------------------------------------------------------------- update
+    def update(self, t: float, residual, tau_cmd, effort_scale=None) -> list[FaultReport]:
+        """Take one residual sample; return the reports made at this sample.
+
+        Parameters
+        ----------
+        t : float
+            Sample time, s (increasing).
+        residual : array_like, shape (n,)
+            Momentum residual at ``t`` (N or N m).
+        tau_cmd : array_like, shape (n,)
+            The command held over the interval ending at ``t`` (the one the
+            observer was given).
+        effort_scale : array_like, shape (n,), optional
+            Term-by-term effort scale (:meth:`MomentumObserver.effort_scale`);
+            default ``|tau_cmd|``.
+        """
+        n, c = self.n, self.config
+        r = np.asarray(residual, dtype=float)
+        u = np.asarray(tau_cmd, dtype=float)
+        if r.shape != (n,) or u.shape != (n,):
+            raise ValueError(f"residual, tau_cmd: expected shape ({n},)")
+        s = np.abs(u) if effort_scale is None else np.asarray(effort_scale, dtype=float)
+        if self._k >= 0:
+            dt = float(t) - self._t[-1]
+            if not dt > 0.0:
+                raise ValueError(f"t: must increase, got {t} after {self._t[-1]}")
+            a = np.exp(-self.gain * dt)
+            self.scale = a * self.scale + (1.0 - a) * s
+        self._k += 1
+        th = self.base + self.relative * self.scale
+        self.thresholds = th
+        self.residual = r.copy()
+        self.time = float(t)
+        self._t.append(float(t))
+        self._r.append(r.copy())
+        self._u.append(u.copy())
+        self._th.append(th.copy())
+        k = self._k
+        reports = []
+        for i, st in enumerate(self._joints):
+            if st.reported:
+                continue
+            above = abs(r[i]) > th[i]
+            if above:
+                if st.count == 0:
+                    st.crossing = k
+                st.count += 1
+            else:
+                st.count = 0
+            if not self.actuated[i]:
+                alarm = st.count >= c.persistence
+                if alarm and not st.alarm:
+                    name = self.joint_names[i]
+                    if not self.model_mismatch:
+                        self.model_mismatch_time = self._t[max(self._index(st.crossing), 0)]
+                    self.model_mismatch = True
+                    if name not in self.mismatch_joints:
+                        self.mismatch_joints.append(name)
+                st.alarm = alarm
+                continue
+            if st.detected < 0 and st.count >= c.persistence:
+                st.detected = st.crossing
+                p = max(self._index(st.crossing), 0)
+                st.detected_time = self._t[p]
+                st.detected_residual = float(self._r[p][i])
+                st.detected_threshold = float(self._th[p][i])
+                st.onset = self._onset(i, st.crossing)
+            if st.detected >= 0:
+                if self._t[-1] - st.detected_time >= c.classification_window - 1e-9:
+                    if c.inhibit_on_mismatch and self.model_mismatch:
+                        continue
+                    report = self._report(i, st)
+                    st.reported = True
+                    self.reports.append(report)
+                    reports.append(report)
+        return reports
+
+    # ----------------------------------------------------------- estimates
+    def _onset(self, i: int, crossing: int) -> int:
+        band = self.config.onset_band
+        pos = max(self._index(crossing), 0)
+        while pos > 0:
+            pos -= 1
+            if abs(self._r[pos][i]) <= band * self._th[pos][i]:
+                break
+        return self._k - (len(self._t) - 1 - pos)
+
+    def _report(self, i: int, st: _Joint) -> FaultReport:
+        c = self.config
+        kb = max(self._index(st.onset), 0)  # last in-band sample (coarse onset)
+        p_start = max(kb - c.onset_search, 0)
+        t = np.array([self._t[p] for p in range(p_start, len(self._t))])
+        r = np.array([self._r[p][i] for p in range(p_start, len(self._t))])
+        u = np.array([self._u[p][i] for p in range(p_start, len(self._t))])
+        # Filters started at p_start; index j = sample p_start + j (j = 0 is the start).
+        la = np.concatenate(([0.0], np.cumsum(-self.gain[i] * np.diff(t))))  # log of a-products
+        phi_all = np.zeros(len(t))
+        psi_all = np.zeros(len(t))
+        for j in range(1, len(t)):
+            a = math.exp(la[j] - la[j - 1])
+            phi_all[j] = a * phi_all[j - 1] + (1.0 - a) * u[j]
+            psi_all[j] = a * psi_all[j - 1] + (1.0 - a)
+        best = None
+        for j0 in range(0, kb - p_start + 1):
+            # Fault from sample j0 on: filters restarted at j0 by superposition.
+            dec = np.exp(la[j0 + 1:] - la[j0])
+            phi = phi_all[j0 + 1:] - dec * phi_all[j0]
+            psi = psi_all[j0 + 1:] - dec * psi_all[j0]
+            y = r[j0 + 1:] - dec * r[j0]
+            # Before j0: no fault, the residual decays from its value at the start.
+            pre = r[1:j0 + 1] - np.exp(la[1:j0 + 1]) * r[0]
+            sse_pre = float(pre @ pre)
+            pp = float(phi @ phi)
+            alpha = float(phi @ y) / pp if pp > 0.0 else -1.0
+            sse_gain = float(np.sum((y - alpha * phi) ** 2))
+            qq = float(psi @ psi)
+            stuck = float(psi @ (y + phi)) / qq if qq > 0.0 else 0.0
+            sse_stuck = float(np.sum((y + phi - stuck * psi) ** 2))
+            total = sse_pre + min(sse_gain, sse_stuck)
+            if best is None or total < best[0]:
+                best = (total, j0, alpha, sse_gain, stuck, sse_stuck, len(y))
+        _, j0, alpha, sse_gain, stuck, sse_stuck, m = best
+        frac = 1.0 + alpha
+        if sse_stuck < c.stuck_ratio * sse_gain and abs(stuck) > self.base[i]:
+            kind, frac_out, stuck_out, sse = "stuck", math.nan, stuck, sse_stuck
+        else:
+            stuck_out, sse = math.nan, sse_gain
+            if frac < c.loss_fraction:
+                kind = "torque_loss"
+            elif frac < 1.0 - c.partial_margin:
+                kind = "partial"
+            else:
+                kind = "unknown"
+            frac_out = frac
+        return FaultReport(
+            joint=i, joint_name=self.joint_names[i], kind=kind,
+            onset_time=float(t[j0]), detection_time=float(st.detected_time),
+            isolation_time=float(self._t[-1]), residual=st.detected_residual,
+            threshold=st.detected_threshold, delivered_fraction=float(frac_out),
+            stuck_effort=float(stuck_out), fit_error=math.sqrt(sse / max(m, 1)),
+            model_consistent=not self.model_mismatch)
+
+
+class FaultMonitor:
+    """Momentum observer and fault detector of one robot, fed by samples.
+
+    Parameters
+    ----------
+    model
+        Controller-side dynamic model (e.g. ``closed_form_model(spec)``).
+    joint_names, actuated : sequences
+        The robot's joints and which of them have an actuator.
+    effort_limit : array_like, shape (n,), optional
+        Actuator bounds: commands are clipped to them (as the simulator
+        does) before they reach the observer, so that saturation is not
+        mistaken for a partial fault. Passive joints' commands are set to 0.
+    config : FaultDetectionConfig, optional
+    friction : array_like, optional
+        Viscous friction the observer assumes (default none).
+    """
+
+    def __init__(self, model, joint_names, actuated, effort_limit=None,
+                 config: FaultDetectionConfig | None = None, friction=None):
+        config = config or FaultDetectionConfig()
+        self.detector = FaultDetector(joint_names, actuated, config)
+        n = self.detector.n
+        self.observer = MomentumObserver(model, gain=config.per_joint("gain", n),
+                                         friction=friction)
+        self.actuated = self.detector.actuated
+        if effort_limit is None:
+            self.effort_limit = np.where(self.actuated, np.inf, 0.0)
+        else:
+            lim = np.asarray(effort_limit, dtype=float)
+            if lim.shape != (n,) or np.any(lim < 0.0):
+                raise ValueError(f"effort_limit: expected {n} numbers >= 0")
+            self.effort_limit = np.where(self.actuated, lim, 0.0)
+
+    @classmethod
+    def from_spec(cls, spec, model=None, config: FaultDetectionConfig | None = None,
+                  friction=None) -> "FaultMonitor":
+        """Monitor of a RobotSpec; the model defaults to its structure's closed form."""
+        if model is None:
+            model = closed_form_model(spec)
+        return cls(model, spec.joint_names, spec.actuated, spec.effort_limit, config, friction)
+
+    def reset(self, t: float | None = None, q=None, qdot=None) -> None:
+        self.observer.reset(t, q, qdot)
+        self.detector.reset()
+        if t is not None:
+            self.detector.update(t, np.zeros(self.detector.n), np.zeros(self.detector.n))
+
+    def restart(self, t: float, q, qdot, since: float | None = None) -> None:
+        """The state was set (a reset): the observer starts again at ``(t, q, qdot)``,
+        the detector's history restarts, the reports made stay
+        (:meth:`FaultDetector.restart`)."""
+        self.observer.reset(t, q, qdot)
+        self.detector.restart(since)
+
+    def update(self, t: float, q, qdot, tau_cmd, extra_scale=None) -> list[FaultReport]:
+        """One sample: ``tau_cmd`` is the command held over ``[t_prev, t]``.
+
+        ``extra_scale`` (shape (n,), N or N m) is added to the effort scale of the
+        relative threshold, e.g. for commands whose timing is known only to a step.
+        """
+        u = np.minimum(np.maximum(np.asarray(tau_cmd, dtype=float), -self.effort_limit),
+                       self.effort_limit)
+        r = self.observer.update(t, q, qdot, u)
+        scale = self.observer.effort_scale(u)
+        if extra_scale is not None:
+            scale = scale + extra_scale
+        return self.detector.update(t, r, u, scale)
+
+    @property
+    def residual(self) -> np.ndarray:
+        return self.observer.residual.copy()
+
+    @property
+    def thresholds(self) -> np.ndarray:
+        return self.detector.thresholds.copy()
+
+    @property
+    def reports(self) -> list[FaultReport]:
+        return list(self.detector.reports)

@@ -1,0 +1,161 @@
+"""What the controller is asked to run: a law, a goal and the passive joints (no rclpy).
+
+:class:`LawRequest` is the core's mirror of ``uam_msgs/msg/ControllerCommand``;
+:func:`validate_request` checks one against a robot before anything changes, and
+raises :class:`LawError` naming the field.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uam_common.robot_spec import RobotSpec
+
+LAWS = ("idle", "hold", "brake", "computed_torque", "iterative_steering", "dfl_tracking",
+        "dfl_open_loop")
+
+#: Laws that need a goal position.
+GOAL_LAWS = ("computed_torque", "iterative_steering", "dfl_tracking", "dfl_open_loop")
+
+
+class LawError(ValueError):
+    """A request cannot be run; ``field`` names what is wrong."""
+
+    def __init__(self, field: str, message: str):
+        super().__init__(f"{field}: {message}")
+        self.field = field
+
+
+@dataclass(frozen=True)
+class LawRequest:
+    """A law to run.
+
+    Attributes
+    ----------
+    law : str
+        One of :data:`LAWS`.
+    goal : tuple of float
+        Goal joint positions in robot order, m or rad (empty for laws without one).
+    duration : float
+        Motion time T of a planned rest-to-rest motion, s (DFL only).
+    compensator_start, compensator_end : tuple of float
+        DFL compensator end values (xi1, xi1', xi1'', xi1'''); empty: defaults.
+    passive_joints : tuple of str
+        Joints to treat as passive on top of the robot's own (failed actuators).
+    sequence : int
+        Identifier echoed in the controller status.
+    plan_start : tuple of float
+        Rest configuration a planned motion starts from, robot order (empty: the
+        measured state), for off-trajectory starts.
+    """
+
+    law: str
+    goal: tuple = ()
+    duration: float = 0.0
+    compensator_start: tuple = ()
+    compensator_end: tuple = ()
+    passive_joints: tuple = ()
+    sequence: int = 0
+    plan_start: tuple = ()
+    extras: dict = field(default_factory=dict, compare=False)
+
+
+def goal_in_robot_order(robot: RobotSpec, names, positions) -> tuple:
+    """Reorder ``positions`` given for ``names`` (empty: robot order) to robot order.
+
+    Raises
+    ------
+    LawError
+        Naming ``joint_names`` (unknown, duplicate, missing joint) or ``positions``
+        (wrong length, not finite).
+    """
+    names = list(names)
+    positions = [float(p) for p in positions]
+    if not names:
+        if len(positions) != robot.n:
+            raise LawError("positions", f"expected {robot.n} values (joints "
+                                        f"{list(robot.joint_names)}), got {len(positions)}")
+        ordered = positions
+    else:
+        if len(names) != len(positions):
+            raise LawError("positions", f"expected one value per joint name ({len(names)}), "
+                                        f"got {len(positions)}")
+        if len(set(names)) != len(names):
+            raise LawError("joint_names", f"duplicate joint names in {names}")
+        for k, name in enumerate(names):
+            if name not in robot.joint_names:
+                raise LawError(f"joint_names[{k}]", f"unknown joint '{name}'; known: "
+                                                    f"{list(robot.joint_names)}")
+        missing = [n for n in robot.joint_names if n not in names]
+        if missing:
+            raise LawError("joint_names", f"a goal must give every joint; missing {missing}")
+        ordered = [positions[names.index(n)] for n in robot.joint_names]
+    for i, value in enumerate(ordered):
+        if not math.isfinite(value):
+            raise LawError("positions", f"joint '{robot.joint_names[i]}': must be finite, "
+                                        f"got {value}")
+    return tuple(ordered)
+
+
+def effective_robot(robot: RobotSpec, passive_joints) -> RobotSpec:
+    """The robot as the controller must treat it: its own passive joints plus failed ones."""
+    for k, name in enumerate(passive_joints):
+        if name not in robot.joint_names:
+            raise LawError(f"passive_joints[{k}]", f"unknown joint '{name}'")
+    return robot.with_passive(passive_joints) if passive_joints else robot
+
+
+def validate_request(robot: RobotSpec, request: LawRequest) -> RobotSpec:
+    """Check a request against the robot; returns the effective robot.
+
+    Raises
+    ------
+    LawError
+        Naming the field: unknown law, a goal of the wrong length or outside the
+        joint range, a duration <= 0, a law that does not fit the robot's actuation.
+    """
+    if request.law not in LAWS:
+        raise LawError("law", f"unknown law '{request.law}'; known: {list(LAWS)}")
+    effective = effective_robot(robot, request.passive_joints)
+    if request.law in GOAL_LAWS:
+        if len(request.goal) != robot.n:
+            raise LawError("goal_position", f"expected {robot.n} values (joints "
+                                            f"{list(robot.joint_names)}), got {len(request.goal)}")
+        goal = np.asarray(request.goal, dtype=float)
+        if not np.all(np.isfinite(goal)):
+            raise LawError("goal_position", f"must be finite, got {list(request.goal)}")
+        for i, name in enumerate(robot.joint_names):
+            lo, hi = robot.position_min[i], robot.position_max[i]
+            if not lo <= goal[i] <= hi:
+                raise LawError("goal_position", f"joint '{name}' goal {goal[i]} is outside its "
+                                                f"range [{lo}, {hi}]: unreachable")
+    passive = set(np.asarray(effective.joint_names)[~effective.actuated])
+    structure = effective.structure
+    if request.law == "computed_torque" and passive:
+        raise LawError("law", f"computed_torque needs every joint actuated; passive: "
+                              f"{sorted(passive)}")
+    if request.law == "iterative_steering" and not (
+            structure == "pr" and list(effective.actuated) == [True, False]):
+        raise LawError("law", "iterative_steering is designed for the P_a R_u robot "
+                              "(prism actuated, revolute joint passive)")
+    if request.law in ("dfl_tracking", "dfl_open_loop"):
+        if not (structure == "xyrr" and list(effective.actuated) == [True, True, False, False]):
+            raise LawError("law", f"{request.law} is designed for the (XY)_a(RR)_u robot "
+                                  "(x, y actuated, q3, q4 passive)")
+        if not (math.isfinite(request.duration) and request.duration > 0.0):
+            raise LawError("duration", f"must be > 0 s, got {request.duration}")
+        if len(request.plan_start) not in (0, robot.n) or \
+                not all(math.isfinite(v) for v in request.plan_start):
+            raise LawError("plan_start", f"expected 0 or {robot.n} finite values, got "
+                                         f"{list(request.plan_start)}")
+        for label, values in (("compensator_start", request.compensator_start),
+                              ("compensator_end", request.compensator_end)):
+            if len(values) not in (0, 4):
+                raise LawError(label, f"expected 0 or 4 values (xi1, xi1', xi1'', xi1'''), "
+                                      f"got {len(values)}")
+            if not all(math.isfinite(v) for v in values):
+                raise LawError(label, f"must be finite, got {list(values)}")
+    return effective

@@ -1,0 +1,158 @@
+"""The laws by name, each built from a request with the controller's own model (no rclpy).
+
+The controller never uses the simulator's internals: its models are the closed
+forms of :mod:`uam_control.models` built from the robot file's numbers, scaled
+by ``model.mass_scale`` / ``model.inertia_scale`` when a mismatch is studied.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+# Every law's module is imported when the controller starts, not at the first request:
+# a first import inside the loop would stall it long enough for the simulator's watchdog.
+from uam_common.robot_spec import RobotSpec
+from uam_control.laws.computed_torque.computed_torque import ComputedTorque
+from uam_control.laws.computed_torque.rest_to_rest_quintic import rest_to_rest_quintic
+from uam_control.laws.dfl.rest_to_rest_plan import PlanError
+from uam_control.laws.dfl.tracking_law import DFLTracking
+from uam_control.laws.law_request import LAWS, LawError, LawRequest
+from uam_control.laws.safe.safe_laws import BrakeLaw, HoldLaw, IdleLaw
+from uam_control.laws.settings import LawSettings
+from uam_control.laws.steering.iterative_steering import IterativeSteering
+from uam_control.models.closed_form import closed_form_model
+from uam_control.models.model_settings import ModelSettings
+
+
+def controller_model(robot: RobotSpec, model: ModelSettings):
+    """Closed-form model (inertia, bias) of the robot's structure, as the controller knows it."""
+    return closed_form_model(model.believed(robot))
+
+
+@dataclass(frozen=True)
+class LawContext:
+    """What every law builder gets: the robots, the request, the state, the settings.
+
+    ``robot`` is the robot as built, ``effective`` the robot as the law must treat it
+    (failed actuators passive); ``q``, ``qdot`` (robot order, SI) the state at ``time``
+    (s), when the law starts; ``control_period`` (s) the period of its evaluations.
+    """
+
+    robot: RobotSpec
+    effective: RobotSpec
+    request: LawRequest
+    time: float
+    q: np.ndarray
+    qdot: np.ndarray
+    settings: LawSettings
+    control_period: float
+
+    @property
+    def model(self):
+        return controller_model(self.robot, self.settings.model)
+
+    @property
+    def goal(self) -> np.ndarray:
+        return np.array(self.request.goal, dtype=float)
+
+
+def _idle(c: LawContext):
+    return IdleLaw(c.robot.n, c.effective.actuated)
+
+
+def _brake(c: LawContext):
+    return BrakeLaw(c.effective.actuated, c.settings.brake.damping, c.effective.effort_limit)
+
+
+def _hold(c: LawContext):
+    return HoldLaw(c.model, c.effective.actuated, np.array(c.q, dtype=float),
+                   c.settings.hold.kp, c.settings.hold.kd, c.effective.effort_limit)
+
+
+def _computed_torque(c: LawContext):
+    goal, q, gains = c.goal, c.q, c.settings.computed_torque
+    angular = [kind == "hinge" for kind in c.robot.joint_types]
+    reference = None
+    if c.request.duration > 0.0:
+        # A rest-to-rest motion of the requested duration instead of a step.
+        unwrapped = np.array(goal)
+        for i, is_hinge in enumerate(angular):
+            if is_hinge:  # go the short way round
+                unwrapped[i] = q[i] + (goal[i] - q[i] + np.pi) % (2 * np.pi) - np.pi
+        reference = rest_to_rest_quintic(q, unwrapped, c.request.duration, c.time)
+    return ComputedTorque(c.model, goal, gains.kp, gains.kd, c.effective.effort_limit,
+                          angular=angular, tolerance=gains.tolerance, reference=reference)
+
+
+def _iterative_steering(c: LawContext):
+    s = c.settings.steering
+    try:
+        return IterativeSteering(
+            c.model, c.goal, kp=s.kp, kd=s.kd, eta1=s.eta1, eta2=s.eta2,
+            tolerance=s.tolerance, velocity_tolerance=s.velocity_tolerance,
+            effort_limit=float(c.effective.effort_limit[0]), control_period=c.control_period,
+            q1_limits=(float(c.robot.position_min[0]), float(c.robot.position_max[0])),
+            adapt_k2=s.adapt_k2)
+    except ValueError as error:
+        raise LawError("steering", str(error)) from error
+
+
+def _dfl(c: LawContext):
+    request, s = c.request, c.settings.dfl
+    # From a moving state (a switch after a fault) the compensator end values are
+    # searched: the defaults are tuned for the paper's rest-to-rest example.
+    moving = not request.plan_start and bool(np.any(np.asarray(c.qdot, dtype=float) != 0.0))
+    xi_start = request.compensator_start or (None if moving else tuple(s.compensator_start))
+    xi_end = request.compensator_end or (None if moving else tuple(s.compensator_end))
+    try:
+        start = np.array(request.plan_start or c.q, dtype=float)
+        return DFLTracking.from_spec(
+            c.settings.model.believed(c.effective), start, c.goal, request.duration,
+            xi_start=xi_start, xi_goal=xi_end, poles=s.pole,
+            mode="open_loop" if request.law == "dfl_open_loop" else "tracking",
+            period=c.control_period, start_time=c.time, open_loop_input=s.open_loop_input,
+            name=request.law, qdot_start=np.array(c.qdot, dtype=float) if moving else None)
+    except PlanError as error:
+        raise LawError(getattr(error, "parameter", "goal_position"), str(error)) from error
+
+
+#: Law name (``LawRequest.law``, ``ControllerStatus.law``) -> its builder.
+LAW_BUILDERS: dict[str, Callable[[LawContext], object]] = {
+    "idle": _idle, "brake": _brake, "hold": _hold, "computed_torque": _computed_torque,
+    "iterative_steering": _iterative_steering, "dfl_tracking": _dfl, "dfl_open_loop": _dfl,
+}
+assert set(LAW_BUILDERS) == set(LAWS), "every law of law_request.LAWS has a builder"
+
+
+def make_law(robot: RobotSpec, effective: RobotSpec, request: LawRequest, time: float,
+             q: np.ndarray, qdot: np.ndarray, settings: LawSettings,
+             control_period: float):
+    """A ready-to-run law for ``request`` starting at ``time`` from state ``(q, qdot)``.
+
+    Parameters
+    ----------
+    robot : RobotSpec
+        The robot as built.
+    effective : RobotSpec
+        The robot as the law must treat it (failed actuators passive).
+    request : LawRequest
+        Already checked by :func:`uam_control.laws.law_request.validate_request`.
+    settings : LawSettings
+        Every law family's settings.
+    control_period : float
+        s, the period of the law's evaluations.
+
+    Raises
+    ------
+    LawError
+        If the law cannot be built (e.g. a DFL plan that violates the regularity
+        conditions); the message names the field.
+    """
+    builder = LAW_BUILDERS.get(request.law)
+    if builder is None:
+        raise LawError("law", f"unknown law '{request.law}'")
+    return builder(LawContext(robot, effective, request, time, np.asarray(q, dtype=float),
+                              np.asarray(qdot, dtype=float), settings, control_period))

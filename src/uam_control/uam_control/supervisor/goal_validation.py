@@ -1,0 +1,109 @@
+"""Check /regulate and /track goals before anything changes (no rclpy).
+
+Every check raises :class:`~uam_control.laws.law_request.LawError` naming the goal
+field: NaN or inf, wrong lengths, unknown or duplicate joints, a position
+outside the joint range (unreachable), negative tolerances or timeouts, a
+duration <= 0, compensator values of the wrong length, a motion the planner
+refuses (DFL regularity), or a goal kind no controller is designed for on the
+robot as it is now.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uam_control.laws.law_request import LawError, goal_in_robot_order
+from uam_control.supervisor.law_selection import describe, law_for
+from uam_control.supervisor.phase_machine import Goal
+from uam_common.robot_spec import RobotSpec
+
+
+def _finite_non_negative(field: str, value: float) -> float:
+    value = float(value)
+    if not math.isfinite(value) or value < 0.0:
+        raise LawError(field, f"must be a finite number >= 0, got {value}")
+    return value
+
+
+def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names, positions,
+                  *, position_tolerance: float, velocity_tolerance: float, timeout: float,
+                  defaults: dict, now: float, duration: float = 0.0,
+                  compensator_start=(), compensator_end=(), open_loop: bool = False,
+                  plan_start=(), q_now=None) -> Goal:
+    """A checked :class:`Goal`, or :class:`LawError` naming the field.
+
+    Parameters
+    ----------
+    robot, effective : RobotSpec
+        The robot as built, and as it remains after detected faults.
+    kind : {"regulate", "track"}
+    defaults : dict
+        ``position_tolerance``, ``velocity_tolerance``, ``timeout`` used where the
+        goal gives 0; ``timeout_margin`` added to T for track goals.
+    q_now : ndarray, optional
+        The current joint positions; a DFL motion is trial-planned from them so
+        that a motion the planner refuses is refused here, before the goal starts.
+    """
+    position = goal_in_robot_order(robot, joint_names, positions)
+    for i, name in enumerate(robot.joint_names):
+        lo, hi = robot.position_min[i], robot.position_max[i]
+        if not lo <= position[i] <= hi:
+            raise LawError("positions", f"joint '{name}' goal {position[i]} is outside its "
+                                        f"range [{lo}, {hi}]: unreachable")
+    ptol = _finite_non_negative("position_tolerance", position_tolerance) or \
+        defaults["position_tolerance"]
+    vtol = _finite_non_negative("velocity_tolerance", velocity_tolerance) or \
+        defaults["velocity_tolerance"]
+    tmo = _finite_non_negative("timeout", timeout)
+    if kind == "track":
+        duration = float(duration)
+        if not math.isfinite(duration) or duration <= 0.0:
+            raise LawError("duration", f"must be > 0 s, got {duration}")
+        tmo = tmo or duration + defaults["timeout_margin"]
+    else:
+        tmo = tmo or defaults["timeout"]
+    for field, values in (("compensator_start", compensator_start),
+                          ("compensator_end", compensator_end)):
+        values = list(values)
+        if len(values) not in (0, 4):
+            raise LawError(field, f"expected 0 or 4 values (xi1, xi1', xi1'', xi1'''), got "
+                                  f"{len(values)}")
+        if not all(math.isfinite(v) for v in values):
+            raise LawError(field, f"must be finite, got {values}")
+    plan_start = tuple(float(v) for v in plan_start)
+    if plan_start:
+        if kind != "track":
+            raise LawError("plan_start", "only a track goal plans a motion")
+        if len(plan_start) != robot.n or not all(math.isfinite(v) for v in plan_start):
+            raise LawError("plan_start", f"expected 0 or {robot.n} finite values, got "
+                                         f"{list(plan_start)}")
+    law = law_for(kind, effective)
+    if law is None:
+        raise LawError("goal", f"no {kind} controller is designed for the "
+                               f"{describe(effective)} robot"
+                       + ("; use /regulate" if kind == "track" else ""))
+    if law == "dfl_tracking" and q_now is not None:
+        _trial_plan(effective, plan_start or q_now, position, duration if kind == "track" else
+                    defaults["regulate_duration"], compensator_start, compensator_end,
+                    defaults)
+    return Goal(kind, tuple(position), ptol, vtol, tmo, duration if kind == "track" else 0.0,
+                tuple(compensator_start), tuple(compensator_end), bool(open_loop), now,
+                plan_start)
+
+
+def _trial_plan(effective, q_now, goal, duration, xi_start, xi_end, defaults) -> None:
+    from uam_control.laws.dfl.rest_to_rest_plan import PlanError, plan_rest_to_rest
+    from uam_control.models.xyrr_model import XYRRModel
+
+    model = XYRRModel.from_spec(effective)
+    try:
+        plan_rest_to_rest(model, np.asarray(q_now, dtype=float), np.asarray(goal, dtype=float),
+                          duration, tuple(xi_start) or tuple(defaults["compensator_start"]),
+                          tuple(xi_end) or tuple(defaults["compensator_end"]),
+                          position_min=effective.position_min,
+                          position_max=effective.position_max)
+    except PlanError as error:
+        raise LawError(getattr(error, "parameter", "positions"),
+                       f"the planner refuses this motion: {error}") from error

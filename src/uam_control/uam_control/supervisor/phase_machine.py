@@ -1,0 +1,368 @@
+"""The supervisor's phase state machine (no rclpy; time is passed in).
+
+Phases (``uam_msgs/msg/SupervisorState.PHASE_*``)::
+
+    idle --goal--> alignment -> transition -> contraction <-> realignment   (steering)
+                   tracking                                                (CT, DFL)
+         ... --goal reached--> done --> hold (holding the goal; the next goal may start)
+         ... --cancel / timeout / no law--> hold
+         any --actuator fault--> fault --> (the law for the remaining robot) ...
+         any --states or controller lost--> fault (goal aborted; safe state)
+         any --state set by /sim/reset--> hold (goal aborted)
+         fault --faults cleared--> hold or idle (the nominal robot again)
+
+The machine decides and returns :class:`Action` objects; the node carries them
+out (sends ``/controller/command``, finishes the action goal, publishes). Law
+phases are mirrored from ``/controller/status``: the steering law sequences
+its own alignment/transition/contraction (it must, to be deterministic in
+lockstep), and the supervisor follows, reports, and decides when the goal is
+met, failed, or must change law.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uam_control.laws.law_request import LawRequest
+from uam_control.supervisor.law_selection import describe, law_for
+from uam_common.robot_spec import RobotSpec
+
+IDLE, ALIGNMENT, TRANSITION, CONTRACTION = "idle", "alignment", "transition", "contraction"
+REALIGNMENT, TRACKING, HOLD, DONE, FAULT = "realignment", "tracking", "hold", "done", "fault"
+PHASES = (IDLE, ALIGNMENT, TRANSITION, CONTRACTION, REALIGNMENT, TRACKING, HOLD, DONE, FAULT)
+
+#: Controller phases that map one to one onto supervisor phases.
+_MIRRORED = {ALIGNMENT: ALIGNMENT, TRANSITION: TRANSITION, CONTRACTION: CONTRACTION,
+             REALIGNMENT: REALIGNMENT, "tracking": TRACKING, "regulation": TRACKING,
+             "open_loop": TRACKING}
+
+
+@dataclass(frozen=True)
+class Goal:
+    """An accepted goal.
+
+    Attributes
+    ----------
+    kind : {"regulate", "track"}
+    position : tuple of float
+        Robot order, m or rad.
+    position_tolerance, velocity_tolerance : float
+        Per joint, m or rad and m/s or rad/s.
+    timeout : float
+        s of sim time from acceptance.
+    duration : float
+        T of a planned motion (track), s.
+    compensator_start, compensator_end : tuple
+        DFL end values or empty.
+    open_loop : bool
+    accepted_at : float
+        Sim time of acceptance, s.
+    plan_start : tuple
+        Rest configuration the first plan starts from (empty: measured).
+    """
+
+    kind: str
+    position: tuple
+    position_tolerance: float
+    velocity_tolerance: float
+    timeout: float
+    duration: float = 0.0
+    compensator_start: tuple = ()
+    compensator_end: tuple = ()
+    open_loop: bool = False
+    accepted_at: float = 0.0
+    plan_start: tuple = ()
+
+
+@dataclass
+class Action:
+    """Something for the node to do.
+
+    kind is one of ``"command"`` (send ``request`` to the controller),
+    ``"finish"`` (end the active goal with ``success`` and ``message``),
+    ``"log"`` (say ``message`` at ``level``).
+    """
+
+    kind: str
+    request: LawRequest | None = None
+    success: bool = False
+    message: str = ""
+    level: str = "info"
+
+
+@dataclass
+class Errors:
+    position: np.ndarray
+    velocity: np.ndarray
+
+    @property
+    def norm(self) -> float:
+        return float(math.sqrt(float(self.position @ self.position) +
+                               float(self.velocity @ self.velocity)))
+
+
+@functools.lru_cache(maxsize=64)
+def _hinges(joint_types: tuple) -> np.ndarray:
+    return np.array([i for i, kind in enumerate(joint_types) if kind == "hinge"], dtype=int)
+
+
+def position_error(robot: RobotSpec, goal, q) -> np.ndarray:
+    """goal - q, with hinge errors wrapped to [-pi, pi)."""
+    e = np.asarray(goal, dtype=float) - np.asarray(q, dtype=float)
+    hinges = _hinges(tuple(robot.joint_types))
+    if hinges.size:
+        e[hinges] = (e[hinges] + math.pi) % (2.0 * math.pi) - math.pi
+    return e
+
+
+@dataclass
+class PhaseMachine:
+    """Supervisor phases for one robot.
+
+    Parameters
+    ----------
+    robot : RobotSpec
+        The robot as built.
+    settle_time : float
+        s of sim time the errors must stay within tolerance before ``done`` (with the
+        law reporting that it is at its goal).
+    long_settle_time : float
+        s of sim time within tolerance that count as ``done`` even if the law does not
+        say so (noisy measurements).
+    regulate_duration : float
+        T of the rest-to-rest quintic computed torque follows for a regulate goal, s.
+    regulate_dfl_duration : float
+        T of the planned motion used to regulate an (XY)_a(RR)_u robot, s.
+    """
+
+    robot: RobotSpec
+    settle_time: float = 0.2
+    long_settle_time: float = 5.0
+    regulate_duration: float = 4.0
+    regulate_dfl_duration: float = 10.0
+    phase: str = IDLE
+    goal: Goal | None = None
+    failed: list = field(default_factory=list)
+    active_law: str = "idle"
+    iteration: int = 0
+    sequence: int = 0
+    message: str = ""
+    errors: Errors | None = None
+    _within_since: float | None = None
+    _law_done: bool = False
+    _law_started: float = 0.0
+    _last_time: float = 0.0
+
+    # ------------------------------------------------------------ queries
+    @property
+    def effective(self) -> RobotSpec:
+        """The robot that remains after the detected faults."""
+        return self.robot.with_passive(self.failed) if self.failed else self.robot
+
+    @property
+    def passive_joints(self) -> list:
+        return [n for n, a in zip(self.robot.joint_names, self.effective.actuated) if not a]
+
+    def _request(self, law: str, t: float) -> LawRequest:
+        self.sequence += 1
+        g = self.goal
+        duration = 0.0
+        goal = ()
+        xi0 = xi1 = ()
+        if g is not None and law not in ("hold", "brake", "idle"):
+            goal = g.position
+            xi0, xi1 = g.compensator_start, g.compensator_end
+            if g.kind == "track":
+                duration = g.duration
+            elif law.startswith("dfl"):
+                duration = self.regulate_dfl_duration
+            else:
+                duration = self.regulate_duration
+            if g.kind == "track" and law in ("dfl_tracking", "dfl_open_loop"):
+                # After a switch, the rest of the motion gets the time that is left
+                # (at least 2 s: a plan needs room).
+                duration = max(g.duration - (t - g.accepted_at), 2.0)
+        if law == "dfl_tracking" and g is not None and g.open_loop:
+            law = "dfl_open_loop"
+        # Only the goal's first plan may start from a given configuration; a plan made
+        # after a switch starts where the robot is.
+        plan_start = g.plan_start if (g is not None and t <= g.accepted_at + 1e-9) else ()
+        self.active_law = law
+        self._law_started = t
+        return LawRequest(law, tuple(goal), float(duration), tuple(xi0), tuple(xi1),
+                          tuple(self.passive_joints), self.sequence, tuple(plan_start))
+
+    # ------------------------------------------------------------ events
+    def start_goal(self, goal: Goal, t: float) -> list[Action]:
+        """Accept ``goal`` (already validated) at sim time ``t``."""
+        law = law_for(goal.kind, self.effective)
+        if law is None:
+            return [Action("finish", success=False,
+                           message=f"no {goal.kind} controller is designed for the "
+                                   f"{describe(self.effective)} robot")]
+        self.goal = goal
+        self.iteration = 0
+        self._within_since = None
+        self.phase = ALIGNMENT if law == "iterative_steering" else TRACKING
+        self._law_done = False
+        self.message = f"{goal.kind} goal accepted: {law}"
+        return [Action("command", request=self._request(law, t)),
+                Action("log", message=self.message)]
+
+    def cancel(self, t: float, why: str = "goal canceled") -> list[Action]:
+        """Cancel the goal: hold the actuated joints where they are."""
+        actions = [Action("command", request=self._request("hold", t))]
+        if self.goal is not None:
+            actions.append(Action("finish", success=False, message=why))
+        self.goal = None
+        self.phase = HOLD
+        self.message = why
+        return actions
+
+    def on_controller_status(self, law: str, phase: str, iteration: int,
+                             goal_reached: bool, t: float) -> None:
+        """Mirror the law's phase while a goal runs."""
+        # Until the controller reports the law the supervisor asked for, its phases belong
+        # to the previous law (the switch after a fault takes a few ticks to land).
+        if self.goal is None or law != self.active_law or self.phase == DONE:
+            return
+        self.iteration = int(iteration)
+        self._law_done = bool(goal_reached)
+        mirrored = _MIRRORED.get(phase)
+        if mirrored is not None:
+            self.phase = mirrored
+
+    def on_state(self, t: float, q, qdot) -> list[Action]:
+        """Check the goal against the measured state; returns what to do."""
+        self._last_time = t
+        if self.goal is None:
+            self.errors = None
+            return []
+        g = self.goal
+        e = position_error(self.robot, g.position, q)
+        v = -np.asarray(qdot, dtype=float)
+        self.errors = Errors(e, v)
+        within = bool((np.abs(e) <= g.position_tolerance).all() and
+                      (np.abs(v) <= g.velocity_tolerance).all())
+        time_ok = g.kind != "track" or t >= g.accepted_at + g.duration - 1e-9
+        # The law must agree that it is at its goal (a steering law passes through the
+        # tolerance band in mid-iteration, with the motion still going on), unless the
+        # errors stayed within the tolerance for much longer (sensor noise can keep a law
+        # from calling itself done at its own, tighter, tolerance).
+        if within and time_ok:
+            if self._within_since is None:
+                self._within_since = t
+            settle = self.settle_time if self._law_done else self.long_settle_time
+            if t - self._within_since >= settle - 1e-9:
+                self.phase = DONE
+                self.message = (f"goal reached at t = {t:.3f} s: |e| = "
+                                f"{np.max(np.abs(e)):.2e}, |v| = {np.max(np.abs(v)):.2e}")
+                self.goal = None
+                return [Action("finish", success=True, message=self.message)]
+        else:
+            self._within_since = None
+        if t - g.accepted_at > g.timeout:
+            why = (f"timeout: goal not reached within {g.timeout:.1f} s (max |e| "
+                   f"{np.max(np.abs(e)):.2e})")
+            return self.cancel(t, why)
+        return []
+
+    def after_done(self) -> None:
+        """The node calls this once it has reported ``done``: the robot holds the goal."""
+        if self.phase == DONE:
+            self.phase = HOLD
+
+    def on_fault(self, joint_names, t: float) -> list[Action]:
+        """Actuators of ``joint_names`` failed: switch to the law for the robot that remains."""
+        new = [n for n in joint_names if n not in self.failed]
+        if not new:
+            return []
+        self.failed.extend(new)
+        remaining = describe(self.effective)
+        self.phase = FAULT
+        if self.goal is None:
+            self.message = f"actuator fault on {new}: the robot is now {remaining}; holding"
+            return [Action("command", request=self._request("hold", t)),
+                    Action("log", message=self.message, level="error")]
+        law = law_for(self.goal.kind, self.effective)
+        if law is None:
+            actions = self.cancel(t, f"actuator fault on {new}: no {self.goal.kind} "
+                                     f"controller is designed for the {remaining} robot; "
+                                     f"holding")
+            self.phase = FAULT
+            return actions + [Action("log", message=self.message, level="error")]
+        self.message = (f"actuator fault on {new}: the robot is now {remaining}; "
+                        f"switching to {law}")
+        request = self._request(law, t)
+        self._within_since = None
+        self._law_done = False
+        return [Action("command", request=request),
+                Action("log", message=self.message, level="error")]
+
+    def on_reset(self, t: float, why: str) -> list[Action]:
+        """The robot's state was set (``/sim/reset``), not reached.
+
+        A running goal is aborted: its plan, its errors and the law's iterations refer
+        to a motion the robot is no longer on, and whoever set the state is better told
+        than surprised by a law that carries on from somewhere else. The robot holds
+        where it now is; with no goal, a law still in force (a hold, or the last goal's
+        law holding its goal) is replaced by a hold captured at the new state, which
+        would otherwise pull the robot back to where it was before the reset.
+        """
+        if self.goal is not None:
+            actions = self.cancel(t, f"aborted: {why}; holding")
+            return actions + [Action("log", message=self.message, level="warn")]
+        if self.active_law in ("idle", "brake"):
+            self.message = why   # nothing to re-capture, but /supervisor/state says so
+            return []
+        self.message = f"{why}; holding the new state"
+        return [Action("command", request=self._request("hold", t)),
+                Action("log", message=self.message)]
+
+    def clear_faults(self, t: float) -> list[Action]:
+        """The failed actuators were repaired: the robot is the nominal one again.
+
+        The node calls this only with no goal running. A hold is captured again with
+        every actuator (the law in force treated the failed ones as passive).
+        """
+        cleared, self.failed = list(self.failed), []
+        said = (f"actuator faults of {cleared} cleared: the robot is {describe(self.robot)} "
+                f"again" if cleared else "no actuator fault to clear")
+        # (a lost stack stays lost, and its message says so: on_health keys on it)
+        lost = self.phase == FAULT and self.message.startswith("lost")
+        # Any law still in force (a hold, a fault-tolerant law holding its goal) treats the
+        # failed joints as passive: a hold is captured again with every actuator.
+        recapture = bool(cleared) and not lost and self.active_law not in ("idle", "brake")
+        if self.phase == FAULT and not lost:
+            self.phase = HOLD if recapture else IDLE
+        if not lost:
+            self.message = said
+        actions = []
+        if recapture:
+            actions.append(Action("command", request=self._request("hold", t)))
+        return actions + [Action("log", message=said, level="warn" if cleared else "info")]
+
+    def on_health(self, states_ok: bool, controller_ok: bool, t: float) -> list[Action]:
+        """Joint states or the controller are lost: abort the goal, go to the safe state."""
+        if states_ok and controller_ok:
+            return []
+        what = "joint states" if not states_ok else "controller status"
+        if self.phase == FAULT and self.goal is None and self.message.startswith("lost"):
+            return []
+        actions = []
+        if controller_ok:
+            # The controller still runs: have it brake (the simulator's watchdog covers the
+            # case where the controller is gone).
+            actions.append(Action("command", request=self._request("brake", t)))
+        if self.goal is not None:
+            actions.append(Action("finish", success=False,
+                                  message=f"aborted: lost {what}; robot in safe state"))
+        self.goal = None
+        self.phase = FAULT
+        self.message = f"lost {what}: goal aborted, robot to safe state"
+        actions.append(Action("log", message=self.message, level="error"))
+        return actions

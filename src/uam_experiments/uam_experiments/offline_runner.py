@@ -1,0 +1,224 @@
+"""Offline runner: an experiment in one process, no ROS, as fast as the CPU allows.
+
+The same pieces as the ROS stack, wired directly: the MuJoCo
+:class:`~uam_sim.engine.SimEngine` (the plant), the controller's
+:class:`~uam_control.controller.controller_core.ControllerCore` with the laws of
+:mod:`uam_control.laws.registry`, and the supervisor's core (the
+:class:`~uam_control.supervisor.phase_machine.PhaseMachine`, goal validation and the
+generalized-momentum :class:`~uam_control.faults.fault_supervision.FaultSupervision`).
+Every state is answered by the controller before the next step (lockstep), so
+a run is deterministic. Used by tests, parameter sweeps and the benchmark.
+
+Perturbations for robustness studies (none by default): the controller's and
+observer's model masses and inertias scaled (``model.mass_scale``,
+``model.inertia_scale`` in the node sections), plant friction (``sim_node
+friction``), position and velocity noise (``sim_node position_noise``...),
+and ``delay_steps``: the command computed from state k is applied from step
+k + delay_steps on (a one-step transport delay).
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uam_control.controller.controller_core import ControllerCore
+from uam_control.controller.controller_parameters import CONTROLLER_PARAMETERS
+from uam_experiments.experiment_config import Experiment
+from uam_control.faults.fault_detection import FAULT_DETECTION_PARAMETERS, FaultDetectionConfig, \
+    FaultMonitor
+from uam_control.faults.fault_supervision import FaultSupervision
+from uam_control.supervisor.goal_validation import validate_goal
+from uam_control.laws.registry import controller_model, make_law
+from uam_control.laws.settings import law_settings_from
+from uam_control.models.model_settings import ModelSettings
+from uam_common.settings import settings_from
+from uam_control.laws.law_request import LawError
+from uam_control.supervisor.phase_machine import PhaseMachine
+from uam_control.supervisor.supervisor_parameters import SUPERVISOR_PARAMETERS, goal_defaults
+from uam_sim.engine import SimEngine
+from uam_common.parameters import validate_parameters
+from uam_sim.sim_parameters import SIM_PARAMETERS, per_joint, steps_per_publish
+
+
+@dataclass
+class OfflineResult:
+    """What an offline run produced (arrays in robot order, SI units, sim time)."""
+
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray                  # applied by the plant
+    phases: list = field(default_factory=list)    # (time, law, phase) at each change
+    faults: list = field(default_factory=list)    # FaultReport
+    goal_success: bool = False
+    goal_message: str = ""
+    goal_time: float = float("nan")
+    compute_times: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s per evaluation
+    wall_time: float = 0.0
+    max_abs_effort: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def sim_time(self) -> float:
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+
+def _node_values(experiment: Experiment, node: str, specs) -> dict:
+    values = dict(experiment.nodes.get(node, {}))
+    values.setdefault("robot", experiment["robot"])
+    known = {s.name for s in specs}
+    return validate_parameters(specs, {k: v for k, v in values.items() if k in known})
+
+
+def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int | None = None,
+                overrides: dict | None = None, record_every: int = 1,
+                stop_after_goal: float = 0.5) -> OfflineResult:
+    """Run ``experiment`` offline.
+
+    Parameters
+    ----------
+    experiment : Experiment
+    delay_steps : int
+        Commands reach the plant this many control periods late.
+    noise_seed : int, optional
+        Seed of the sensor noise (default: the sim section's ``noise_seed``).
+    overrides : dict, optional
+        ``{"sim_node": {...}, "controller_node": {...}, "supervisor_node": {...}}``
+        parameter values on top of the experiment's.
+    record_every : int
+        Keep every N-th state in the result.
+    stop_after_goal : float
+        s of sim time simulated after the goal ended.
+    """
+    overrides = overrides or {}
+    robot = experiment.robot
+    sim_p = _node_values(experiment, "sim_node", SIM_PARAMETERS)
+    sim_p.update(overrides.get("sim_node", {}))
+    ctl_p = _node_values(experiment, "controller_node", CONTROLLER_PARAMETERS)
+    ctl_p.update(overrides.get("controller_node", {}))
+    sup_p = _node_values(experiment, "supervisor_node", SUPERVISOR_PARAMETERS)
+    sup_p.update(overrides.get("supervisor_node", {}))
+
+    steps = steps_per_publish(sim_p["physics_dt"], sim_p["publish_rate"])
+    period = steps * sim_p["physics_dt"]
+    engine = SimEngine(robot, physics_dt=sim_p["physics_dt"],
+                       friction=per_joint(sim_p, "friction", robot),
+                       effort_limit=per_joint(sim_p, "effort_limits", robot))
+    engine.reset(experiment["start.position"], experiment["start.velocity"] or None)
+    for fault in experiment.faults:
+        engine.inject_fault(fault["joint"], fault["kind"], fault["fraction"], fault["at_time"])
+    rng = np.random.default_rng(sim_p["noise_seed"] if noise_seed is None else noise_seed)
+
+    law_settings = law_settings_from(ctl_p)
+
+    def factory(r, effective, request, t, q, qdot):
+        return make_law(r, effective, request, t, q, qdot, law_settings,
+                        1.0 / ctl_p["control_rate"])
+
+    core = ControllerCore(robot, ctl_p["control_rate"], factory,
+                          brake_damping=ctl_p["brake.damping"],
+                          position_filter_bandwidth=ctl_p["position_filter_bandwidth"])
+    machine = PhaseMachine(robot, settle_time=sup_p["goal.settle_time"],
+                           long_settle_time=sup_p["goal.long_settle_time"],
+                           regulate_duration=sup_p["regulate_duration"],
+                           regulate_dfl_duration=sup_p["regulate_dfl_duration"])
+    faults = None
+    if sup_p["fault_detection.enabled"]:
+        names = {spec[0] for spec in FAULT_DETECTION_PARAMETERS}
+        config = FaultDetectionConfig.from_parameters(
+            {k: (v[0] if isinstance(v, list) and len(v) == 1 else v)
+             for k, v in sup_p.items() if k in names}).validated(robot.n)
+        monitor = FaultMonitor(controller_model(robot, settings_from(ModelSettings, sup_p, "model.")),
+                               robot.joint_names,
+                               robot.actuated, robot.effort_limit, config)
+        faults = FaultSupervision(monitor, sup_p["fault_detection.grouping_window"],
+                                  command_lag=0, pairing_margin=0.0)
+
+    result = OfflineResult(np.zeros(0), np.zeros((0, robot.n)), np.zeros((0, robot.n)),
+                           np.zeros((0, robot.n)))
+    defaults = goal_defaults(sup_p)
+    kind = experiment["goal.action"]
+    started = _time.perf_counter()
+    try:
+        goal = validate_goal(
+            robot, machine.effective, kind, [], experiment["goal.positions"],
+            position_tolerance=experiment["goal.position_tolerance"],
+            velocity_tolerance=experiment["goal.velocity_tolerance"],
+            timeout=experiment["goal.timeout"] or (experiment["duration"] if kind == "regulate"
+                                                   else 0.0),
+            defaults=defaults, now=0.0, duration=experiment["goal.duration"],
+            compensator_start=experiment["goal.compensator_start"],
+            compensator_end=experiment["goal.compensator_end"],
+            open_loop=experiment["goal.open_loop"], plan_start=experiment["goal.plan_start"],
+            q_now=engine.q)
+    except LawError as error:
+        result.goal_message = str(error)
+        return result
+
+    def apply(actions, t):
+        for action in actions:
+            if action.kind == "command":
+                core.request_law(action.request)
+            elif action.kind == "finish" and np.isnan(result.goal_time):
+                result.goal_success, result.goal_message = action.success, action.message
+                result.goal_time = t
+    apply(machine.start_goal(goal, 0.0), 0.0)
+
+    pending = deque()
+    times, qs, vs, es, computes = [], [], [], [], []
+    last_phase = None
+    k = 0
+    end_time = experiment["duration"]
+    limit_peak = np.zeros(robot.n)
+    while engine.time <= end_time + 1e-9:
+        t = engine.time
+        q_true, v_true = engine.q, engine.qdot
+        q = q_true + (rng.normal(0.0, sim_p["position_noise"], robot.n)
+                      if sim_p["position_noise"] > 0 else 0.0)
+        v = v_true + (rng.normal(0.0, sim_p["velocity_noise"], robot.n)
+                      if sim_p["velocity_noise"] > 0 else 0.0)
+        tick = core.on_state(t, q, v)
+        if tick.evaluated:
+            computes.append(tick.compute_time)
+        effort = tick.effort
+        if faults is not None:
+            for report in faults.on_state(t, q, v):
+                result.faults.append(report)
+            faults.on_command(t, effort)
+            group = faults.ready_group(t)
+            if group:
+                apply(machine.on_fault([r.joint_name for r in group], t), t)
+        status = tick.output
+        machine.on_controller_status(core.law_name, status.phase, status.iteration,
+                                     status.done, t)
+        apply(machine.on_state(t, q, v), t)
+        phase = (core.law_name, status.phase)
+        if phase != last_phase:
+            result.phases.append((t, *phase))
+            last_phase = phase
+        if k % record_every == 0:
+            times.append(t)
+            qs.append(q_true)
+            vs.append(v_true)
+            es.append(engine.applied_effort)
+        pending.append(effort)
+        if len(pending) > delay_steps:
+            engine.set_command(pending.popleft())
+        limit_peak = np.maximum(limit_peak, np.abs(engine.applied_effort))
+        engine.step(steps)
+        k += 1
+        if not np.isnan(result.goal_time) and t >= result.goal_time + stop_after_goal:
+            break
+    result.wall_time = _time.perf_counter() - started
+    result.t = np.array(times)
+    result.position = np.array(qs)
+    result.velocity = np.array(vs)
+    result.effort = np.array(es)
+    result.compute_times = np.array(computes)
+    result.max_abs_effort = limit_peak
+    if np.isnan(result.goal_time):
+        result.goal_message = result.goal_message or "no result within the experiment's duration"
+    return result

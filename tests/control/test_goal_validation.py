@@ -1,0 +1,85 @@
+"""Goals with bad input are refused with a message naming the field."""
+
+import math
+
+import numpy as np
+import pytest
+
+from uam_control.supervisor.goal_validation import validate_goal
+from uam_control.laws.law_request import LawError
+from uam_common.robot_spec import load_robot
+
+DEFAULTS = {"position_tolerance": 1e-3, "velocity_tolerance": 1e-3, "timeout": 100.0,
+            "timeout_margin": 10.0, "regulate_duration": 10.0,
+            "compensator_start": [0.4, 0.0, 0.0, 0.0], "compensator_end": [0.2, 0.0, 0.0, 0.0]}
+XYRR_START = np.array([1.0, 1.0, 0.0, math.pi / 8])
+
+
+def check(robot_name, kind, field, **fields):
+    robot = load_robot(robot_name)
+    base = dict(joint_names=[], positions=[0.0] * robot.n, position_tolerance=0.0,
+                velocity_tolerance=0.0, timeout=0.0)
+    base.update(fields)
+    with pytest.raises(LawError) as error:
+        validate_goal(robot, robot, kind, defaults=DEFAULTS, now=0.0,
+                      q_now=XYRR_START if robot.structure == "xyrr" else None, **base)
+    assert error.value.field.startswith(field), error.value
+    return str(error.value)
+
+
+@pytest.mark.parametrize("fields,field", [
+    (dict(positions=[math.nan, 0.0]), "positions"),
+    (dict(positions=[math.inf, 0.0]), "positions"),
+    (dict(positions=[0.0]), "positions"),
+    (dict(joint_names=["q1", "elbow"], positions=[0.0, 0.0]), "joint_names[1]"),
+    (dict(joint_names=["q1", "q1"], positions=[0.0, 0.0]), "joint_names"),
+    (dict(joint_names=["q1"], positions=[0.0]), "joint_names"),
+    (dict(positions=[50.0, 0.0]), "positions"),
+    (dict(position_tolerance=-1.0), "position_tolerance"),
+    (dict(velocity_tolerance=math.nan), "velocity_tolerance"),
+    (dict(timeout=math.inf), "timeout"),
+])
+def test_bad_regulate_goal_is_refused_naming_the_field(fields, field):
+    check("pr", "regulate", field, **fields)
+
+
+def test_unreachable_goal_says_so():
+    assert "unreachable" in check("pr", "regulate", "positions", positions=[50.0, 0.0])
+
+
+@pytest.mark.parametrize("fields,field", [
+    (dict(duration=0.0), "duration"),
+    (dict(duration=-3.0), "duration"),
+    (dict(duration=math.nan), "duration"),
+    (dict(duration=10.0, compensator_start=[0.4]), "compensator_start"),
+    (dict(duration=10.0, compensator_end=[0.2, 0.0, math.nan, 0.0]), "compensator_end"),
+    (dict(duration=10.0, plan_start=[1.0, 2.0]), "plan_start"),
+])
+def test_bad_track_goal_is_refused_naming_the_field(fields, field):
+    check("xyrr", "track", field, positions=[1.0, 2.0, 0.0, math.pi / 4], **fields)
+
+
+def test_track_goal_on_the_pr_robot_is_refused_pointing_to_regulate():
+    message = check("pr", "track", "goal", duration=5.0)
+    assert "/regulate" in message
+
+
+def test_a_motion_the_planner_refuses_is_refused_before_it_starts():
+    # A pure translation with everything on one line: z'' cannot turn (no regular plan).
+    message = check("xyrr", "track", "", positions=[3.0, 1.0, 0.0, 0.0], duration=10.0,
+                    plan_start=[1.0, 1.0, 0.0, 0.0])
+    assert "planner refuses" in message
+
+
+def test_good_goals_are_completed_with_defaults():
+    robot = load_robot("pr")
+    g = validate_goal(robot, robot, "regulate", [], [0.0, 0.5], position_tolerance=0.0,
+                      velocity_tolerance=0.0, timeout=0.0, defaults=DEFAULTS, now=2.0)
+    assert g.position == (0.0, 0.5) and g.position_tolerance == 1e-3 and g.timeout == 100.0
+    assert g.accepted_at == 2.0
+    xyrr = load_robot("xyrr")
+    t = validate_goal(xyrr, xyrr, "track", ["q4", "q3", "y", "x"], [math.pi / 4, 0.0, 2.0, 1.0],
+                      position_tolerance=0.0, velocity_tolerance=0.0, timeout=0.0,
+                      defaults=DEFAULTS, now=0.0, duration=10.0, q_now=XYRR_START)
+    assert t.position == (1.0, 2.0, 0.0, math.pi / 4)  # reordered to robot order
+    assert t.timeout == 20.0

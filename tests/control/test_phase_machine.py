@@ -1,0 +1,194 @@
+"""The supervisor's phase machine, alone: laws chosen, phases sequenced, faults survived."""
+
+import math
+
+import numpy as np
+import pytest
+
+from uam_control.supervisor.law_selection import law_for
+from uam_control.supervisor.phase_machine import (ALIGNMENT, CONTRACTION, DONE, FAULT, HOLD, TRACKING,
+                                       TRANSITION, Goal, PhaseMachine)
+from uam_common.robot_spec import load_robot
+
+GOAL_PR = (0.0, math.pi / 4)
+
+
+def goal(kind="regulate", position=GOAL_PR, duration=0.0, timeout=100.0):
+    return Goal(kind, tuple(position), 1e-3, 1e-3, timeout, duration)
+
+
+def commands(actions):
+    return [a.request for a in actions if a.kind == "command"]
+
+
+def finishes(actions):
+    return [a for a in actions if a.kind == "finish"]
+
+
+@pytest.mark.parametrize("robot,kind,expected", [
+    ("pr", "regulate", "iterative_steering"), ("pr", "track", None),
+    ("pr_full", "regulate", "computed_torque"), ("xyrr", "track", "dfl_tracking"),
+    ("xyrr", "regulate", "dfl_tracking"), ("xyrr_full", "track", "computed_torque"),
+])
+def test_each_robot_gets_the_law_designed_for_it(robot, kind, expected):
+    assert law_for(kind, load_robot(robot)) == expected
+
+
+def test_robot_left_with_one_distal_actuator_has_no_designed_law():
+    assert law_for("regulate", load_robot("xyrr_full").with_passive(["q3"])) is None
+
+
+def test_regulation_of_pr_starts_in_alignment_and_mirrors_the_steering_phases():
+    m = PhaseMachine(load_robot("pr"))
+    actions = m.start_goal(goal(), 0.0)
+    (request,) = commands(actions)
+    assert request.law == "iterative_steering" and request.goal == GOAL_PR
+    assert m.phase == ALIGNMENT
+    for phase in (TRANSITION, CONTRACTION, "realignment", CONTRACTION):
+        m.on_controller_status("iterative_steering", phase, 3, False, 1.0)
+        assert m.phase == phase
+    # A status of another law (the previous one) does not move the phase.
+    m.on_controller_status("computed_torque", "regulation", 0, False, 1.1)
+    assert m.phase == CONTRACTION
+
+
+def test_goal_succeeds_only_when_within_tolerance_long_enough_and_the_law_is_done():
+    m = PhaseMachine(load_robot("pr"), settle_time=0.2, long_settle_time=5.0)
+    m.start_goal(goal(), 0.0)
+    at_goal = np.array(GOAL_PR)
+    m.on_controller_status("iterative_steering", CONTRACTION, 5, False, 10.0)
+    # Inside the tolerance band in mid-iteration, the law not done: no success yet...
+    for t in np.arange(10.0, 10.5, 0.01):
+        assert finishes(m.on_state(t, at_goal + 5e-4, np.zeros(2))) == []
+    # ... and leaving the band restarts the count.
+    assert finishes(m.on_state(10.5, at_goal + 5e-3, np.zeros(2))) == []
+    m.on_controller_status("iterative_steering", "hold", 5, True, 10.6)
+    assert finishes(m.on_state(10.6, at_goal, np.zeros(2))) == []
+    assert finishes(m.on_state(10.7, at_goal, np.zeros(2))) == []
+    done = finishes(m.on_state(10.81, at_goal, np.zeros(2)))
+    assert len(done) == 1 and done[0].success
+    assert m.phase == DONE
+    m.after_done()
+    assert m.phase == HOLD
+
+
+def test_a_law_that_never_calls_itself_done_succeeds_after_the_long_settle_time():
+    m = PhaseMachine(load_robot("pr"), settle_time=0.2, long_settle_time=5.0)
+    m.start_goal(goal(), 0.0)
+    m.on_controller_status("iterative_steering", CONTRACTION, 30, False, 20.0)
+    noisy = np.array(GOAL_PR) + 3e-4
+    for t in np.arange(20.0, 24.9, 0.1):
+        assert finishes(m.on_state(t, noisy, np.zeros(2))) == []
+    done = finishes(m.on_state(25.01, noisy, np.zeros(2)))
+    assert len(done) == 1 and done[0].success
+
+
+def test_hinge_errors_count_modulo_two_pi():
+    m = PhaseMachine(load_robot("pr"), settle_time=0.0)
+    m.start_goal(goal(), 0.0)
+    m.on_controller_status("iterative_steering", "hold", 1, True, 1.0)
+    done = finishes(m.on_state(1.0, np.array([0.0, math.pi / 4 + 2 * math.pi]), np.zeros(2)))
+    assert done and done[0].success
+
+
+def test_timeout_cancels_the_goal_and_holds():
+    m = PhaseMachine(load_robot("pr"))
+    m.start_goal(goal(timeout=5.0), 0.0)
+    actions = m.on_state(5.5, np.array([1.0, 0.0]), np.zeros(2))
+    assert [r.law for r in commands(actions)] == ["hold"]
+    (finish,) = finishes(actions)
+    assert not finish.success and "timeout" in finish.message
+    assert m.phase == HOLD and m.goal is None
+
+
+def test_cancel_holds_the_actuated_joints():
+    m = PhaseMachine(load_robot("pr"))
+    m.start_goal(goal(), 0.0)
+    actions = m.cancel(2.0)
+    assert [r.law for r in commands(actions)] == ["hold"]
+    assert not finishes(actions)[0].success
+    assert m.phase == HOLD
+
+
+def test_torque_loss_on_pr_full_switches_to_steering_for_the_pr_robot_that_remains():
+    m = PhaseMachine(load_robot("pr_full"))
+    (ct,) = commands(m.start_goal(goal(), 0.0))
+    assert ct.law == "computed_torque" and ct.duration > 0 and m.phase == TRACKING
+    actions = m.on_fault(["q2"], 1.05)
+    (request,) = commands(actions)
+    assert request.law == "iterative_steering"
+    assert request.passive_joints == ("q2",)
+    assert request.goal == GOAL_PR
+    assert m.phase == FAULT and m.failed == ["q2"]
+    # The same fault again changes nothing.
+    assert m.on_fault(["q2"], 1.06) == []
+    # Once the controller reports the new law, its phases are mirrored again.
+    m.on_controller_status("iterative_steering", ALIGNMENT, 0, False, 1.1)
+    assert m.phase == ALIGNMENT
+
+
+def test_losing_both_distal_actuators_of_xyrr_full_switches_to_dfl_with_the_time_left():
+    m = PhaseMachine(load_robot("xyrr_full"))
+    m.start_goal(goal("track", (1.0, 2.0, 0.0, math.pi / 4), duration=10.0), 0.0)
+    (request,) = commands(m.on_fault(["q3", "q4"], 1.0))
+    assert request.law == "dfl_tracking"
+    assert set(request.passive_joints) == {"q3", "q4"}
+    assert request.duration == pytest.approx(9.0)
+    assert request.plan_start == ()  # planned from where the robot is
+
+
+def test_a_fault_that_leaves_no_designed_law_aborts_the_goal_and_holds():
+    m = PhaseMachine(load_robot("xyrr_full"))
+    m.start_goal(goal("regulate", (2.0, 2.0, 1.0, 0.5)), 0.0)
+    actions = m.on_fault(["q3"], 1.0)
+    assert [r.law for r in commands(actions)] == ["hold"]
+    (finish,) = finishes(actions)
+    assert not finish.success and "no regulate controller" in finish.message
+    assert m.phase == FAULT
+
+
+def test_lost_joint_states_abort_the_goal_and_brake_through_the_live_controller():
+    m = PhaseMachine(load_robot("pr"))
+    m.start_goal(goal(), 0.0)
+    actions = m.on_health(states_ok=False, controller_ok=True, t=3.0)
+    assert [r.law for r in commands(actions)] == ["brake"]
+    assert not finishes(actions)[0].success
+    assert m.phase == FAULT and "joint states" in m.message
+
+
+def test_a_dead_controller_is_not_sent_commands():
+    m = PhaseMachine(load_robot("pr"))
+    m.start_goal(goal(), 0.0)
+    actions = m.on_health(states_ok=True, controller_ok=False, t=3.0)
+    assert commands(actions) == []
+    assert "controller" in m.message
+
+
+def test_a_goal_no_law_is_designed_for_fails_at_once():
+    m = PhaseMachine(load_robot("pr"))
+    actions = m.start_goal(goal("track", duration=5.0), 0.0)
+    assert commands(actions) == []
+    assert not finishes(actions)[0].success
+
+
+def test_clearing_faults_while_the_stack_is_lost_keeps_it_lost_and_sends_nothing():
+    m = PhaseMachine(load_robot("pr_full"))
+    m.start_goal(goal(), 0.0)
+    m.on_fault(["q2"], 1.0)
+    m.on_health(states_ok=False, controller_ok=True, t=2.0)
+    actions = m.clear_faults(2.5)
+    assert m.failed == [] and m.phase == FAULT and m.message.startswith("lost")
+    assert commands(actions) == []
+    # still lost: no second brake, as before the clear
+    assert m.on_health(states_ok=False, controller_ok=True, t=3.0) == []
+
+
+def test_clearing_faults_recaptures_a_hold_with_every_actuator_from_a_fault_tolerant_law():
+    m = PhaseMachine(load_robot("pr_full"))
+    m.start_goal(goal(), 0.0)
+    m.on_fault(["q2"], 1.0)            # iterative steering for the P_a R_u that remains
+    m.cancel(2.0)
+    actions = m.clear_faults(2.5)
+    (hold,) = commands(actions)
+    assert hold.law == "hold" and hold.passive_joints == ()
+    assert m.phase == HOLD and m.failed == []

@@ -1,0 +1,120 @@
+"""Experiments through the ROS nodes: criteria met, bags complete, figures drawn."""
+
+import json
+import subprocess
+import types
+
+import pytest
+
+from conftest import CONFIG, executable
+from uam_experiments import child_processes
+from realtime_machine import require_realtime_machine
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+EXPECTED_TOPICS = {"/joint_states", "/effort_command", "/clock", "/controller/status",
+                   "/controller/command", "/supervisor/state", "/diagnostics"}
+
+
+def run_experiment(name, out):
+    """The experiment CLI to its end (stopped by process group on a timeout); returns
+    (exit code and output as ``returncode``, ``stdout``, ``stderr``; summary.json)."""
+    log = out.parent / f"{name}.log"
+    child = child_processes.run([executable("uam_experiments", "experiment"),
+                                 CONFIG / "experiments" / f"{name}.yaml", "--out", out],
+                                timeout=1200, name=name, log_path=log)
+    text = log.read_text(errors="replace")
+    proc = types.SimpleNamespace(returncode=child.returncode, stdout=text, stderr="")
+    summary = json.loads((out / "summary.json").read_text())
+    return proc, summary
+
+
+def check_bag(out, summary, sim_time):
+    import yaml
+    from rosbags.rosbag2 import Reader
+    metadata = yaml.safe_load((out / "bag" / "metadata.yaml").read_text())
+    assert metadata["rosbag2_bagfile_information"]["storage_identifier"] == "mcap"
+    with Reader(out / "bag") as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        # Every message deserializes with the definitions stored in the bag.
+        from uam_experiments.bag_io import read_bag
+        bag = read_bag(out / "bag", ["/controller/status", "/faults"])
+        assert all(msg.law for _, msg in bag["/controller/status"])
+    assert EXPECTED_TOPICS <= set(counts)
+    # One state per millisecond of sim time (plus the re-published ones while waiting),
+    # one command per state, /clock and the controller status at 100 Hz.
+    assert counts["/joint_states"] >= 1000 * sim_time
+    assert counts["/effort_command"] >= 1000 * (sim_time - 0.1)
+    assert counts["/clock"] == pytest.approx(counts["/joint_states"] / 10, rel=0.05)
+    assert counts["/controller/status"] >= 100 * (sim_time - 0.1)
+    assert counts == summary["message_counts"]
+    return counts
+
+
+@pytest.mark.timeout(1500)
+def test_pr_fault_through_the_nodes_detects_isolates_switches_and_reaches_the_set_point(
+        tmp_path, ros_domain):
+    proc, summary = run_experiment("pr_fault", tmp_path / "pr_fault")
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert summary["criteria_met"], summary["criteria"]
+    (fault,) = summary["detected_faults"]
+    assert fault["joint"] == "q2" and fault["kind"] == "torque_loss"
+    assert 0.0 <= fault["detection_delay_s"] <= 0.05
+    assert fault["new_law"] == "iterative_steering"
+    assert summary["final"]["max_abs_position_error"] < 1e-3
+    counts = check_bag(tmp_path / "pr_fault", summary, summary["final"]["time_s"])
+    assert counts["/faults"] == 1
+    for figure in ("joint_positions.png", "joint_velocities.png", "acceleration_and_force.png",
+                   "residuals.png"):
+        assert (tmp_path / "pr_fault" / figure).stat().st_size > 10_000
+
+
+@pytest.mark.timeout(1500)
+def test_xyrr_dfl_through_the_nodes_reaches_the_goal_along_the_plan(tmp_path, ros_domain):
+    proc, summary = run_experiment("xyrr_dfl", tmp_path / "xyrr_dfl")
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert summary["criteria_met"], summary["criteria"]
+    assert summary["final"]["max_abs_position_error"] < 1e-4
+    assert summary["output_error_at_T_m"] < 1e-4
+    assert summary["link3_rotation_deg"] == pytest.approx(360.0, abs=0.5)
+    counts = check_bag(tmp_path / "xyrr_dfl", summary, summary["final"]["time_s"])
+    assert counts["/planned_trajectory"] == 1 and counts["/faults"] == 0
+    for figure in ("cp4_outputs.png", "cartesian_motion.png", "stroboscopic.png",
+                   "stroboscopic_rrrr.png", "output_errors.png"):
+        assert (tmp_path / "xyrr_dfl" / figure).stat().st_size > 10_000
+
+
+def test_a_bad_experiment_file_exits_2_naming_the_field(tmp_path):
+    bad = tmp_path / "broken.yaml"
+    bad.write_text((CONFIG / "experiments" / "pr_setpoint.yaml").read_text()
+                   .replace("name: pr_setpoint", "name: broken")
+                   .replace("positions: [0.0, 0.7853981633974483]", "positions: [0.0]"))
+    proc = subprocess.run([str(executable("uam_experiments", "experiment")), str(bad), "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "experiment.goal.positions" in proc.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.timeout(600)
+def test_pr_fault_in_realtime_with_the_controller_in_the_simulators_process(
+        tmp_path, ros_domain, processes):
+    # control_loop: every command answers its state, so the supervisor pairs exactly and
+    # the fault is isolated as in lockstep (17 ms / 37 ms there), at 1 kHz of wall clock.
+    require_realtime_machine(processes)
+    proc, summary = run_experiment("pr_fault_realtime", tmp_path / "pr_fault_realtime")
+    if summary.get("outcome") == "realtime_overrun":   # the load changed since the measure
+        assert proc.returncode == 3
+        pytest.skip(f"the machine did not hold the rate during the run: "
+                    f"{summary['outcome_message']}")
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert summary["criteria_met"], summary["criteria"]
+    (fault,) = summary["detected_faults"]
+    assert fault["joint"] == "q2" and fault["kind"] == "torque_loss"
+    assert 0.0 <= fault["detection_delay_s"] <= 0.05
+    assert 0.9 <= fault["injected_onset"] - summary["goal_accepted_sim_time_s"] <= 1.1
+    assert summary["final"]["max_abs_position_error"] < 1e-3
+    assert set(summary["exit_codes"]) == {"control_loop", "supervisor_node", "recorder_node"}
+    counts = check_bag(tmp_path / "pr_fault_realtime", summary, 0.0)
+    assert counts["/faults"] == 1
+    assert counts["/joint_states"] >= 1000 * (summary["final"]["time_s"] - 0.5)

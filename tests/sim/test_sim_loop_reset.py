@@ -1,0 +1,62 @@
+"""The simulator's reset (no ROS): counted, announced before the new start's first state,
+and a lockstep supervisor's progress from before a time reset does not count."""
+
+from uam_sim.engine import SimEngine
+from uam_common.robot_spec import load_robot
+from uam_sim.sim_loop import SimLoop
+
+
+def lockstep_loop():
+    engine = SimEngine(load_robot("pr"))
+    engine.reset([1.0, 0.0])
+    return SimLoop(engine, 1, "lockstep", command_timeout=0.05, max_command_age=0.02,
+                   brake_damping=20.0, supervisor_lag=0.01)
+
+
+def test_every_reset_is_counted_and_announced_with_its_time_before_the_lock_is_released():
+    loop = lockstep_loop()
+    for _ in range(5):
+        assert loop.on_command(["q1"], [1.0], loop.engine.time) is None
+    announced = []
+
+    def announce(count, time):
+        # The loop thread cannot publish a state of the new start meanwhile.
+        assert not loop.lock.acquire(blocking=False)
+        announced.append((count, time, loop.engine.q.tolist()))
+
+    assert loop.reset([0.5, 0.2], [0.0, 0.0], reset_time=False, clear_faults=False,
+                      announce=announce) == 1
+    assert loop.reset([0.3, 0.1], [0.0, 0.0], reset_time=True, clear_faults=False,
+                      announce=announce) == 2
+    assert announced == [(1, 0.005, [0.5, 0.2]), (2, 0.0, [0.3, 0.1])]
+    assert loop.stats.resets == 2
+
+
+def test_a_failed_reset_is_neither_counted_nor_announced():
+    loop = lockstep_loop()
+    announced = []
+    try:
+        loop.reset([99.0, 0.0], [0.0, 0.0], reset_time=False, clear_faults=False,
+                   announce=lambda *a: announced.append(a))
+    except ValueError as error:
+        assert "q" in str(error)
+    else:
+        raise AssertionError("a slide outside its range was accepted")
+    assert announced == [] and loop.stats.resets == 0
+
+
+def test_after_a_time_reset_the_old_runs_supervisor_progress_does_not_hold_the_sim_back():
+    loop = lockstep_loop()
+    for _ in range(50):
+        loop.on_supervisor_progress(loop.engine.time)
+        assert loop.on_command(["q1"], [1.0], loop.engine.time) is None
+    loop.reset([0.5, 0.2], [0.0, 0.0], reset_time=True, clear_faults=False)
+    loop.on_supervisor_progress(0.049)   # in flight from before the reset: ignored
+    steps = loop.stats.steps
+    for _ in range(5):   # within supervisor_lag of nothing reported: steps at once
+        assert loop.on_command(["q1"], [1.0], loop.engine.time) is None
+    assert loop.stats.steps == steps + 5
+    loop.on_supervisor_progress(loop.engine.time)
+    for _ in range(20):  # then it waits for the supervisor, as before the reset
+        loop.on_command(["q1"], [1.0], loop.engine.time)
+    assert loop.stats.supervisor_waits >= 1
