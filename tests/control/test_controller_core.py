@@ -13,6 +13,8 @@ from uam_control.laws.law_request import LawError, LawRequest
 from uam_sim.engine import SimEngine
 from uam_common.robot_spec import load_robot
 
+from conftest import wait_for
+
 SETTINGS = LawSettings()
 
 
@@ -154,8 +156,8 @@ def test_in_the_background_a_slow_build_does_not_hold_up_the_answers():
     core = ControllerCore(spec, 1000.0, slow_factory, build_in_background=True)
     core.request_law(LawRequest("hold"))
     ticks = [core.on_state(k * 1e-3, np.zeros(2), np.zeros(2)) for k in range(5)]
-    while core.building:        # even the first law is built in the background
-        time.sleep(0.001)
+    # even the first law is built in the background
+    assert wait_for(lambda: not core.building, timeout=10)
     # q2's actuator failed: the new law is for the P_a R_u robot.
     core.request_law(LawRequest("brake", passive_joints=("q2",)))
     started = time.perf_counter()
@@ -165,8 +167,7 @@ def test_in_the_background_a_slow_build_does_not_hold_up_the_answers():
     # The running law answers within the new robot's limits: nothing on the failed joint.
     assert all(t.effort[1] == 0.0 and t.effort[0] == 3.0 for t in ticks)
     release.set()
-    while core.building:
-        time.sleep(0.001)
+    assert wait_for(lambda: not core.building, timeout=10)
     tick = core.on_state(0.050, np.zeros(2), np.zeros(2))
     assert core.law is new and core.law_name == "brake"
     assert list(tick.effort) == [5.0, 0.0]
@@ -174,8 +175,6 @@ def test_in_the_background_a_slow_build_does_not_hold_up_the_answers():
 
 
 def test_in_the_background_a_refused_build_leaves_the_running_law():
-    import time
-
     spec = load_robot("pr")
     old = CountingLaw([1.0, 0.0])
 
@@ -189,12 +188,10 @@ def test_in_the_background_a_refused_build_leaves_the_running_law():
     core = ControllerCore(spec, 1000.0, failing, build_in_background=True)
     core.request_law(LawRequest("hold"))
     core.on_state(0.0, np.zeros(2), np.zeros(2))
-    while core.building:
-        time.sleep(0.001)
+    assert wait_for(lambda: not core.building, timeout=10)
     core.request_law(LawRequest("brake"))
     core.on_state(0.001, np.zeros(2), np.zeros(2))
-    while core.building:
-        time.sleep(0.001)
+    assert wait_for(lambda: not core.building, timeout=10)
     tick = core.on_state(0.002, np.zeros(2), np.zeros(2))
     assert core.law is old and list(tick.effort) == [1.0, 0.0]
     assert "refused" in core.last_note and "unreachable" in core.last_note
