@@ -31,8 +31,16 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import rclpy
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.action import ActionClient
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
 
+from uam_msgs.action import Regulate, TrackTrajectory
+from uam_msgs.msg import SupervisorState
+from uam_msgs.srv import InjectFault
 from uam_experiments.experiment_config import Experiment
 from uam_control.supervisor.realtime_watch import BEHIND, OVERRUN, diagnostic_number, watched_node
 from uam_experiments.child_processes import ChildProcesses, Interrupted
@@ -352,17 +360,6 @@ def run(experiment: Experiment, out: Path, progress=print) -> RunOutcome:
 
 
 def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float) -> None:
-    import rclpy
-    from rclpy.action import ActionClient
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rosgraph_msgs.msg import Clock
-
-    from uam_msgs.action import Regulate, TrackTrajectory
-    from uam_msgs.msg import SupervisorState
-    from uam_msgs.srv import InjectFault
-
-    from rclpy.signals import SignalHandlerOptions
-
     context = rclpy.Context()
     # SIGINT and SIGTERM are the runner's (Interrupted, then the nodes are stopped):
     # rclpy's handlers would only end the spin.

@@ -30,13 +30,11 @@ def run_node(make_node: Callable[[], Node | Sequence[Node]],
         0 on a clean shutdown (SIGINT, SIGTERM), 1 if the node failed to start.
     """
     rclpy.init(args=list(args) if args is not None else sys.argv)
-    # SIGTERM is how process supervisors (and the experiment runner) stop nodes, SIGINT
-    # how `ros2 run` and Ctrl-C do: both only end the spin. The nodes then leave the
-    # executor while the context is still valid, and the context goes last: shut down
-    # first (rclpy's own handler), the EventsExecutor could no longer deregister the
-    # nodes' callbacks and aborted the process on exit ("Destroying callback manager with
-    # callbacks remaining"); a KeyboardInterrupt raised inside a callback it logged as
-    # FATAL.
+    # SIGTERM (process supervisors, the experiment runner) and SIGINT (`ros2 run`,
+    # Ctrl-C) only end the spin. The nodes leave the executor while the context is still
+    # valid and the context goes last, because the EventsExecutor aborts the process when
+    # the context is shut down under nodes it still holds ("Destroying callback manager
+    # with callbacks remaining"), and logs a KeyboardInterrupt raised in a callback as FATAL.
     stop = threading.Event()
 
     def on_signal(*_):
@@ -54,8 +52,8 @@ def run_node(make_node: Callable[[], Node | Sequence[Node]],
         executor = _executor_from_environment(executor_factory)
         for node in nodes:
             executor.add_node(node)
-        # (rclpy 7.1's EventsExecutor.spin() was seen here to burn a core and deliver
-        # nothing; spin_once() works, for both executors.)
+        # spin_once, not spin: rclpy 7.1's EventsExecutor.spin() busy-loops without
+        # delivering; spin_once works for every executor.
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from uam_control.laws.control_law import ControlOutput
+from uam_control.laws.pfl.pfl import pfl_effort
 
 
 def _nan(n: int) -> np.ndarray:
@@ -81,8 +82,6 @@ class HoldLaw:
     name = "hold"
 
     def __init__(self, model, actuated, target, kp: float, kd: float, effort_limit):
-        from uam_control.laws.pfl.pfl import pfl_effort
-
         self._pfl_effort = pfl_effort
         self.model = model
         self.actuated = np.asarray(actuated, dtype=bool)
