@@ -1,8 +1,7 @@
-"""experiment_figures.draw_figures on small synthetic runs (no ROS, no bag).
+"""figures.draw_figures on small synthetic runs (no ROS, no bag).
 
 Both figure sets, with and without plan, status and faults; the expected files are
-written, are PNGs and are not empty; an empty run draws nothing. Also the 2R inverse
-kinematics behind the (RR)_a(RR)_u figure (reach, continuity, forward kinematics).
+written, are PNGs and are not empty; an empty run draws nothing.
 """
 
 from __future__ import annotations
@@ -17,8 +16,9 @@ import pytest
 
 from uam_experiments.analysis import RunData, Series
 from uam_experiments.experiment_config import load_experiment
-from uam_experiments.figures import FIGURE_SETS, choose_rr_arm, draw_figures, \
-    rr_inverse_kinematics
+import uam_experiments.figures.dispatch as dispatch
+import uam_experiments.figures.style as style
+from uam_experiments.figures import FIGURE_SETS, draw_figures
 
 EXPERIMENTS = Path(__file__).resolve().parents[2] / "config" / "experiments"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -30,9 +30,8 @@ XYRR_FILES = ["cp4_outputs.png", "cartesian_motion.png", "stroboscopic.png",
 @pytest.fixture(autouse=True)
 def small_dpi(request, monkeypatch):
     """Smaller PNGs (quicker) except in the tests marked ``real_dpi``."""
-    import uam_experiments.figures as figures
     if "real_dpi" not in request.fixturenames:
-        monkeypatch.setattr(figures, "DPI", 60)
+        monkeypatch.setattr(style, "DPI", 60)
 
 
 @pytest.fixture
@@ -213,14 +212,13 @@ def test_no_states_draws_nothing(tmp_path, name):
 
 def test_a_failing_figure_is_skipped_not_raised(tmp_path, monkeypatch):
     exp = experiment("pr_setpoint")
-    import uam_experiments.figures as figures
 
     def broken(ctx):
         raise RuntimeError("boom")
 
-    sets = dict(figures.FIGURE_SETS)
+    sets = dict(dispatch.FIGURE_SETS)
     sets["pr"] = (("broken.png", broken),) + tuple(sets["pr"])
-    monkeypatch.setattr(figures, "FIGURE_SETS", sets)
+    monkeypatch.setattr(dispatch, "FIGURE_SETS", sets)
     with pytest.warns(UserWarning, match="broken.png skipped"):
         paths = draw_figures(exp, pr_run(exp, samples=60), {}, tmp_path)
     assert [p.name for p in paths] == PR_FILES
@@ -233,34 +231,6 @@ def test_figure_sets_name_the_paper_files():
     assert [f for f, _ in FIGURE_SETS["xyrr"]] == XYRR_FILES + ["residuals.png"]
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_rr_arm_reaches_the_whole_path_on_one_branch(seed):
-    rng = np.random.default_rng(seed)
-    s = np.linspace(0.0, 1.0, 2000)
-    centre = rng.uniform(-3, 3, 2)
-    radius = rng.uniform(0.5, 3.0)
-    path = centre + np.stack([radius * np.cos(2 * math.pi * s) + s * rng.uniform(-2, 2),
-                              0.6 * radius * np.sin(2 * math.pi * s)], axis=1)
-    base, l1, l2 = choose_rr_arm(path)
-    r = np.hypot(*(path - base).T)
-    assert r.max() < l1 + l2 and r.min() > abs(l1 - l2)   # strictly inside: no singularity
-    for elbow in (+1, -1):
-        th = rr_inverse_kinematics(path, base, l1, l2, elbow)
-        assert np.all(elbow * th[:, 1] > 0)                 # one branch throughout
-        assert np.max(np.abs(np.diff(th, axis=0))) < 0.1    # continuous
-        tip = base + np.stack([l1 * np.cos(th[:, 0]) + l2 * np.cos(th.sum(1)),
-                               l1 * np.sin(th[:, 0]) + l2 * np.sin(th.sum(1))], axis=1)
-        np.testing.assert_allclose(tip, path, atol=1e-9)
-
-
-def test_rr_arm_for_a_path_that_does_not_move():
-    path = np.tile([[1.0, 2.0]], (50, 1))
-    base, l1, l2 = choose_rr_arm(path)
-    r = np.hypot(*(path - base).T)
-    assert l1 >= 0.5 and 0.0 < r.min() and r.max() < l1 + l2
-    assert np.all(np.isfinite(rr_inverse_kinematics(path, base, l1, l2)))
-
-
 @pytest.mark.timeout(60)
 def test_a_robot_at_rest_draws(tmp_path, monkeypatch):
     exp = experiment("xyrr_dfl")
@@ -269,9 +239,8 @@ def test_a_robot_at_rest_draws(tmp_path, monkeypatch):
     run = replace(run, states=Series(run.states.t, {"position": still,
                                                     "velocity": np.zeros_like(still),
                                                     "effort": np.zeros_like(still)}))
-    import uam_experiments.figures as figures
-    sets = dict(figures.FIGURE_SETS, xyrr=tuple(
-        (f, d) for f, d in figures.FIGURE_SETS["xyrr"] if f.startswith("strob")))
-    monkeypatch.setattr(figures, "FIGURE_SETS", sets)
+    sets = dict(dispatch.FIGURE_SETS, xyrr=tuple(
+        (f, d) for f, d in dispatch.FIGURE_SETS["xyrr"] if f.startswith("strob")))
+    monkeypatch.setattr(dispatch, "FIGURE_SETS", sets)
     paths = draw(exp, run, tmp_path)
     check_pngs(paths, tmp_path, ["stroboscopic.png", "stroboscopic_rrrr.png"])

@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from uam_common.parameters import ParameterError
+from uam_experiments.figures import draw_figures
 
 
 def main(args=None) -> None:
@@ -61,7 +62,6 @@ def main(args=None) -> None:
     summary["stopped_with"] = outcome.stopped_with
     figures = []
     if not options.no_figures:
-        from uam_experiments.figures import draw_figures
         try:
             figures = draw_figures(experiment, run_data, summary, out)
         except Exception as error:  # noqa: BLE001 - a figure must not lose the summary
