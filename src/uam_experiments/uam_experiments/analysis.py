@@ -18,7 +18,7 @@ import numpy as np
 from uam_experiments.bag_io import read_bag, stamp_seconds
 from uam_experiments.experiment_config import Experiment
 from uam_control.supervisor.phase_machine import position_error
-from uam_control.models.xyrr_kinematics import cp4  # noqa: F401 (re-exported for the figures)
+from uam_control.models.xyrr_kinematics import cp4
 from uam_common.robot_spec import RobotSpec
 
 KIND_NAMES = {0: "unknown", 1: "torque_loss", 2: "partial", 3: "stuck"}
