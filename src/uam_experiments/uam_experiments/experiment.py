@@ -18,6 +18,9 @@ import sys
 from pathlib import Path
 
 from uam_common.parameters import ParameterError
+from uam_experiments import experiment_runner as runner
+from uam_experiments.analysis import load_run, summarize
+from uam_experiments.experiment_config import load_experiment
 from uam_experiments.figures import draw_figures
 
 
@@ -28,8 +31,6 @@ def main(args=None) -> None:
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     options = parser.parse_args(args)
-    from uam_experiments.experiment_config import load_experiment
-    from uam_experiments import experiment_runner as runner
     try:
         experiment = load_experiment(options.config)
     except ParameterError as error:
@@ -38,7 +39,6 @@ def main(args=None) -> None:
     out = Path(options.out)
     progress = (lambda *_: None) if options.quiet else (lambda line: print(line, flush=True))
 
-    from uam_experiments.analysis import load_run, summarize
     try:
         outcome = runner.run(experiment, out, progress)
     except FileExistsError as error:
