@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import testing
+
 M1, M2, I2, D2 = 1.0, 1.0, 1.0, 0.5          # the paper's robot (Sect. VII-A)
 
 
@@ -121,6 +123,4 @@ def run(law, q0, qdot0, duration, friction=(0.0, 0.0), dt=1e-3, substep=1e-4,
     return out_run
 
 
-def angle_error(a, b):
-    """``a - b`` wrapped to (-pi, pi]."""
-    return math.remainder(a - b, 2.0 * math.pi)
+angle_error = testing.angle_error

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import pr_plant
+from testing import rk4_held
 from uam_control.laws.computed_torque.computed_torque import ComputedTorque
 from uam_control.models.pr_model import PRModel
 from uam_control.laws.pfl.pfl import RobotModel, model_pfl, passive_acceleration, pfl, pfl_effort
@@ -117,15 +118,10 @@ def simulate_full(law, q0, duration):
         out = law.update(i * 1e-3, x[:2].copy(), x[2:].copy())
         tau = out.effort
         peak = np.maximum(peak, np.abs(tau))
-        for _ in range(10):     # RK4, 1e-4 s, effort held over the 1 ms tick
-            def f(y):
-                M, h = errata_pr_M_h(y[1], y[2], y[3])
-                return np.concatenate([y[2:], np.linalg.solve(M, tau - h)])
-            k1 = f(x)
-            k2 = f(x + 0.5e-4 * k1)
-            k3 = f(x + 0.5e-4 * k2)
-            k4 = f(x + 1e-4 * k3)
-            x = x + 1e-4 / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        def f(y, tau=tau):
+            M, h = errata_pr_M_h(y[1], y[2], y[3])
+            return np.concatenate([y[2:], np.linalg.solve(M, tau - h)])
+        x = rk4_held(f, x, 1e-3, substeps=10)   # effort held over the 1 ms tick
     return x, peak, out
 
 
