@@ -8,7 +8,7 @@ the controller's MuJoCoModel (the production law is elsewhere); a fault is
 only observable while the command on the failed joint is nonzero, so the
 reference keeps every joint moving.
 
-Defaults under test (FaultDetectionConfig): K = 50 1/s, threshold 0.5 + 0.2 S
+Defaults under test (FaultDetectionSettings): K = 50 1/s, threshold 0.5 + 0.2 S
 (S: filtered term-by-term effort scale), persistence 5 samples,
 classification window 20 ms. Measured numbers are printed with -s.
 """
@@ -21,8 +21,11 @@ import numpy as np
 import pytest
 from numpy.lib.stride_tricks import sliding_window_view
 
-from uam_control.faults.fault_detection import (FAULT_DETECTION_PARAMETERS, KINDS, FaultDetectionConfig,
-                                         FaultDetector, FaultMonitor, FaultReport)
+from uam_common.parameters import ParameterError
+from uam_control.faults.fault_detection import KINDS, FaultDetector, FaultReport
+from uam_control.faults.fault_monitor import FaultMonitor
+from uam_control.faults.fault_settings import (FAULT_DETECTION_PARAMETERS, FaultDetectionSettings,
+                                               fault_settings_from)
 from uam_sim.mujoco_model import MuJoCoModel
 from uam_sim.engine import SimEngine
 from uam_common.robot_spec import load_robot
@@ -64,7 +67,7 @@ def run(name, duration, faults=(), noise=(0.0, 0.0), plant=None, config=None, se
     for fault in faults:
         engine.inject_fault(*fault)
     model = MuJoCoModel(spec)
-    monitor = FaultMonitor.from_spec(spec, model=model, config=config)
+    monitor = FaultMonitor.from_spec(spec, model=model, settings=config)
     rng = np.random.default_rng(seed)
 
     def measure():
@@ -232,7 +235,7 @@ def pr_underactuated_run(plant_friction, config=None, fault_at=None, duration=3.
     engine.reset([0.0, 0.5], [0.0, 0.0])
     if fault_at is not None:
         engine.inject_fault("q1", "torque_loss", at_time=fault_at)
-    monitor = FaultMonitor.from_spec(spec, config=config)
+    monitor = FaultMonitor.from_spec(spec, settings=config)
     monitor.update(engine.time, engine.q, engine.qdot, np.zeros(2))
     reports = []
     for _ in range(int(round(duration / engine.physics_dt))):
@@ -259,7 +262,7 @@ def test_passive_joint_residual_checks_the_model_and_never_reports_a_fault():
 
 @pytest.mark.parametrize("inhibit", [False, True])
 def test_actuator_fault_under_a_flagged_model_mismatch_follows_the_policy(inhibit):
-    config = FaultDetectionConfig(inhibit_on_mismatch=inhibit)
+    config = FaultDetectionSettings(inhibit_on_mismatch=inhibit)
     reports, monitor = pr_underactuated_run([0.0, 2.0], config=config, fault_at=2.0)
     assert monitor.detector.model_mismatch
     if inhibit:
@@ -272,7 +275,7 @@ def test_actuator_fault_under_a_flagged_model_mismatch_follows_the_policy(inhibi
 
 # ------------------------------------------------------------ detector mechanics
 def test_persistence_rejects_short_spikes_and_saturation_is_not_a_fault():
-    det = FaultDetector(["a", "b"], [True, True], FaultDetectionConfig(persistence=5))
+    det = FaultDetector(["a", "b"], [True, True], FaultDetectionSettings(persistence=5))
     t = 0.0
     for k in range(100):
         t += 1e-3
@@ -297,21 +300,26 @@ def test_persistence_rejects_short_spikes_and_saturation_is_not_a_fault():
 
 
 def test_configuration_from_parameters_and_validation_names_the_field():
-    names = {p[0] for p in FAULT_DETECTION_PARAMETERS}
-    default = FaultDetectionConfig()
-    for name, value, _unit, _doc in FAULT_DETECTION_PARAMETERS:
-        assert getattr(default, name.split(".", 1)[1]) == value, name
-    config = FaultDetectionConfig.from_parameters(
+    names = {p.name for p in FAULT_DETECTION_PARAMETERS}
+    default = FaultDetectionSettings()
+    for spec in FAULT_DETECTION_PARAMETERS:
+        field = spec.name.split(".", 1)[1]
+        if hasattr(default, field):
+            value = getattr(default, field)
+            assert (list(value) if isinstance(value, tuple) else value) == spec.default, spec.name
+    config, _ = fault_settings_from(
         {"fault_detection.threshold_base": [0.4, 0.6], "fault_detection.persistence": 3,
          "robot": "pr_full"})
-    assert config.validated(2).per_joint("threshold_base", 2).tolist() == [0.4, 0.6]
+    assert dict(config.checked(["a", "b"]).per_joint("threshold_base", ["a", "b"])) == \
+        {"a": 0.4, "b": 0.6}
     assert "fault_detection.gain" in names and set(KINDS) == {"unknown", "torque_loss",
                                                               "partial", "stuck"}
-    with pytest.raises(ValueError, match="^fault_detection.bogus"):
-        FaultDetectionConfig.from_parameters({"fault_detection.bogus": 1})
+    with pytest.raises(ParameterError, match="fault_detection.bogus") as error:
+        fault_settings_from({"fault_detection.bogus": 1})
+    assert error.value.name == "fault_detection.bogus"
     bad = [("threshold_base", [0.5, 0.5, 0.5]), ("threshold_base", 0.0), ("gain", -1.0),
            ("threshold_relative", 1.5), ("persistence", 0), ("classification_window", -1.0),
            ("onset_band", 0.0), ("stuck_ratio", 2.0)]
     for field, value in bad:
         with pytest.raises(ValueError, match=f"^{field}"):
-            FaultDetectionConfig(**{field: value}).validated(2)
+            FaultDetectionSettings(**{field: value}).checked(["a", "b"])

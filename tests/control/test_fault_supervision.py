@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from uam_control.controller.controller_core import ControllerCore
-from uam_control.faults.fault_detection import FaultDetectionConfig, FaultMonitor
+from uam_control.faults.fault_monitor import FaultMonitor
+from uam_control.faults.fault_settings import FaultDetectionSettings, FaultSupervisionSettings
 from uam_control.faults.fault_supervision import FaultSupervision
 from uam_control.laws.registry import make_law
 from uam_control.laws.settings import LawSettings
@@ -46,8 +47,10 @@ def run_pr_full(fault_time=None, seconds=2.0):
 
 def supervision(robot, lag=0):
     monitor = FaultMonitor(MuJoCoModel(robot), robot.joint_names, robot.actuated,
-                           robot.effort_limit, FaultDetectionConfig())
-    return FaultSupervision(monitor, grouping_window=0.02, command_lag=lag)
+                           robot.effort_limit, FaultDetectionSettings())
+    return FaultSupervision(monitor, FaultSupervisionSettings(
+        grouping_window=0.02, command_lag=lag, pairing_margin=0.0, pairing_window=5,
+        pair_by_arrival=False, stall_guard=math.inf))
 
 
 @pytest.mark.timeout(120)
@@ -166,9 +169,10 @@ def run_realtime_like(fault_time=None, seconds=2.0, seed=3, robot_name="pr_full"
 
 def replay_realtime(robot, events, by_arrival):
     monitor = FaultMonitor(MuJoCoModel(robot), robot.joint_names, robot.actuated,
-                           robot.effort_limit, FaultDetectionConfig())
-    sup = FaultSupervision(monitor, grouping_window=0.02, command_lag=1, pairing_margin=1.5,
-                           pairing_window=5, pair_by_arrival=by_arrival, stall_guard=0.04)
+                           robot.effort_limit, FaultDetectionSettings())
+    sup = FaultSupervision(monitor, FaultSupervisionSettings(
+        grouping_window=0.02, command_lag=1, pairing_margin=1.5, pairing_window=5,
+        pair_by_arrival=by_arrival, stall_guard=0.04))
     reports = []
     for arrival, kind, item in events:
         if kind == "state":

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from uam_control.supervisor.law_selection import law_for
-from uam_control.supervisor.phase_machine import (ALIGNMENT, CONTRACTION, DONE, FAULT, HOLD, TRACKING,
-                                       TRANSITION, Goal, PhaseMachine)
+from uam_control.supervisor.phase_machine import Goal, Phase, PhaseMachine
 from uam_common.robot_spec import load_robot
 
 GOAL_PR = (0.0, math.pi / 4)
@@ -43,20 +42,20 @@ def test_regulation_of_pr_starts_in_alignment_and_mirrors_the_steering_phases():
     actions = m.start_goal(goal(), 0.0)
     (request,) = commands(actions)
     assert request.law == "iterative_steering" and request.goal == GOAL_PR
-    assert m.phase == ALIGNMENT
-    for phase in (TRANSITION, CONTRACTION, "realignment", CONTRACTION):
+    assert m.phase == Phase.ALIGNMENT
+    for phase in (Phase.TRANSITION, Phase.CONTRACTION, "realignment", Phase.CONTRACTION):
         m.on_controller_status("iterative_steering", phase, 3, False, 1.0)
         assert m.phase == phase
     # A status of another law (the previous one) does not move the phase.
     m.on_controller_status("computed_torque", "regulation", 0, False, 1.1)
-    assert m.phase == CONTRACTION
+    assert m.phase == Phase.CONTRACTION
 
 
 def test_goal_succeeds_only_when_within_tolerance_long_enough_and_the_law_is_done():
     m = PhaseMachine(load_robot("pr"), settle_time=0.2, long_settle_time=5.0)
     m.start_goal(goal(), 0.0)
     at_goal = np.array(GOAL_PR)
-    m.on_controller_status("iterative_steering", CONTRACTION, 5, False, 10.0)
+    m.on_controller_status("iterative_steering", Phase.CONTRACTION, 5, False, 10.0)
     # Inside the tolerance band in mid-iteration, the law not done: no success yet...
     for t in np.arange(10.0, 10.5, 0.01):
         assert finishes(m.on_state(t, at_goal + 5e-4, np.zeros(2))) == []
@@ -67,15 +66,15 @@ def test_goal_succeeds_only_when_within_tolerance_long_enough_and_the_law_is_don
     assert finishes(m.on_state(10.7, at_goal, np.zeros(2))) == []
     done = finishes(m.on_state(10.81, at_goal, np.zeros(2)))
     assert len(done) == 1 and done[0].success
-    assert m.phase == DONE
+    assert m.phase == Phase.DONE
     m.after_done()
-    assert m.phase == HOLD
+    assert m.phase == Phase.HOLD
 
 
 def test_a_law_that_never_calls_itself_done_succeeds_after_the_long_settle_time():
     m = PhaseMachine(load_robot("pr"), settle_time=0.2, long_settle_time=5.0)
     m.start_goal(goal(), 0.0)
-    m.on_controller_status("iterative_steering", CONTRACTION, 30, False, 20.0)
+    m.on_controller_status("iterative_steering", Phase.CONTRACTION, 30, False, 20.0)
     noisy = np.array(GOAL_PR) + 3e-4
     for t in np.arange(20.0, 24.9, 0.1):
         assert finishes(m.on_state(t, noisy, np.zeros(2))) == []
@@ -98,7 +97,7 @@ def test_timeout_cancels_the_goal_and_holds():
     assert [r.law for r in commands(actions)] == ["hold"]
     (finish,) = finishes(actions)
     assert not finish.success and "timeout" in finish.message
-    assert m.phase == HOLD and m.goal is None
+    assert m.phase == Phase.HOLD and m.goal is None
 
 
 def test_cancel_holds_the_actuated_joints():
@@ -107,24 +106,24 @@ def test_cancel_holds_the_actuated_joints():
     actions = m.cancel(2.0)
     assert [r.law for r in commands(actions)] == ["hold"]
     assert not finishes(actions)[0].success
-    assert m.phase == HOLD
+    assert m.phase == Phase.HOLD
 
 
 def test_torque_loss_on_pr_full_switches_to_steering_for_the_pr_robot_that_remains():
     m = PhaseMachine(load_robot("pr_full"))
     (ct,) = commands(m.start_goal(goal(), 0.0))
-    assert ct.law == "computed_torque" and ct.duration > 0 and m.phase == TRACKING
+    assert ct.law == "computed_torque" and ct.duration > 0 and m.phase == Phase.TRACKING
     actions = m.on_fault(["q2"], 1.05)
     (request,) = commands(actions)
     assert request.law == "iterative_steering"
     assert request.passive_joints == ("q2",)
     assert request.goal == GOAL_PR
-    assert m.phase == FAULT and m.failed == ["q2"]
+    assert m.phase == Phase.FAULT and m.failed == ["q2"]
     # The same fault again changes nothing.
     assert m.on_fault(["q2"], 1.06) == []
     # Once the controller reports the new law, its phases are mirrored again.
-    m.on_controller_status("iterative_steering", ALIGNMENT, 0, False, 1.1)
-    assert m.phase == ALIGNMENT
+    m.on_controller_status("iterative_steering", Phase.ALIGNMENT, 0, False, 1.1)
+    assert m.phase == Phase.ALIGNMENT
 
 
 def test_losing_both_distal_actuators_of_xyrr_full_switches_to_dfl_with_the_time_left():
@@ -144,7 +143,7 @@ def test_a_fault_that_leaves_no_designed_law_aborts_the_goal_and_holds():
     assert [r.law for r in commands(actions)] == ["hold"]
     (finish,) = finishes(actions)
     assert not finish.success and "no regulate controller" in finish.message
-    assert m.phase == FAULT
+    assert m.phase == Phase.FAULT
 
 
 def test_lost_joint_states_abort_the_goal_and_brake_through_the_live_controller():
@@ -153,7 +152,7 @@ def test_lost_joint_states_abort_the_goal_and_brake_through_the_live_controller(
     actions = m.on_health(states_ok=False, controller_ok=True, t=3.0)
     assert [r.law for r in commands(actions)] == ["brake"]
     assert not finishes(actions)[0].success
-    assert m.phase == FAULT and "joint states" in m.message
+    assert m.phase == Phase.FAULT and "joint states" in m.message
 
 
 def test_a_dead_controller_is_not_sent_commands():
@@ -177,7 +176,7 @@ def test_clearing_faults_while_the_stack_is_lost_keeps_it_lost_and_sends_nothing
     m.on_fault(["q2"], 1.0)
     m.on_health(states_ok=False, controller_ok=True, t=2.0)
     actions = m.clear_faults(2.5)
-    assert m.failed == [] and m.phase == FAULT and m.message.startswith("lost")
+    assert m.failed == [] and m.phase == Phase.FAULT and m.message.startswith("lost")
     assert commands(actions) == []
     # still lost: no second brake, as before the clear
     assert m.on_health(states_ok=False, controller_ok=True, t=3.0) == []
@@ -191,4 +190,4 @@ def test_clearing_faults_recaptures_a_hold_with_every_actuator_from_a_fault_tole
     actions = m.clear_faults(2.5)
     (hold,) = commands(actions)
     assert hold.law == "hold" and hold.passive_joints == ()
-    assert m.phase == HOLD and m.failed == []
+    assert m.phase == Phase.HOLD and m.failed == []

@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 
 from uam_control.controller.controller_core import ControllerCore
-from uam_control.faults.fault_detection import FaultDetectionConfig, FaultMonitor
+from uam_control.faults.fault_monitor import FaultMonitor
+from uam_control.faults.fault_settings import FaultDetectionSettings, FaultSupervisionSettings
 from uam_control.faults.fault_supervision import FaultSupervision
 from uam_control.laws.registry import make_law
 from uam_control.laws.settings import LawSettings
 from uam_control.laws.law_request import LawRequest
 from uam_sim.mujoco_model import MuJoCoModel
-from uam_control.faults.state_jump import StateJumpDetector
+from uam_control.faults.state_jump import ResetDetectionSettings, StateJumpDetector
 from uam_sim.engine import SimEngine
 from uam_common.robot_spec import load_robot
 
@@ -67,8 +68,10 @@ def lockstep_run(robot_name="pr_full", start=(1.0, -math.pi / 4), goal=(0.0, mat
 
 def supervision(robot):
     monitor = FaultMonitor(MuJoCoModel(robot), robot.joint_names, robot.actuated,
-                           robot.effort_limit, FaultDetectionConfig())
-    return FaultSupervision(monitor, grouping_window=0.02, command_lag=0)
+                           robot.effort_limit, FaultDetectionSettings())
+    return FaultSupervision(monitor, FaultSupervisionSettings(
+        grouping_window=0.02, command_lag=0, pairing_margin=0.0, pairing_window=5,
+        pair_by_arrival=False, stall_guard=math.inf))
 
 
 def feed(robot, events, restart=True, settle=0.05):
@@ -130,7 +133,7 @@ def test_jump_detector_refuses_negative_or_nonfinite_bounds():
     for bad in (dict(max_acceleration=-1.0), dict(position_tolerance=math.nan),
                 dict(velocity_tolerance=math.inf)):
         with pytest.raises(ValueError, match=next(iter(bad))):
-            StateJumpDetector(**bad)
+            StateJumpDetector(ResetDetectionSettings(**bad))
 
 
 # ------------------------------------------------------------------ observer restart

@@ -21,15 +21,15 @@ from __future__ import annotations
 
 import time as _time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from uam_control.controller.controller_core import ControllerCore
 from uam_control.controller.controller_parameters import CONTROLLER_PARAMETERS
 from uam_experiments.experiment_config import Experiment
-from uam_control.faults.fault_detection import FAULT_DETECTION_PARAMETERS, FaultDetectionConfig, \
-    FaultMonitor
+from uam_control.faults.fault_monitor import FaultMonitor
+from uam_control.faults.fault_settings import fault_settings_from
 from uam_control.faults.fault_supervision import FaultSupervision
 from uam_control.supervisor.goal_validation import validate_goal
 from uam_control.laws.registry import controller_model, make_law
@@ -126,16 +126,13 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                            regulate_duration=sup_p["regulate_duration"],
                            regulate_dfl_duration=sup_p["regulate_dfl_duration"])
     faults = None
-    if sup_p["fault_detection.enabled"]:
-        names = {spec[0] for spec in FAULT_DETECTION_PARAMETERS}
-        config = FaultDetectionConfig.from_parameters(
-            {k: (v[0] if isinstance(v, list) and len(v) == 1 else v)
-             for k, v in sup_p.items() if k in names}).validated(robot.n)
+    detection, pairing = fault_settings_from(sup_p)
+    if pairing.enabled:
         monitor = FaultMonitor(controller_model(robot, settings_from(ModelSettings, sup_p, "model.")),
                                robot.joint_names,
-                               robot.actuated, robot.effort_limit, config)
-        faults = FaultSupervision(monitor, sup_p["fault_detection.grouping_window"],
-                                  command_lag=0, pairing_margin=0.0)
+                               robot.actuated, robot.effort_limit, detection)
+        # Lockstep: every command answers the state before it, exactly.
+        faults = FaultSupervision(monitor, replace(pairing, command_lag=0, pairing_margin=0.0))
 
     result = OfflineResult(np.zeros(0), np.zeros((0, robot.n)), np.zeros((0, robot.n)),
                            np.zeros((0, robot.n)))

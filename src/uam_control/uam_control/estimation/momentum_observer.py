@@ -32,7 +32,7 @@ the quadratic straddles: with a command that changes every sample both rules
 leave ~1e-6 N (quadratic 2e-6, trapezoidal 1.3e-6, pr_full), while with
 smooth commands at high speed (5-18 m/s, rad/s) the trapezoidal rule leaves
 4e-5 to 2.6e-3 N and the quadratic 2e-7 to 4e-5 N (measured in
-``tests/test_momentum_observer.py``): the quadratic has the better worst
+``tests/control/test_momentum_observer.py``): the quadratic has the better worst
 case. Both are far below any useful threshold.
 The residual equation is ``r' = K (e' - r)``; with ``e'`` constant over the
 interval (exactly true when the fault effort is held, as here) its exact
@@ -52,7 +52,7 @@ Noise: the residual reacts to momentum noise with gain ``~K`` (it is ``K``
 times ``p`` minus a smoothed ``p``): velocity noise ``sigma_v`` gives residual
 noise of about ``K |M_ii| sigma_v`` (std), position noise enters only through
 ``M(q)`` and ``C^T qdot`` and is much smaller. Measured numbers are in
-``tests/test_momentum_observer.py``.
+``tests/control/test_momentum_observer.py``.
 """
 
 from __future__ import annotations

@@ -47,27 +47,31 @@ Passive joints
     actuator failure; the supervisor sees the flag and decides).
 
 Every joint is reported at most once (until :meth:`FaultDetector.reset`).
-After a reset of the robot's state, :meth:`FaultMonitor.restart` starts the
-observer and the sample history again and keeps the reports made.
+After a reset of the robot's state, :meth:`FaultDetector.restart` starts the
+sample history again and keeps the reports made. The settings are
+:class:`~uam_control.faults.fault_settings.FaultDetectionSettings`; the observer
+and the detector together are :class:`~uam_control.faults.fault_monitor.FaultMonitor`.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, fields
-from typing import Any, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
-from uam_control.estimation.momentum_observer import DEFAULT_GAIN, MomentumObserver
-from uam_control.models.closed_form import closed_form_model
+from uam_control.faults.fault_settings import FaultDetectionSettings
 
-__all__ = ["FaultReport", "FaultDetectionConfig", "FaultDetector", "FaultMonitor",
-           "FAULT_DETECTION_PARAMETERS", "KINDS"]
+__all__ = ["FaultReport", "FaultDetector", "KINDS", "HISTORY"]
 
 #: Kinds a report can carry (as in uam_msgs/msg/ActuatorFault KIND_*).
 KINDS = ("unknown", "torque_loss", "partial", "stuck")
+
+#: Samples of history kept for the onset and kind estimates (2 s at 1 kHz: the onset
+#: search and the classification window need a few tens).
+HISTORY = 2000
 
 
 @dataclass(frozen=True)
@@ -127,120 +131,6 @@ class FaultReport:
                 + ("" if self.model_consistent else " (model mismatch flagged)"))
 
 
-@dataclass(frozen=True)
-class FaultDetectionConfig:
-    """Detector settings; per-joint entries accept a number (all joints) or a list.
-
-    Defaults are tuned for 1 kHz samples of the shipped robots, velocity noise
-    up to 1e-3 and inertial-parameter errors up to +-10 % (see the tests and
-    the report in ``tests/test_fault_detection.py``).
-    """
-
-    #: Residual gain K, 1/s (time constant 1/K).
-    gain: Any = DEFAULT_GAIN
-    #: Absolute part of the threshold, N or N m.
-    threshold_base: Any = 0.5
-    #: Relative part: times the filtered effort scale (dimensionless).
-    threshold_relative: Any = 0.2
-    #: Consecutive samples above threshold needed.
-    persistence: int = 5
-    #: Noise band for the onset estimate, as a fraction of the threshold.
-    onset_band: float = 0.25
-    #: Samples before the band exit searched for the onset (change point).
-    onset_search: int = 20
-    #: Seconds after detection before the kind is decided and reported.
-    classification_window: float = 0.02
-    #: Delivered fraction below which the fault is a torque loss.
-    loss_fraction: float = 0.2
-    #: Delivered fraction above 1 - this is not called a partial fault.
-    partial_margin: float = 0.1
-    #: The stuck model must fit this much better (squared error ratio).
-    stuck_ratio: float = 0.25
-    #: Stop reporting once a passive joint flags a model mismatch.
-    inhibit_on_mismatch: bool = False
-    #: Samples of history kept for the onset and kind estimates.
-    history: int = 2000
-
-    def per_joint(self, name: str, n: int) -> np.ndarray:
-        value = getattr(self, name)
-        arr = np.asarray(value, dtype=float)
-        if arr.ndim == 0:
-            arr = np.full(n, float(arr))
-        if arr.shape != (n,):
-            raise ValueError(f"{name}: expected a number or {n} numbers, got {value!r}")
-        return arr
-
-    def validated(self, n: int) -> "FaultDetectionConfig":
-        """Check every field (raises ValueError naming it); returns self."""
-        k = self.per_joint("gain", n)
-        if not np.all(np.isfinite(k)) or np.any(k <= 0.0):
-            raise ValueError(f"gain: must be finite and > 0 (1/s), got {self.gain!r}")
-        base = self.per_joint("threshold_base", n)
-        if not np.all(np.isfinite(base)) or np.any(base <= 0.0):
-            raise ValueError(f"threshold_base: must be finite and > 0, got {self.threshold_base!r}")
-        rel = self.per_joint("threshold_relative", n)
-        if not np.all(np.isfinite(rel)) or np.any(rel < 0.0) or np.any(rel >= 1.0):
-            raise ValueError(f"threshold_relative: must be in [0, 1), got "
-                             f"{self.threshold_relative!r}")
-        if isinstance(self.persistence, bool) or not isinstance(self.persistence, int) \
-                or self.persistence < 1:
-            raise ValueError(f"persistence: must be an integer >= 1, got {self.persistence!r}")
-        checks = (("onset_band", 0.0, 1.0), ("loss_fraction", 0.0, 1.0),
-                  ("partial_margin", 0.0, 1.0), ("stuck_ratio", 0.0, 1.0))
-        for name, lo, hi in checks:
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not lo < v < hi:
-                raise ValueError(f"{name}: must be in ({lo}, {hi}), got {v!r}")
-        w = self.classification_window
-        if not isinstance(w, (int, float)) or isinstance(w, bool) or not math.isfinite(w) \
-                or w < 0.0:
-            raise ValueError(f"classification_window: must be a finite time >= 0 s, got {w!r}")
-        if isinstance(self.onset_search, bool) or not isinstance(self.onset_search, int) \
-                or self.onset_search < 0:
-            raise ValueError(f"onset_search: must be an integer >= 0, got {self.onset_search!r}")
-        if isinstance(self.history, bool) or not isinstance(self.history, int) \
-                or self.history < 10:
-            raise ValueError(f"history: must be an integer >= 10, got {self.history!r}")
-        return self
-
-    @classmethod
-    def from_parameters(cls, values: Mapping[str, Any], prefix: str = "fault_detection."
-                        ) -> "FaultDetectionConfig":
-        """Build from flat ROS-style parameters ``fault_detection.<field>``.
-
-        Unknown names under the prefix raise ValueError naming them; others
-        are ignored. Lists stay lists (per joint); validation happens when a
-        detector is built for a robot (it knows ``n``).
-        """
-        names = {f.name for f in fields(cls)}
-        kwargs = {}
-        for key, value in values.items():
-            if not key.startswith(prefix):
-                continue
-            name = key[len(prefix):]
-            if name not in names:
-                raise ValueError(f"{key}: unknown parameter; known: "
-                                 f"{sorted(prefix + x for x in names)}")
-            kwargs[name] = list(value) if isinstance(value, (list, tuple)) else value
-        return cls(**kwargs)
-
-
-#: Parameter declarations (name, default, unit, description) for nodes and the README.
-FAULT_DETECTION_PARAMETERS = (
-    ("fault_detection.gain", DEFAULT_GAIN, "1/s", "momentum residual gain K (per joint or one)"),
-    ("fault_detection.threshold_base", 0.5, "N or N m", "absolute threshold part"),
-    ("fault_detection.threshold_relative", 0.2, "", "threshold part relative to the effort scale"),
-    ("fault_detection.persistence", 5, "samples", "consecutive samples above threshold"),
-    ("fault_detection.onset_band", 0.25, "", "noise band for the onset, fraction of threshold"),
-    ("fault_detection.onset_search", 20, "samples", "samples searched back for the onset"),
-    ("fault_detection.classification_window", 0.02, "s", "wait after detection before the kind"),
-    ("fault_detection.loss_fraction", 0.2, "", "delivered fraction below which: torque_loss"),
-    ("fault_detection.partial_margin", 0.1, "", "fraction above 1 - this: not partial"),
-    ("fault_detection.stuck_ratio", 0.25, "", "stuck fit must beat the gain fit by this"),
-    ("fault_detection.inhibit_on_mismatch", False, "", "stop reporting on passive mismatch"),
-)
-
-
 @dataclass
 class _Joint:
     count: int = 0              # consecutive samples above threshold
@@ -263,7 +153,14 @@ class FaultDetector:
     actuated : sequence of bool
         Which joints have an actuator that can fail; the others are passive
         (model-consistency check only).
-    config : FaultDetectionConfig, optional
+    settings : FaultDetectionSettings, optional
+        Checked for these joints (ValueError naming a bad field).
+
+    Attributes
+    ----------
+    gain, base, relative : ndarray, shape (n,)
+        Per joint, robot order: residual gain K (1/s), absolute threshold part
+        (N or N m), relative threshold part.
 
     Notes
     -----
@@ -272,37 +169,29 @@ class FaultDetector:
     """
 
     def __init__(self, joint_names: Sequence[str], actuated: Sequence[bool],
-                 config: FaultDetectionConfig | None = None):
+                 settings: FaultDetectionSettings | None = None):
         self.joint_names = tuple(joint_names)
         n = len(self.joint_names)
         self.n = n
         self.actuated = np.array(actuated, dtype=bool)
         if self.actuated.shape != (n,):
             raise ValueError(f"actuated: expected {n} booleans, got {actuated!r}")
-        self.config = (config or FaultDetectionConfig()).validated(n)
-        c = self.config
-        self.gain = c.per_joint("gain", n)
-        self.base = c.per_joint("threshold_base", n)
-        self.relative = c.per_joint("threshold_relative", n)
+        self.settings = (settings or FaultDetectionSettings()).checked(self.joint_names)
+        by_joint = [self.settings.per_joint(field, self.joint_names)
+                    for field in ("gain", "threshold_base", "threshold_relative")]
+        self.gain, self.base, self.relative = (
+            np.array([values[name] for name in self.joint_names]) for values in by_joint)
+        self._t, self._r, self._u, self._th = (deque(maxlen=HISTORY) for _ in range(4))
         self.reset()
 
     def reset(self) -> None:
         """Forget all history, detections and reports."""
-        n = self.n
-        self._joints = [_Joint() for _ in range(n)]
-        self._k = -1
-        self._t = deque(maxlen=self.config.history)
-        self._r = deque(maxlen=self.config.history)
-        self._u = deque(maxlen=self.config.history)
-        self._th = deque(maxlen=self.config.history)
-        self.scale = np.zeros(n)
-        self.thresholds = self.base.copy()
-        self.residual = np.zeros(n)
+        self._joints = [_Joint() for _ in range(self.n)]
         self.reports: list[FaultReport] = []
         self.model_mismatch = False
         self.model_mismatch_time = math.nan
         self.mismatch_joints: list[str] = []
-        self.time = math.nan
+        self.restart()
 
     def restart(self, since: float | None = None) -> None:
         """Start the sample history again (the state was set: a reset), keeping the
@@ -364,7 +253,7 @@ class FaultDetector:
             Term-by-term effort scale (:meth:`MomentumObserver.effort_scale`);
             default ``|tau_cmd|``.
         """
-        n, c = self.n, self.config
+        n, c = self.n, self.settings
         r = np.asarray(residual, dtype=float)
         u = np.asarray(tau_cmd, dtype=float)
         if r.shape != (n,) or u.shape != (n,):
@@ -427,7 +316,7 @@ class FaultDetector:
 
     # ----------------------------------------------------------- estimates
     def _onset(self, i: int, crossing: int) -> int:
-        band = self.config.onset_band
+        band = self.settings.onset_band
         pos = max(self._index(crossing), 0)
         while pos > 0:
             pos -= 1
@@ -436,7 +325,7 @@ class FaultDetector:
         return self._k - (len(self._t) - 1 - pos)
 
     def _report(self, i: int, st: _Joint) -> FaultReport:
-        c = self.config
+        c = self.settings
         kb = max(self._index(st.onset), 0)  # last in-band sample (coarse onset)
         p_start = max(kb - c.onset_search, 0)
         t = np.array([self._t[p] for p in range(p_start, len(self._t))])
@@ -489,85 +378,3 @@ class FaultDetector:
             threshold=st.detected_threshold, delivered_fraction=float(frac_out),
             stuck_effort=float(stuck_out), fit_error=math.sqrt(sse / max(m, 1)),
             model_consistent=not self.model_mismatch)
-
-
-class FaultMonitor:
-    """Momentum observer and fault detector of one robot, fed by samples.
-
-    Parameters
-    ----------
-    model
-        Controller-side dynamic model (e.g. ``closed_form_model(spec)``).
-    joint_names, actuated : sequences
-        The robot's joints and which of them have an actuator.
-    effort_limit : array_like, shape (n,), optional
-        Actuator bounds: commands are clipped to them (as the simulator
-        does) before they reach the observer, so that saturation is not
-        mistaken for a partial fault. Passive joints' commands are set to 0.
-    config : FaultDetectionConfig, optional
-    friction : array_like, optional
-        Viscous friction the observer assumes (default none).
-    """
-
-    def __init__(self, model, joint_names, actuated, effort_limit=None,
-                 config: FaultDetectionConfig | None = None, friction=None):
-        config = config or FaultDetectionConfig()
-        self.detector = FaultDetector(joint_names, actuated, config)
-        n = self.detector.n
-        self.observer = MomentumObserver(model, gain=config.per_joint("gain", n),
-                                         friction=friction)
-        self.actuated = self.detector.actuated
-        if effort_limit is None:
-            self.effort_limit = np.where(self.actuated, np.inf, 0.0)
-        else:
-            lim = np.asarray(effort_limit, dtype=float)
-            if lim.shape != (n,) or np.any(lim < 0.0):
-                raise ValueError(f"effort_limit: expected {n} numbers >= 0")
-            self.effort_limit = np.where(self.actuated, lim, 0.0)
-
-    @classmethod
-    def from_spec(cls, spec, model=None, config: FaultDetectionConfig | None = None,
-                  friction=None) -> "FaultMonitor":
-        """Monitor of a RobotSpec; the model defaults to its structure's closed form."""
-        if model is None:
-            model = closed_form_model(spec)
-        return cls(model, spec.joint_names, spec.actuated, spec.effort_limit, config, friction)
-
-    def reset(self, t: float | None = None, q=None, qdot=None) -> None:
-        self.observer.reset(t, q, qdot)
-        self.detector.reset()
-        if t is not None:
-            self.detector.update(t, np.zeros(self.detector.n), np.zeros(self.detector.n))
-
-    def restart(self, t: float, q, qdot, since: float | None = None) -> None:
-        """The state was set (a reset): the observer starts again at ``(t, q, qdot)``,
-        the detector's history restarts, the reports made stay
-        (:meth:`FaultDetector.restart`)."""
-        self.observer.reset(t, q, qdot)
-        self.detector.restart(since)
-
-    def update(self, t: float, q, qdot, tau_cmd, extra_scale=None) -> list[FaultReport]:
-        """One sample: ``tau_cmd`` is the command held over ``[t_prev, t]``.
-
-        ``extra_scale`` (shape (n,), N or N m) is added to the effort scale of the
-        relative threshold, e.g. for commands whose timing is known only to a step.
-        """
-        u = np.minimum(np.maximum(np.asarray(tau_cmd, dtype=float), -self.effort_limit),
-                       self.effort_limit)
-        r = self.observer.update(t, q, qdot, u)
-        scale = self.observer.effort_scale(u)
-        if extra_scale is not None:
-            scale = scale + extra_scale
-        return self.detector.update(t, r, u, scale)
-
-    @property
-    def residual(self) -> np.ndarray:
-        return self.observer.residual.copy()
-
-    @property
-    def thresholds(self) -> np.ndarray:
-        return self.detector.thresholds.copy()
-
-    @property
-    def reports(self) -> list[FaultReport]:
-        return list(self.detector.reports)

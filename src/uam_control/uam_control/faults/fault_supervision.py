@@ -30,7 +30,7 @@ so the command held is the latest one that reached the supervisor before state
 k did, skipping those the simulator rejected as stale (stamped more than
 ``stale_age`` before the newest state that had arrived), and none (the
 watchdog braked) when no accepted command came for ``command_timeout``.
-Measured here: commands land 1-5 periods late (up to 20+ under load), so the
+In realtime runs commands land 1-5 periods late (up to 20+ under load), so the
 stamp rule above misplaces them by that much; by arrival the error is at most
 about a period.
 
@@ -70,11 +70,19 @@ from collections import deque
 
 import numpy as np
 
-from uam_control.faults.fault_detection import FaultMonitor, FaultReport
+from uam_control.faults.fault_detection import FaultReport
+from uam_control.faults.fault_monitor import FaultMonitor
+from uam_control.faults.fault_settings import FaultSupervisionSettings
 
+__all__ = ["FaultSupervision", "ARRIVAL_PAIRING_WINDOW", "MAX_WAIT", "STALL_RESUME"]
 
 #: Pairing by arrival: the held commands whose spread widens the thresholds.
 ARRIVAL_PAIRING_WINDOW = 5
+#: States kept waiting for their command before the interval is skipped (lockstep; 3 in
+#: realtime, where a command is taken by stamp after a short wait).
+MAX_WAIT = 50
+#: s of sim time after a stalled controller's next command that are not judged.
+STALL_RESUME = 0.1
 
 
 class FaultSupervision:
@@ -83,54 +91,45 @@ class FaultSupervision:
     Parameters
     ----------
     monitor : FaultMonitor
-    grouping_window : float
-        s of sim time.
-    max_command_gap : float
-        s; realtime: the oldest command that may stand in for a missing one.
-    max_wait : int
-        States kept waiting for their command before the interval is skipped.
-    command_lag : int
-        Intervals between a command's stamp and the interval it is held over.
-    pair_by_arrival : bool
-        Realtime: pair by the DDS receive times given to :meth:`on_command` and
-        :meth:`on_state` (``arrival``), see the module docstring.
-    stale_age, command_timeout : float
-        The simulator's ``max_command_age`` and watchdog ``command_timeout`` (s), replayed
-        by ``pair_by_arrival``.
-    pairing_window : int
-        Pairing by stamp (realtime): how many of the last commands may be the one the
-        simulator held (a command lands 1-5 periods after its state, 10-20 at the p99
-        of a loaded 2-core machine). By arrival the error is about a period and the
-        spread of the last :data:`ARRIVAL_PAIRING_WINDOW` held commands is used.
-    pairing_margin : float
-        When the timing of commands is known only to a few steps (realtime), the
-        command taken may not be the one held: the fault torque it fakes is at most
-        the spread of the last ``pairing_window`` commands; this many times that
-        spread (filtered like the residual) is added to the thresholds. 0 in lockstep
-        (exact pairing).
+    settings : FaultSupervisionSettings, optional
+        Read here:
+
+        ``grouping_window`` (s of sim time);
+        ``max_command_gap`` (s; realtime: the oldest command that may stand in for a
+        missing one); ``command_lag`` (intervals between a command's stamp and the
+        interval it is held over; 0: lockstep);
+        ``pair_by_arrival`` (realtime only, ``command_lag > 0``: pair by the DDS receive
+        times given to :meth:`on_command` and :meth:`on_state` as ``arrival``, see the
+        module docstring); ``sim_max_command_age`` and ``sim_command_timeout`` (s: the
+        simulator's staleness rule and watchdog, replayed by ``pair_by_arrival``);
+        ``pairing_window`` (pairing by stamp in realtime: how many of the last commands
+        may be the one the simulator held; by arrival the error is about a period and
+        the spread of the last :data:`ARRIVAL_PAIRING_WINDOW` held commands is used);
+        ``pairing_margin`` (the command taken may not be the one held: the fault torque
+        it fakes is at most the spread of the last commands; this many times that spread,
+        filtered like the residual, is added to the thresholds; 0 in lockstep, where the
+        pairing is exact); ``stall_guard`` (s of steady time between two commands'
+        receive times that count as a controller stall).
     """
 
-    def __init__(self, monitor: FaultMonitor, grouping_window: float = 0.02,
-                 max_command_gap: float = 0.01, max_wait: int = 50, command_lag: int = 0,
-                 pairing_margin: float = 0.0, pairing_window: int = 5,
-                 stall_guard: float = math.inf,
-                 stall_resume: float = 0.1, pair_by_arrival: bool = False,
-                 stale_age: float = 0.02, command_timeout: float = 0.05):
+    def __init__(self, monitor: FaultMonitor, settings: FaultSupervisionSettings | None = None):
+        settings = settings or FaultSupervisionSettings()
         self.monitor = monitor
-        self.grouping_window = float(grouping_window)
-        self.max_command_gap = float(max_command_gap)
-        self.max_wait = int(max_wait)
+        self.settings = settings
+        self.grouping_window = float(settings.grouping_window)
+        self.max_command_gap = float(settings.max_command_gap)
+        self.max_wait = MAX_WAIT
         self._command_times: list[float] = []
         self._commands: dict[float, np.ndarray] = {}
         self._states: deque = deque()
         self._prev_time: float | None = None
-        self.command_lag = int(command_lag)
-        self.pairing_margin = float(pairing_margin)
-        self.stall_guard = float(stall_guard)
-        self.stall_resume = float(stall_resume)
-        self.pair_by_arrival = bool(pair_by_arrival)
-        self.stale_age = float(stale_age)
-        self.command_timeout = float(command_timeout)
+        self.command_lag = int(settings.command_lag)
+        self.pairing_margin = float(settings.pairing_margin)
+        self.stall_guard = float(settings.stall_guard)
+        self.stall_resume = STALL_RESUME
+        self.pair_by_arrival = bool(settings.pair_by_arrival) and self.command_lag > 0
+        self.stale_age = float(settings.sim_max_command_age)
+        self.command_timeout = float(settings.sim_command_timeout)
         self._arrived: deque = deque(maxlen=4000)   # (arrival, effort) of accepted commands
         self._state_arrivals: deque = deque(maxlen=200)  # (arrival, stamp) of states
         self._newest_command_arrival = -math.inf
@@ -139,7 +138,7 @@ class FaultSupervision:
         self._last_stamp: float | None = None
         self.stalls: list[tuple[float, float]] = []  # sim-time windows not monitored
         # realtime: the commands that may be in force (the last pairing_window of them)
-        window = ARRIVAL_PAIRING_WINDOW if self.pair_by_arrival else int(pairing_window)
+        window = ARRIVAL_PAIRING_WINDOW if self.pair_by_arrival else int(settings.pairing_window)
         self._recent: deque = deque(maxlen=max(2, window))
         self._times: deque = deque(maxlen=self.command_lag + 1)  # last processed stamps
         self._running = False
@@ -258,11 +257,8 @@ class FaultSupervision:
             self.monitor.detector.reset()
             self.reports = []
             self._group, self._group_start = [], None
-        self.monitor.restart(t, q, qdot, since)
-        self._prev_time = t
-        self._times.append(t)
-        self._running = True
-        self._pending_restart = (t, np.asarray(q, dtype=float), np.asarray(qdot, dtype=float))
+        self.monitor.detector.restart(since)
+        self._start(t, np.asarray(q, dtype=float), np.asarray(qdot, dtype=float))
         self._newest_state = t
         if settle > 0.0:
             self.stalls.append((t, t + settle))
@@ -387,6 +383,8 @@ class FaultSupervision:
         return reports
 
     def _start(self, t, q, qdot) -> None:
+        """The observer starts again at ``(t, q, qdot)``; the detector keeps its history
+        (after a gap or a pause) unless the caller restarted it (after a reset)."""
         self.monitor.observer.reset(t, q, qdot)
         self._recent.clear()
         self._prev_time = t

@@ -32,27 +32,45 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["StateJumpDetector", "STATE_JUMP_DEFAULTS"]
+from uam_common.settings import setting
 
-#: (max_acceleration m/s^2 or rad/s^2, position_tolerance m or rad,
-#: velocity_tolerance m/s or rad/s): about ten times what the shipped robots reach
-#: within their effort limits (pr: 100 N on about 1.8 kg; the paper's steering and
-#: DFL plans stay below 60 m/s^2), and far above sensor noise of 1e-4.
-STATE_JUMP_DEFAULTS = (500.0, 5e-3, 0.05)
+__all__ = ["StateJumpDetector", "ResetDetectionSettings"]
 
 
-@dataclass
+@dataclass(frozen=True)
+class ResetDetectionSettings:
+    """``reset_detection.*``: the bounds that tell a set state from a reached one.
+
+    The defaults are about ten times what the shipped robots reach within their effort
+    limits (pr: 100 N on about 1.8 kg; the paper's steering and DFL plans stay below
+    60 m/s^2), and far above sensor noise of 1e-4.
+    """
+
+    max_acceleration: float = setting(
+        "float", 500.0, "m/s^2 or rad/s^2",
+        "a state whose change from the last one needs a larger acceleration than this was "
+        "set (/sim/reset), not reached: the fault observer restarts there and a running "
+        "goal is aborted", min=0.0)
+    position_tolerance: float = setting(
+        "float", 5e-3, "m or rad", "position change allowed beyond max_acceleration (sensor "
+        "noise)", min=0.0)
+    velocity_tolerance: float = setting(
+        "float", 0.05, "m/s or rad/s", "velocity change allowed beyond max_acceleration "
+        "(sensor noise)", min=0.0)
+    settle: float = setting(
+        "float", 0.05, "s", "sim time after a reset the fault observer does not judge (the "
+        "command held across a reset answered the old state)", min=0.0, max=10.0)
+
+
 class StateJumpDetector:
     """Whether each state continues the previous one.
 
     Parameters
     ----------
-    max_acceleration : float
-        Bound on any joint acceleration, m/s^2 or rad/s^2.
-    position_tolerance : float
-        Allowed extra position change (noise), m or rad.
-    velocity_tolerance : float
-        Allowed extra velocity change (noise), m/s or rad/s.
+    settings : ResetDetectionSettings, optional
+        ``max_acceleration`` (bound on any joint acceleration, m/s^2 or rad/s^2),
+        ``position_tolerance`` (allowed extra position change, m or rad) and
+        ``velocity_tolerance`` (allowed extra velocity change, m/s or rad/s) are read.
 
     Attributes
     ----------
@@ -60,16 +78,16 @@ class StateJumpDetector:
         States reported as not continuing the previous one.
     """
 
-    max_acceleration: float = STATE_JUMP_DEFAULTS[0]
-    position_tolerance: float = STATE_JUMP_DEFAULTS[1]
-    velocity_tolerance: float = STATE_JUMP_DEFAULTS[2]
-    jumps: int = 0
-
-    def __post_init__(self):
+    def __init__(self, settings: ResetDetectionSettings | None = None):
+        settings = settings or ResetDetectionSettings()
         for name in ("max_acceleration", "position_tolerance", "velocity_tolerance"):
-            value = getattr(self, name)
+            value = getattr(settings, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"{name}: must be a finite number >= 0, got {value!r}")
+        self.max_acceleration = float(settings.max_acceleration)
+        self.position_tolerance = float(settings.position_tolerance)
+        self.velocity_tolerance = float(settings.velocity_tolerance)
+        self.jumps = 0
         self._last: tuple[float, np.ndarray, np.ndarray] | None = None
 
     def forget(self) -> None:

@@ -21,6 +21,7 @@ met, failed, or must change law.
 
 from __future__ import annotations
 
+import enum
 import functools
 import math
 from dataclasses import dataclass, field
@@ -31,14 +32,29 @@ from uam_control.laws.law_request import LawRequest
 from uam_control.supervisor.law_selection import describe, law_for
 from uam_common.robot_spec import RobotSpec
 
-IDLE, ALIGNMENT, TRANSITION, CONTRACTION = "idle", "alignment", "transition", "contraction"
-REALIGNMENT, TRACKING, HOLD, DONE, FAULT = "realignment", "tracking", "hold", "done", "fault"
-PHASES = (IDLE, ALIGNMENT, TRANSITION, CONTRACTION, REALIGNMENT, TRACKING, HOLD, DONE, FAULT)
+__all__ = ["Phase", "Goal", "Action", "Errors", "PhaseMachine", "position_error"]
 
-#: Controller phases that map one to one onto supervisor phases.
-_MIRRORED = {ALIGNMENT: ALIGNMENT, TRANSITION: TRANSITION, CONTRACTION: CONTRACTION,
-             REALIGNMENT: REALIGNMENT, "tracking": TRACKING, "regulation": TRACKING,
-             "open_loop": TRACKING}
+
+class Phase(enum.StrEnum):
+    """A supervisor phase; the value is what ``/supervisor/state.phase`` carries
+    (``uam_msgs/msg/SupervisorState.PHASE_*``), and a member equals that string."""
+
+    IDLE = "idle"
+    ALIGNMENT = "alignment"
+    TRANSITION = "transition"
+    CONTRACTION = "contraction"
+    REALIGNMENT = "realignment"
+    TRACKING = "tracking"
+    HOLD = "hold"
+    DONE = "done"
+    FAULT = "fault"
+
+
+#: ``ControllerStatus.phase`` values that map one to one onto supervisor phases.
+_MIRRORED = {"alignment": Phase.ALIGNMENT, "transition": Phase.TRANSITION,
+             "contraction": Phase.CONTRACTION, "realignment": Phase.REALIGNMENT,
+             "tracking": Phase.TRACKING, "regulation": Phase.TRACKING,
+             "open_loop": Phase.TRACKING}
 
 
 @dataclass(frozen=True)
@@ -144,7 +160,7 @@ class PhaseMachine:
     long_settle_time: float = 5.0
     regulate_duration: float = 4.0
     regulate_dfl_duration: float = 10.0
-    phase: str = IDLE
+    phase: Phase = Phase.IDLE
     goal: Goal | None = None
     failed: list = field(default_factory=list)
     active_law: str = "idle"
@@ -207,7 +223,7 @@ class PhaseMachine:
         self.goal = goal
         self.iteration = 0
         self._within_since = None
-        self.phase = ALIGNMENT if law == "iterative_steering" else TRACKING
+        self.phase = Phase.ALIGNMENT if law == "iterative_steering" else Phase.TRACKING
         self._law_done = False
         self.message = f"{goal.kind} goal accepted: {law}"
         return [Action("command", request=self._request(law, t)),
@@ -219,7 +235,7 @@ class PhaseMachine:
         if self.goal is not None:
             actions.append(Action("finish", success=False, message=why))
         self.goal = None
-        self.phase = HOLD
+        self.phase = Phase.HOLD
         self.message = why
         return actions
 
@@ -228,7 +244,7 @@ class PhaseMachine:
         """Mirror the law's phase while a goal runs."""
         # Until the controller reports the law the supervisor asked for, its phases belong
         # to the previous law (the switch after a fault takes a few ticks to land).
-        if self.goal is None or law != self.active_law or self.phase == DONE:
+        if self.goal is None or law != self.active_law or self.phase == Phase.DONE:
             return
         self.iteration = int(iteration)
         self._law_done = bool(goal_reached)
@@ -258,7 +274,7 @@ class PhaseMachine:
                 self._within_since = t
             settle = self.settle_time if self._law_done else self.long_settle_time
             if t - self._within_since >= settle - 1e-9:
-                self.phase = DONE
+                self.phase = Phase.DONE
                 self.message = (f"goal reached at t = {t:.3f} s: |e| = "
                                 f"{np.max(np.abs(e)):.2e}, |v| = {np.max(np.abs(v)):.2e}")
                 self.goal = None
@@ -273,8 +289,8 @@ class PhaseMachine:
 
     def after_done(self) -> None:
         """The node calls this once it has reported ``done``: the robot holds the goal."""
-        if self.phase == DONE:
-            self.phase = HOLD
+        if self.phase == Phase.DONE:
+            self.phase = Phase.HOLD
 
     def on_fault(self, joint_names, t: float) -> list[Action]:
         """Actuators of ``joint_names`` failed: switch to the law for the robot that remains."""
@@ -283,7 +299,7 @@ class PhaseMachine:
             return []
         self.failed.extend(new)
         remaining = describe(self.effective)
-        self.phase = FAULT
+        self.phase = Phase.FAULT
         if self.goal is None:
             self.message = f"actuator fault on {new}: the robot is now {remaining}; holding"
             return [Action("command", request=self._request("hold", t)),
@@ -293,7 +309,7 @@ class PhaseMachine:
             actions = self.cancel(t, f"actuator fault on {new}: no {self.goal.kind} "
                                      f"controller is designed for the {remaining} robot; "
                                      f"holding")
-            self.phase = FAULT
+            self.phase = Phase.FAULT
             return actions + [Action("log", message=self.message, level="error")]
         self.message = (f"actuator fault on {new}: the robot is now {remaining}; "
                         f"switching to {law}")
@@ -333,12 +349,12 @@ class PhaseMachine:
         said = (f"actuator faults of {cleared} cleared: the robot is {describe(self.robot)} "
                 f"again" if cleared else "no actuator fault to clear")
         # (a lost stack stays lost, and its message says so: on_health keys on it)
-        lost = self.phase == FAULT and self.message.startswith("lost")
+        lost = self.phase == Phase.FAULT and self.message.startswith("lost")
         # Any law still in force (a hold, a fault-tolerant law holding its goal) treats the
         # failed joints as passive: a hold is captured again with every actuator.
         recapture = bool(cleared) and not lost and self.active_law not in ("idle", "brake")
-        if self.phase == FAULT and not lost:
-            self.phase = HOLD if recapture else IDLE
+        if self.phase == Phase.FAULT and not lost:
+            self.phase = Phase.HOLD if recapture else Phase.IDLE
         if not lost:
             self.message = said
         actions = []
@@ -351,7 +367,7 @@ class PhaseMachine:
         if states_ok and controller_ok:
             return []
         what = "joint states" if not states_ok else "controller status"
-        if self.phase == FAULT and self.goal is None and self.message.startswith("lost"):
+        if self.phase == Phase.FAULT and self.goal is None and self.message.startswith("lost"):
             return []
         actions = []
         if controller_ok:
@@ -362,7 +378,7 @@ class PhaseMachine:
             actions.append(Action("finish", success=False,
                                   message=f"aborted: lost {what}; robot in safe state"))
         self.goal = None
-        self.phase = FAULT
+        self.phase = Phase.FAULT
         self.message = f"lost {what}: goal aborted, robot to safe state"
         actions.append(Action("log", message=self.message, level="error"))
         return actions

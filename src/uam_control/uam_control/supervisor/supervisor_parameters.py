@@ -1,37 +1,17 @@
-"""Parameters of ``supervisor_node``, declared once (type, default, unit, range)."""
+"""Parameters of ``supervisor_node``, declared once (type, default, unit, range).
+
+The families read through typed settings (``model.*``, ``dfl.*``, ``reset_detection.*``,
+``fault_detection.*``) are derived from their settings classes; the rest is declared here.
+"""
 
 from __future__ import annotations
 
-from uam_control.faults.fault_detection import FAULT_DETECTION_PARAMETERS
-from uam_control.faults.state_jump import STATE_JUMP_DEFAULTS
 from uam_common.parameters import ParameterSpec
 from uam_common.settings import parameter_specs
+from uam_control.faults.fault_settings import FAULT_DETECTION_PARAMETERS
+from uam_control.faults.state_jump import ResetDetectionSettings
 from uam_control.laws.dfl.settings import DflSettings
 from uam_control.models.model_settings import ModelSettings
-
-
-PER_JOINT = ("fault_detection.gain", "fault_detection.threshold_base",
-             "fault_detection.threshold_relative")
-
-
-def _fault_detection_specs() -> tuple[ParameterSpec, ...]:
-    specs = []
-    for name, default, unit, description in FAULT_DETECTION_PARAMETERS:
-        if name in PER_JOINT:
-            # One value for every joint, or one per joint (robot order).
-            specs.append(ParameterSpec(name, "float_list", [float(default)], unit,
-                                       description + " (one value, or one per joint)",
-                                       min=0.0))
-            continue
-        if isinstance(default, bool):
-            kind = "bool"
-        elif isinstance(default, int):
-            kind = "int"
-        else:
-            kind = "float"
-        specs.append(ParameterSpec(name, kind, default, unit, description,
-                                   min=None if kind == "bool" else 0.0))
-    return tuple(specs)
 
 
 SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
@@ -86,20 +66,7 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
     *(spec for spec in parameter_specs(DflSettings, "dfl.")
       if spec.name in ("dfl.compensator_start", "dfl.compensator_end")),
     *parameter_specs(ModelSettings, "model."),
-    ParameterSpec("reset_detection.max_acceleration", "float", STATE_JUMP_DEFAULTS[0],
-                  "m/s^2 or rad/s^2",
-                  "a state whose change from the last one needs a larger acceleration than "
-                  "this was set (/sim/reset), not reached: the fault observer restarts "
-                  "there and a running goal is aborted", min=0.0),
-    ParameterSpec("reset_detection.position_tolerance", "float", STATE_JUMP_DEFAULTS[1],
-                  "m or rad", "position change allowed beyond max_acceleration (sensor noise)",
-                  min=0.0),
-    ParameterSpec("reset_detection.velocity_tolerance", "float", STATE_JUMP_DEFAULTS[2],
-                  "m/s or rad/s", "velocity change allowed beyond max_acceleration (sensor "
-                  "noise)", min=0.0),
-    ParameterSpec("reset_detection.settle", "float", 0.05, "s",
-                  "sim time after a reset the fault observer does not judge (the command "
-                  "held across a reset answered the old state)", min=0.0, max=10.0),
+    *parameter_specs(ResetDetectionSettings, "reset_detection."),
     ParameterSpec("realtime_overrun_policy", "str", "abort", "",
                   "while sim_node or controller_node report realtime_state 'overrun' on "
                   "/diagnostics: abort = refuse goals and abort the running one (ERROR); "
@@ -109,41 +76,8 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "steady time after which a realtime_state 'overrun' that a node has not "
                   "repeated on /diagnostics is forgotten (a node that stopped reporting)",
                   min=0.1, max=3600.0),
-    ParameterSpec("fault_detection.enabled", "bool", True, "",
-                  "run the generalized-momentum fault detector"),
-    ParameterSpec("fault_detection.grouping_window", "float", 0.02, "s",
-                  "faults isolated within this of the first are handled together", min=0.0,
-                  max=1.0),
-    ParameterSpec("fault_detection.stall_guard", "float", 0.04, "s",
-                  "a gap between two /effort_command arrivals longer than this (steady clock; "
-                  "keep it below the simulator's command_timeout) means the simulator may "
-                  "have braked: that stretch is not judged", min=0.001, max=600.0),
-    ParameterSpec("fault_detection.max_command_gap", "float", 0.01, "s",
-                  "realtime: a missing command may be stood in for by one at most this "
-                  "older", min=0.0, max=1.0),
-    ParameterSpec("fault_detection.command_lag", "int", 1, "state periods",
-                  "the command held over [t_k-1, t_k] answers state k-1-lag: 1 in realtime "
-                  "(a command lands during the period after its state), 0 in lockstep",
-                  min=0, max=10),
-    ParameterSpec("fault_detection.pair_by_arrival", "bool", True, "",
-                  "realtime: take as held the command that reached the supervisor last before "
-                  "the state did (DDS receive times), replaying the simulator's staleness rule "
-                  "and watchdog; false: by stamp, any of the last pairing_window commands"),
-    ParameterSpec("fault_detection.sim_max_command_age", "float", 0.02, "s",
-                  "pair_by_arrival: the simulator's max_command_age (older commands are not held)",
-                  min=0.0, max=10.0),
-    ParameterSpec("fault_detection.sim_command_timeout", "float", 0.05, "s",
-                  "pair_by_arrival: the simulator's command_timeout (after it, it brakes)",
-                  min=0.001, max=10.0),
-    ParameterSpec("fault_detection.pairing_window", "int", 20, "commands",
-                  "realtime, pair_by_arrival false: any of the last N commands may be the "
-                  "one the simulator held (a command lands 1-5 periods late, 10-20 at the "
-                  "p99 of a loaded 2-core machine)", min=2, max=1000),
-    ParameterSpec("fault_detection.pairing_margin", "float", 1.5, "",
-                  "thresholds grow by this times the (filtered) step change of the command, "
-                  "for commands whose timing is known to a step (realtime); 0 in lockstep",
-                  min=0.0, max=100.0),
-) + _fault_detection_specs()
+    *FAULT_DETECTION_PARAMETERS,
+)
 
 
 def goal_defaults(p) -> dict:
