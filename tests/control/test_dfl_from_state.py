@@ -142,15 +142,15 @@ def test_plan_from_random_moving_state_starts_at_it_and_reaches_rest_goal(task, 
         [math.cos(th4), math.sin(th4)]), atol=1e-12)
     np.testing.assert_array_equal(plan.xi_start[1:], 0.0)
     assert math.copysign(1.0, plan.xi_start[0]) in signs
-    assert max(plan.report["peak_effort"]) <= 400.0
+    assert max(plan.report.peak_effort) <= 400.0
     # Independent: the true (MuJoCo) dynamics under the paper's compensator.
     qT, vT = integrate_under_paper_compensator(plan, MuJoCoPlant(FAULTY))
     err = angle_error(qT, goal)
     r = plan.report
     print(f"\nxi1 {plan.xi_start[0]:+g} -> {plan.xi_goal[0]:+g}, peak effort "
-          f"{max(r['peak_effort']):.0f} N, min |xi1| {r['min_xi1']:.3f}, min c34 "
-          f"{r['min_c34']:.2f}, link 3 turns {r['rotation_link3_deg']:.0f} deg, plan "
-          f"{r['plan_time_s'] * 1e3:.0f} ms; integrated end error {err:.1e}, "
+          f"{max(r.peak_effort):.0f} N, min |xi1| {r.min_xi1:.3f}, min c34 "
+          f"{r.min_c34:.2f}, link 3 turns {r.rotation_link3_deg:.0f} deg, plan "
+          f"{r.plan_time_s * 1e3:.0f} ms; integrated end error {err:.1e}, "
           f"|qdot| {np.abs(vT).max():.1e}")
     assert err < 1e-6
     assert np.abs(vT).max() < 1e-6
@@ -160,7 +160,7 @@ def test_plan_from_rest_equals_the_rest_to_rest_plan():
     a = plan_rest_to_rest(MODEL, Q0, QD_PAPER, T_DFL)
     b = plan_from_state(MODEL, Q0, np.zeros(4), QD_PAPER, T_DFL, a.xi_start, a.xi_goal)
     np.testing.assert_array_equal(a.coefficients, b.coefficients)
-    assert b.report["xi_start_choice"] == "given"
+    assert b.report.xi_start_choice == "given"
 
 
 # ---------------------------------------------------------------------- fault scenario
@@ -232,11 +232,11 @@ def _report(name, log, goal):
     print(f"\n{name}: switch state q = {np.round(log['switch_state'][0], 4).tolist()}, "
           f"qdot = {np.round(log['switch_state'][1], 4).tolist()}\n"
           f"  xi start {law.plan.xi_start.tolist()} -> goal {law.plan.xi_goal.tolist()} "
-          f"(search: {len(r['search'])} accepted), T = {law.plan.duration:g} s, plan in "
-          f"{r['plan_time_s'] * 1e3:.0f} ms, law built in {log['build_s'] * 1e3:.0f} ms\n"
-          f"  planned peak effort {np.round(r['peak_effort'], 1).tolist()} N, min |xi1| "
-          f"{r['min_xi1']:.3f}, min c34 {r['min_c34']:.2f}, link 3 turns "
-          f"{r['rotation_link3_deg']:.0f} deg\n"
+          f"(search: {len(r.search)} accepted), T = {law.plan.duration:g} s, plan in "
+          f"{r.plan_time_s * 1e3:.0f} ms, law built in {log['build_s'] * 1e3:.0f} ms\n"
+          f"  planned peak effort {np.round(r.peak_effort, 1).tolist()} N, min |xi1| "
+          f"{r.min_xi1:.3f}, min c34 {r.min_c34:.2f}, link 3 turns "
+          f"{r.rotation_link3_deg:.0f} deg\n"
           f"  applied peak before switch {np.round(pre, 2).tolist()}, after "
           f"{np.round(post, 2).tolist()} N (N m)\n"
           f"  first-tick |e| {log['first_z_error']:.1e}; at T: error {angle_error(q, goal):.2e}"
@@ -291,10 +291,10 @@ def test_retargeted_moving_state_without_regular_plan_is_refused(fault_run):
     assert info.value.parameter == "xi_start" and info.value.time == 0.0
     # With the option to extend T the planner finds a longer regular plan.
     plan = plan_from_state(MODEL, q, v, QD_PAPER, T_DFL, max_duration=20.0)
-    print(f"re-planned: T = {plan.duration:g} s (asked {plan.report['duration_requested']:g})"
+    print(f"re-planned: T = {plan.duration:g} s (asked {plan.report.duration_requested:g})"
           f", xi1 {plan.xi_start[0]:g} -> {plan.xi_goal[0]:g}, peak effort "
-          f"{max(plan.report['peak_effort']):.0f} N")
-    assert plan.duration > T_DFL and plan.report["duration_requested"] == T_DFL
+          f"{max(plan.report.peak_effort):.0f} N")
+    assert plan.duration > T_DFL and plan.report.duration_requested == T_DFL
     np.testing.assert_allclose(plan.sample([0.0])["qdot"][0], v, atol=1e-9)
 
 

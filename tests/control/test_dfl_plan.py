@@ -99,14 +99,14 @@ def test_paper_plan_is_regular_on_a_dense_grid(paper_plan):
 def test_paper_plan_sizes_errata9(paper_plan):
     r = paper_plan.report
     print("\n" + paper_plan.summary())
-    assert r["rotation_link3_deg"] == pytest.approx(360.0, abs=1e-6)   # counterclockwise
-    assert r["rotation_link4_deg"] == pytest.approx(360.0 + 22.5, abs=1e-6)
-    assert r["peak_acceleration"] == pytest.approx(14.5, abs=0.2)
-    assert r["x_range"][0] == pytest.approx(1.0, abs=1e-6)
-    assert r["x_range"][1] == pytest.approx(5.6, abs=0.1)
-    assert r["y_range"][0] == pytest.approx(0.1, abs=0.05)
-    assert r["y_range"][1] == pytest.approx(5.0, abs=0.1)
-    assert max(r["peak_effort"]) < 400.0
+    assert r.rotation_link3_deg == pytest.approx(360.0, abs=1e-6)   # counterclockwise
+    assert r.rotation_link4_deg == pytest.approx(360.0 + 22.5, abs=1e-6)
+    assert r.peak_acceleration == pytest.approx(14.5, abs=0.2)
+    assert r.x_range[0] == pytest.approx(1.0, abs=1e-6)
+    assert r.x_range[1] == pytest.approx(5.6, abs=0.1)
+    assert r.y_range[0] == pytest.approx(0.1, abs=0.05)
+    assert r.y_range[1] == pytest.approx(5.0, abs=0.1)
+    assert max(r.peak_effort) < 400.0
     # The input steps at the ends although the robot is at rest (ERRATA 9).
     a = paper_plan.sample([0.0, T])["a"]
     assert np.linalg.norm(a[0]) > 0.1 and np.linalg.norm(a[1]) > 0.1
@@ -115,12 +115,12 @@ def test_paper_plan_sizes_errata9(paper_plan):
 def test_xi_end_values_change_the_motion():
     """ERRATA 8: the compensator end values are a real design parameter."""
     p = plan_rest_to_rest(MODEL, Q0, QD, T, (0.1, 0, 0, 0), (0.1, 0, 0, 0))
-    assert p.report["peak_acceleration"] > 50.0
+    assert p.report.peak_acceleration > 50.0
     best = search_rest_to_rest(MODEL, Q0, QD, T)
     print(f"\nsearch: xi1 {best.xi_start[0]} -> {best.xi_goal[0]}, peak "
-          f"{best.report['peak_acceleration']:.2f} m/s^2, rotation "
-          f"{best.report['rotation_link3_deg']:.0f} deg")
-    assert best.report["peak_acceleration"] <= 14.5 + 1e-6
+          f"{best.report.peak_acceleration:.2f} m/s^2, rotation "
+          f"{best.report.rotation_link3_deg:.0f} deg")
+    assert best.report.peak_acceleration <= 14.5 + 1e-6
 
 
 @pytest.mark.parametrize("xi_start,xi_goal,parameter", [
@@ -190,7 +190,7 @@ def test_other_starts_goals_durations_plan_and_reach(q_start, q_goal, duration):
     err = angle_error(q, np.asarray(q_goal, dtype=float))
     r = plan.report
     print(f"\n{np.round(q_start, 3).tolist()} -> {np.round(q_goal, 3).tolist()} in {duration} s: xi1 {plan.xi_start[0]} -> "
-          f"{plan.xi_goal[0]}, peak a {r['peak_acceleration']:.1f} m/s^2, peak effort "
-          f"{max(r['peak_effort']):.0f} N, rotation {r['rotation_link3_deg']:.0f} deg, "
-          f"min xi1 {r['min_xi1']:.3f}, min c34 {r['min_c34']:.2f}, end error {err:.1e}")
+          f"{plan.xi_goal[0]}, peak a {r.peak_acceleration:.1f} m/s^2, peak effort "
+          f"{max(r.peak_effort):.0f} N, rotation {r.rotation_link3_deg:.0f} deg, "
+          f"min xi1 {r.min_xi1:.3f}, min c34 {r.min_c34:.2f}, end error {err:.1e}")
     assert err < 1e-6 and np.abs(qd).max() < 1e-6

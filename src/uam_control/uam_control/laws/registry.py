@@ -17,7 +17,8 @@ import numpy as np
 from uam_common.robot_spec import RobotSpec
 from uam_control.laws.computed_torque.computed_torque import ComputedTorque
 from uam_control.laws.computed_torque.rest_to_rest_quintic import rest_to_rest_quintic
-from uam_control.laws.dfl.rest_to_rest_plan import PlanError
+from uam_control.laws.dfl.modes import Mode
+from uam_control.laws.dfl.plan_error import PlanError
 from uam_control.laws.dfl.tracking_law import DFLTracking
 from uam_control.laws.law_request import LAWS, LawError, LawRequest
 from uam_control.laws.safe.safe_laws import BrakeLaw, HoldLaw, IdleLaw
@@ -112,11 +113,11 @@ def _dfl(c: LawContext):
         return DFLTracking.from_spec(
             c.settings.model.believed(c.effective), start, c.goal, request.duration,
             xi_start=xi_start, xi_goal=xi_end, poles=s.pole,
-            mode="open_loop" if request.law == "dfl_open_loop" else "tracking",
+            mode=Mode.OPEN_LOOP if request.law == "dfl_open_loop" else Mode.TRACKING,
             period=c.control_period, start_time=c.time, open_loop_input=s.open_loop_input,
             name=request.law, qdot_start=np.array(c.qdot, dtype=float) if moving else None)
     except PlanError as error:
-        raise LawError(getattr(error, "parameter", "goal_position"), str(error)) from error
+        raise LawError(error.parameter, str(error)) from error
 
 
 #: Law name (``LawRequest.law``, ``ControllerStatus.law``) -> its builder.

@@ -14,7 +14,10 @@ import math
 
 import numpy as np
 
+from uam_control.laws.dfl.plan_construction import plan_rest_to_rest
+from uam_control.laws.dfl.plan_error import PlanError
 from uam_control.laws.law_request import LawError, goal_in_robot_order
+from uam_control.models.xyrr_model import XYRRModel
 from uam_control.supervisor.law_selection import describe, law_for
 from uam_control.supervisor.phase_machine import Goal
 from uam_common.robot_spec import RobotSpec
@@ -94,9 +97,6 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
 
 
 def _trial_plan(effective, q_now, goal, duration, xi_start, xi_end, defaults) -> None:
-    from uam_control.laws.dfl.rest_to_rest_plan import PlanError, plan_rest_to_rest
-    from uam_control.models.xyrr_model import XYRRModel
-
     model = XYRRModel.from_spec(effective)
     try:
         plan_rest_to_rest(model, np.asarray(q_now, dtype=float), np.asarray(goal, dtype=float),
@@ -105,5 +105,4 @@ def _trial_plan(effective, q_now, goal, duration, xi_start, xi_end, defaults) ->
                           position_min=effective.position_min,
                           position_max=effective.position_max)
     except PlanError as error:
-        raise LawError(getattr(error, "parameter", "positions"),
-                       f"the planner refuses this motion: {error}") from error
+        raise LawError(error.parameter, f"the planner refuses this motion: {error}") from error

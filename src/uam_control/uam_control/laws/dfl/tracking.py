@@ -16,15 +16,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm  # at import: lazily, its first call took ~200 ms
+from scipy.linalg import expm  # imported here: a lazy first import costs ~200 ms in the loop
 
-__all__ = ["TrackingGains", "tracking_input", "DEFAULT_POLE"]
-
-#: Default: all six poles of both error polynomials at -DEFAULT_POLE (rad/s). With a
-#: 5 cm initial base error the error is ~1e-5 m at T = 10 s, the error's z'' transient
-#: stays below 0.005 m/s^2 (far from the xi1 = 0 singularity: xi1 >= 0.14 on the paper's
-#: plan), and the pole is 500x slower than the 1 kHz sampling.
-DEFAULT_POLE = 2.0
+__all__ = ["TrackingGains", "tracking_input"]
 
 
 @dataclass(frozen=True)

@@ -1,64 +1,7 @@
 """The DFL planning-and-tracking control law of the (XY)_a(RR)_u robot (no rclpy).
 
-:class:`DFLTracking` implements the ``ControlLaw`` protocol. Per tick it computes the
-flat outputs ``z^(j)`` from the measured ``(q, qdot)`` and its compensator state ``xi``,
-the new input ``v`` of eq. (18), the base acceleration ``a`` of the compensator (eqs.
-13-15 in jet coordinates, ERRATA 6 corrected) and the effort of eq. (4) with its own
-model (zero on q3, q4), clipped to the limits.
-
-Discrete compensator (1 kHz, effort held over each period)
-----------------------------------------------------------
-In continuous time the closed loop (11)+(13)-(15)+(18) is, in flat coordinates,
-exactly the linear error flow ``E(t + s) = expm(A s) E(t)`` (``E = (e, ..., e^(5))``,
-``e = z_d - z``, one 6x6 companion matrix per output). So the law does not integrate the
-compensator numerically: at the tick at ``t`` it
-
-1. forms ``E(t)`` from the measurement and ``xi(t)``;
-2. predicts ``z^(j)`` at ``t + h/2`` and ``t + h`` as ``z_d^(j) - [expm(A s) E(t)]_j``
-   (matrices precomputed for the nominal period ``h``);
-3. maps the mid-period prediction back to ``(q, qdot, xi)`` (inverse flatness map) and
-   evaluates the ideal continuous effort there: the held effort is the midpoint value,
-   which equals the period average of the continuous effort to O(h^2), so the plant
-   under the zero-order hold follows the continuous closed loop with an O(h^3) local
-   error instead of the O(h^2) of holding the value at ``t``;
-4. keeps ``xi(t + h)`` from the end-of-period prediction (only ``z'', ..., z^(5)`` are
-   needed, no angle branch) for the next tick.
-
-This is the exact flow of the continuous compensator along the controller's model, at the
-cost of two inverse maps per tick. If the next tick does not come at ``t + h`` the flow
-is recomputed for the actual interval ``dt``: for jitter (``|dt - h| <= h/2``) as
-``expm(A (dt - h)) expm(A h) E`` with a short Taylor polynomial (~10 us), for longer gaps
-(up to 100 h) with ``scipy.linalg.expm`` (note says so); after a longer gap, or if time
-goes backwards, ``xi`` is re-initialized from the plan (note says so). The held effort is
-computed for the nominal period, so jitter costs accuracy (random +-10 % periods: goal
-error 7e-5 instead of 2e-5 on the paper's example).
-
-Starting from a moving state
-----------------------------
-With a plan from :func:`.plan_from_state` (``from_spec(..., qdot_start=...)``, e.g. the
-switch to DFL after the q3, q4 actuators fail mid-motion) nothing changes in the law: its
-compensator starts at the plan's ``xi_start``, which is exactly the value the plan's
-start conditions were computed with, ``flat_outputs(model, q, qdot, xi_start)``; so at
-the first tick the flat-output error is zero (to round-off) and the law tracks at once.
-
-After T
--------
-A rest state is a singular point of the compensator (z'' = xi1 e4 must vanish there),
-so the DFL cannot hold the goal. At ``t >= T`` the law switches to phase ``"hold"``:
-PFL with ``a = kp (x_goal - x) - kd xdot`` on the base (same for y), which keeps a robot
-that arrived at rest at rest (a = 0 there) and does not correct residual link errors.
-``done`` is True in that phase.
-
-Run-time regularity (17)
-------------------------
-* ``xi1`` below ``xi1_floor`` (or of the wrong sign) after a disturbance: ``xi1`` is
-  reset to the plan's value at that time, as the paper suggests (note ``"xi1 reset"``);
-  the feedback then absorbs the jump.
-* ``|cos q4| < c34_min`` (link 4 nearly orthogonal to link 3): the DFL is singular;
-  the law enters phase ``"singular_hold"`` for good (until :meth:`DFLTracking.reset`),
-  braking the base with PFL ``a = -kd xdot`` (note says why).
-* Non-finite measurements: zero effort, phase unchanged, note ``"invalid measurement"``.
-No NaN leaves :meth:`DFLTracking.update`.
+:class:`DFLTracking` is :class:`~.flat_tracking.FlatTracking` (see there for the
+algorithm) with a second mode and a one-call constructor from the robot spec.
 
 Open loop
 ---------
@@ -76,109 +19,61 @@ effort (note says so).
 
 from __future__ import annotations
 
-import math
-import time as _time
-
 import numpy as np
 
-from uam_control.laws.control_law import ControlOutput
+from uam_control.models.xyrr_model import XYRRModel
 
-from .flat_outputs import XYRRFlatness
-from .rest_to_rest_plan import (DEFAULT_XI_GOAL, DEFAULT_XI_START, RestToRestPlan,
-                                plan_from_state, plan_rest_to_rest)
-from .tracking import TrackingGains, DEFAULT_POLE
+from .flat_tracking import FlatTracking
+from .modes import Mode, OpenLoopInput, Phase
+from .plan import RestToRestPlan
+from .plan_construction import plan_rest_to_rest
+from .plan_search import plan_from_state
+from .settings import DEFAULT_OPEN_LOOP_INPUT, DEFAULT_POLE, DEFAULT_XI_GOAL, DEFAULT_XI_START
+from .tracking import TrackingGains
+from .zoh_feedforward import zoh_effort_sequence
 
 __all__ = ["DFLTracking"]
 
-_MODES = ("tracking", "open_loop")
 
-
-class DFLTracking:
+class DFLTracking(FlatTracking):
     """Rest-to-rest planning + tracking by dynamic feedback linearization (Sect. VI).
 
     Parameters
     ----------
-    model : XYRRModel
-        The controller's model (PFL, flatness constants, effort limits).
-    plan : RestToRestPlan
-        From :func:`plan_rest_to_rest` or :func:`.plan_from_state`; plan time 0 is
-        ``start_time``. The compensator starts at ``plan.xi_start``.
-    gains : TrackingGains, optional
-        Eq. (18) gains (default: all poles at ``-DEFAULT_POLE`` = -2 rad/s).
-    mode : {"tracking", "open_loop"}
-    period : float
-        Control period h (s) over which the effort is held (default 1 ms).
-    start_time : float, optional
-        Time (s, the ``time`` argument of ``update``) of plan time 0; default: the time
-        of the first ``update``.
-    hold_gains : (float, float)
-        ``(kp, kd)`` (1/s^2, 1/s) of the base PD used after T and in singular hold.
-    xi1_floor : float, optional
-        Reset threshold of ``|xi1|`` (m/s^2); default 0.25 x the plan's minimum |xi1|.
-    c34_min : float
-        Singular-hold threshold of ``|cos q4|``.
-    effort_limit : array_like, shape (4,), optional
-        Clip bounds (N); default ``model.effort_limit``.
-    open_loop_input : {"zoh", "sampled"}
+    model, plan, gains
+        As for :class:`~.flat_tracking.FlatTracking`; ``plan`` from
+        :func:`.plan_rest_to_rest` or :func:`.plan_from_state`.
+    mode : Mode or {"tracking", "open_loop"}
+    open_loop_input : OpenLoopInput or {"zoh", "sampled"}
         Effort sequence of ``mode="open_loop"`` (see the module docstring).
-    name : str
-
-    Notes
-    -----
-    ``update`` returns ``ControlOutput`` with ``acceleration`` = the mid-period base
-    acceleration the held effort realises (m/s^2), ``reference_position`` /
-    ``reference_velocity`` = the plan's joint trajectory at ``time`` (goal after T), and
-    ``extras`` with ``xi`` (compensator state), ``z_error`` (ndarray (6, 2), rows
-    ``e^(j)``), ``v`` (m/s^6, mid-period), ``c34``, ``psi``.
+    **kwargs
+        ``period``, ``start_time``, ``hold_gains``, ``xi1_floor``, ``c34_min``,
+        ``effort_limit``, ``name`` as for :class:`~.flat_tracking.FlatTracking`.
     """
 
     def __init__(self, model, plan: RestToRestPlan, gains: TrackingGains | None = None, *,
-                 mode: str = "tracking", period: float = 1e-3, start_time: float | None = None,
-                 hold_gains=(1.0, 2.0), xi1_floor: float | None = None, c34_min: float = 0.05,
-                 effort_limit=None, open_loop_input: str = "zoh", name: str = "dfl_tracking"):
-        if mode not in _MODES:
-            raise ValueError(f"DFLTracking.mode must be one of {_MODES}, got {mode!r}")
-        period = float(period)
-        if not math.isfinite(period) or period <= 0.0:
-            raise ValueError(f"DFLTracking.period must be > 0, got {period!r}")
-        self.model = model
-        self.plan = plan
-        self.gains = gains if gains is not None else TrackingGains.from_poles(DEFAULT_POLE)
-        self.mode = mode
-        self.period = period
-        self.name = name
-        self.start_time = None if start_time is None else float(start_time)
-        self.kp, self.kd = (float(g) for g in hold_gains)
-        self.c34_min = float(c34_min)
-        min_xi1 = plan.report.get("min_xi1", min(abs(plan.xi_start[0]), abs(plan.xi_goal[0])))
-        self.xi1_floor = 0.25 * float(min_xi1) if xi1_floor is None else float(xi1_floor)
-        lim = model.effort_limit if effort_limit is None else effort_limit
-        self._lim = tuple(float(v) for v in lim)
-        self._flat = XYRRFlatness(model)
-        # One 26x12 matrix gives, from the error E (interleaved: E[2j+i] = e_i^(j)), the
-        # predicted errors at t + h/2 (rows 0-11), at t + h (rows 12-23) and the feedback
-        # part of v at t + h/2 (rows 24-25).
-        ph = _interleave(self.gains.transition(0.5 * period))
-        pf = _interleave(self.gains.transition(period))
-        F = np.zeros((2, 12))
-        for i in range(2):
-            F[i, i::2] = self.gains.f[i]
-        self._M = np.vstack([ph, pf, F @ ph])
-        self._A = _interleave([self.gains.closed_loop_matrix(i) for i in range(2)])
-        self._A_norm = float(np.abs(self._A).sum(axis=1).max())
-        self._phi_cache = {}
-        self._sigma = plan.xi1_sign
-        self._csign = plan.c34_sign
-        self._goal = [float(v) for v in plan.q_goal]
-        if open_loop_input not in ("zoh", "sampled"):
+                 mode: Mode | str = Mode.TRACKING,
+                 open_loop_input: OpenLoopInput | str = DEFAULT_OPEN_LOOP_INPUT, **kwargs):
+        try:
+            mode = Mode(mode)
+        except ValueError:
+            raise ValueError(f"DFLTracking.mode must be one of "
+                             f"{tuple(m.value for m in Mode)}, got {mode!r}") from None
+        try:
+            open_loop_input = OpenLoopInput(open_loop_input)
+        except ValueError:
             raise ValueError("DFLTracking.open_loop_input must be 'zoh' or 'sampled', "
-                             f"got {open_loop_input!r}")
+                             f"got {open_loop_input!r}") from None
+        self.mode = mode
         self.open_loop_input = open_loop_input
+        self._open_loop = mode is Mode.OPEN_LOOP
+        super().__init__(model, plan, gains, **kwargs)
         self._zoh = None
-        if mode == "open_loop" and open_loop_input == "zoh":
-            from .zoh_feedforward import zoh_effort_sequence
-            self._zoh = zoh_effort_sequence(model, plan, period, self.gains).tolist()
-        self.reset()
+        if self._open_loop:
+            # Bound per instance, so that a tracking tick runs FlatTracking's code alone.
+            self._in_motion, self._after_motion = self._open_loop_tick, self._open_loop_end
+            if open_loop_input is OpenLoopInput.ZOH:
+                self._zoh = zoh_effort_sequence(model, plan, self.period, self.gains).tolist()
 
     @classmethod
     def from_spec(cls, spec, q_start, q_goal, duration, *, xi_start=DEFAULT_XI_START,
@@ -202,12 +97,10 @@ class DFLTracking:
         poles : float or array_like
             Eq. (18) poles, see :meth:`TrackingGains.from_poles`.
         qdot_start : array_like, shape (4,), optional
-            Measured joint velocities at ``q_start``. None (default): the rest-to-rest
-            plan of :func:`plan_rest_to_rest`, exactly as before. Given (moving or not):
-            :func:`.plan_from_state`, so the plan starts at the measured ``(q, qdot)``
-            and, because the law's compensator starts at the plan's ``xi_start``, the
-            flat-output error is zero at the first tick: tracking starts at once, with
-            no transient.
+            Measured joint velocities at ``q_start``. None: the rest-to-rest plan of
+            :func:`.plan_rest_to_rest`. Given (moving or not): :func:`.plan_from_state`,
+            whose plan starts at the measured ``(q, qdot)`` with the law's compensator
+            start, so tracking starts at the first tick with no transient.
         plan_options : dict, optional
             More keywords for :func:`.plan_from_state` (``max_duration``,
             ``xi1_values``, ``signs``, ``samples``, ...).
@@ -217,10 +110,8 @@ class DFLTracking:
         Raises
         ------
         PlanError
-            If the plan is refused (see :func:`plan_rest_to_rest`,
-            :func:`.plan_from_state`).
+            If the plan is refused.
         """
-        from uam_control.models.xyrr_model import XYRRModel
         model = XYRRModel.from_spec(spec)
         limits = dict(position_min=spec.position_min, position_max=spec.position_max)
         if qdot_start is None and xi_start is not None and xi_goal is not None:
@@ -235,116 +126,17 @@ class DFLTracking:
         return cls(model, plan, TrackingGains.from_poles(poles), **kwargs)
 
     def reset(self) -> None:
-        """Forget the run: next ``update`` starts the plan again (compensator re-initialized)."""
-        self._t0 = self.start_time
-        self._xi = None           # compensator state used at the last tick
-        self._t_last = None
-        self._E_last = None       # error E at the last tick, for re-propagation
-        self._EE_end = None       # expm(A h) E_last
-        self._t_pred = None       # time and xi of the end-of-period prediction
-        self._xi_pred = None
-        self._phase = self.mode
-        self._hold_target = None
-        self.stats = dict(xi1_resets=0, clipped=0, repropagations=0)
+        super().reset()
+        if self._open_loop:
+            self._phase = Phase.OPEN_LOOP
 
-    # ------------------------------------------------------------------ helpers
-    def _zd(self, s: float):
-        return self.plan.flat_scalar(s)
+    def _open_loop_end(self, q, qd):
+        """The open loop's tick at plan times >= T: PFL with a = 0."""
+        tx, ty = self._pfl(q, qd, 0.0, 0.0)
+        return self._output(tx, ty, (0.0, 0.0), self._goal, [0.0] * 4, Phase.HOLD, True)
 
-    def _clip(self, tx: float, ty: float):
-        lx, ly = self._lim[0], self._lim[1]
-        clipped = False
-        if lx > 0.0 and abs(tx) > lx:
-            tx, clipped = math.copysign(lx, tx), True
-        if ly > 0.0 and abs(ty) > ly:
-            ty, clipped = math.copysign(ly, ty), True
-        return tx, ty, clipped
-
-    def _output(self, tx, ty, a, q_ref, qd_ref, phase, done=False, note="", extras=None):
-        tx, ty, clipped = self._clip(tx, ty)
-        if clipped:
-            self.stats["clipped"] += 1
-            note = (note + "; " if note else "") + "effort clipped to limits"
-        return ControlOutput(effort=np.array([tx, ty, 0.0, 0.0]), acceleration=np.array(a),
-                             reference_position=np.array(q_ref),
-                             reference_velocity=np.array(qd_ref), phase=phase, done=done,
-                             note=note, extras=extras if extras is not None else {})
-
-    def _pfl(self, q, qd, ax, ay):
-        return self.model.pfl_effort_xy(q[2], q[3], qd[0], qd[1], qd[2], qd[3], ax, ay)
-
-    def _hold(self, q, qd, phase, done, note=""):
-        if self._hold_target is None:
-            self._hold_target = (self._goal[0], self._goal[1]) if phase == "hold" else \
-                (q[0], q[1])
-        gx, gy = self._hold_target
-        kp = self.kp if phase == "hold" else 0.0
-        ax = kp * (gx - q[0]) - self.kd * qd[0]
-        ay = kp * (gy - q[1]) - self.kd * qd[1]
-        tx, ty = self._pfl(q, qd, ax, ay)
-        if not (math.isfinite(tx) and math.isfinite(ty)):
-            tx = ty = 0.0
-            note = (note + "; " if note else "") + "non-finite hold effort replaced by 0"
-        ref = self._goal if phase == "hold" else [gx, gy, q[2], q[3]]
-        return self._output(tx, ty, (ax, ay), ref, [0.0] * 4, phase, done, note)
-
-    # ------------------------------------------------------------------ the tick
-    def update(self, time: float, q, qdot) -> ControlOutput:
-        """One control tick (see the module docstring for the algorithm).
-
-        Parameters
-        ----------
-        time : float
-            Current time (s) (sim time in experiments).
-        q, qdot : array_like, shape (4,)
-            Measured joint positions/velocities (x, y, q3, q4 relative).
-
-        Returns
-        -------
-        ControlOutput
-        """
-        try:
-            time = float(time)
-            qv = [float(v) for v in q]
-            qdv = [float(v) for v in qdot]
-            ok = len(qv) == 4 and len(qdv) == 4 and math.isfinite(time) and all(
-                math.isfinite(v) for v in qv + qdv)
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            nan4 = [math.nan] * 4
-            return ControlOutput(effort=np.zeros(4), acceleration=np.zeros(2),
-                                 reference_position=np.array(nan4),
-                                 reference_velocity=np.array(nan4), phase=self._phase,
-                                 note="invalid measurement (NaN/inf or wrong length): "
-                                      "zero effort")
-        if self._t0 is None:
-            self._t0 = time
-        s = time - self._t0
-        T = self.plan.duration
-        if self._phase == "singular_hold":
-            return self._hold(qv, qdv, "singular_hold", False,
-                              "DFL singular earlier (c34 ~ 0); holding")
-        if s < 0.0:
-            tx, ty = self._pfl(qv, qdv, 0.0, 0.0)
-            return self._output(tx, ty, (0.0, 0.0), list(self.plan.q_start),
-                                list(self.plan.qdot_start), "waiting")
-        if s >= T - 1e-9:
-            if self.mode == "open_loop":
-                tx, ty = self._pfl(qv, qdv, 0.0, 0.0)
-                return self._output(tx, ty, (0.0, 0.0), self._goal, [0.0] * 4, "hold", True)
-            self._phase = "hold"
-            return self._hold(qv, qdv, "hold", True)
-        if self.mode == "open_loop":
-            return self._open_loop(s, qv, qdv)
-        try:
-            return self._track(time, s, qv, qdv)
-        except (ZeroDivisionError, OverflowError, ValueError) as exc:
-            self._phase = "singular_hold"
-            return self._hold(qv, qdv, "singular_hold", False,
-                              f"DFL computation failed ({exc}); singular hold")
-
-    def _open_loop(self, s, q, qd):
+    def _open_loop_tick(self, time, s, q, qd):
+        """The open loop's tick at plan times in [0, T)."""
         note = ""
         sm = min(s + 0.5 * self.period, self.plan.duration)
         qp, qdp, _, a = self.plan.state_scalar(sm)
@@ -357,124 +149,5 @@ class DFLTracking:
                 note = "tick off the open-loop grid: sampled plan effort"
         if tx is None:
             tx, ty = self._pfl(qp, qdp, a[0], a[1])
-        q_ref, qd_ref = self.plan.reference_scalar(s, self._zd(s))
-        return self._output(tx, ty, a, q_ref, qd_ref, "open_loop", False, note)
-
-    def _compensator_state(self, time, s):
-        """xi at this tick: the stored prediction, a re-propagation, or the plan's start."""
-        note = ""
-        if self._xi is None:
-            return [float(v) for v in self.plan.xi_start], note
-        if self._t_pred is not None and abs(time - self._t_pred) <= 1e-9:
-            return self._xi_pred, note
-        dt = time - self._t_last
-        if dt == 0.0:
-            return self._xi, note
-        if 0.0 < dt <= 100.0 * self.period:
-            self.stats["repropagations"] += 1
-            delta = dt - self.period
-            if abs(delta) <= 0.5 * self.period:
-                # Tick-time jitter (every tick in realtime mode): expm(A dt) E =
-                # expm(A delta) [expm(A h) E], the bracket kept from the last tick, the
-                # first factor by a Horner-form Taylor polynomial of fixed degree chosen
-                # from |A delta| (~10 us). No note: jitter is not unusual.
-                Ad = self._A * delta
-                flow = self._EE_end
-                for k in range(self._taylor_degree(abs(delta)), 0, -1):
-                    flow = self._EE_end + (Ad @ flow) / k
-                note = ""
-            else:
-                key = round(dt, 9)
-                phi = self._phi_cache.get(key)
-                if phi is None:
-                    if len(self._phi_cache) > 64:
-                        self._phi_cache.clear()
-                    phi = _interleave(self.gains.transition(dt))
-                    self._phi_cache[key] = phi
-                flow = phi @ self._E_last
-                note = f"compensator re-propagated over {dt:.6g} s (period {self.period:g} s)"
-            Zd = self.plan.flat_rows([s])[0, :12]
-            Z = (Zd - flow).tolist()
-            return list(self._flat.xi_from_flat_abs(Z, self._sigma)), note
-        _, _, xi, _ = self.plan.state_scalar(s)
-        return list(xi), f"tick gap {dt:.6g} s: compensator re-initialized from the plan"
-
-    def _track(self, time, s, q, qd):
-        f = self._flat
-        sig = self._sigma
-        xi, note = self._compensator_state(time, s)
-        th3, th4 = q[2], q[2] + q[3]
-        w3, w4 = qd[2], qd[2] + qd[3]
-        c34 = math.cos(q[3])
-        if self._csign * c34 < self.c34_min:
-            self._phase = "singular_hold"
-            return self._hold(q, qd, "singular_hold", False,
-                              f"|c34| = |cos q4| = {abs(c34):.3g} < {self.c34_min:g}: DFL "
-                              "singular (eq. 17); braking the base")
-        if not (sig * xi[0] >= self.xi1_floor):
-            _, _, xi_plan, _ = self.plan.state_scalar(s)
-            note = (note + "; " if note else "") + \
-                f"xi1 reset from {xi[0]:.3g} to the plan's {xi_plan[0]:.3g} m/s^2 (eq. 17)"
-            xi = [xi_plan[0], xi[1], xi[2], xi[3]]
-            self.stats["xi1_resets"] += 1
-        h = self.period
-        # Plan at t, t + h/2, t + h in one product (extrapolated past T for the last period).
-        D = self.plan.flat_rows((s, s + 0.5 * h, s + h))
-        Z = np.array(f.forward_abs(q[0], q[1], th3, th4, qd[0], qd[1], w3, w4, *xi))
-        E = D[0, :12] - Z
-        EE = self._M @ E
-        # Mid-period state of the continuous closed loop -> held effort.
-        Zm = (D[1, :12] - EE[:12]).tolist()
-        v1 = float(D[1, 12] + EE[24])
-        v2 = float(D[1, 13] + EE[25])
-        xm, ym, t3m, t4m, xdm, ydm, w3m, w4m, m0, m1, m2, m3 = f.inverse_abs(
-            Zm, sig, self._csign)
-        ax, ay, _, _, psi, cDm = f.input_abs(t3m, t4m, w3m, w4m, m0, m1, m2, m3, v1, v2)
-        tx, ty = self.model.pfl_effort_xy(t3m, t4m - t3m, xdm, ydm, w3m, w4m - w3m, ax, ay)
-        # End-of-period compensator state for the next tick.
-        Ze = (D[2, :12] - EE[12:24]).tolist()
-        self._xi_pred = list(f.xi_from_flat_abs(Ze, sig))
-        self._t_pred = time + h
-        self._xi, self._t_last, self._E_last = xi, time, E
-        self._EE_end = EE[12:24]
-        if not all(math.isfinite(v) for v in (tx, ty, *self._xi_pred)):
-            self._phase = "singular_hold"
-            return self._hold(q, qd, "singular_hold", False,
-                              "non-finite DFL effort (near-singular state); singular hold")
-        q_ref, qd_ref = self.plan.reference_scalar(s, D[0, :12].tolist())
-        extras = {"xi": xi, "z_error": E.reshape(6, 2), "v": (v1, v2), "c34": c34, "psi": psi}
-        return self._output(tx, ty, (ax, ay), q_ref, qd_ref, "tracking", False, note, extras)
-
-    def _taylor_degree(self, delta: float) -> int:
-        """Degree n with (|A| delta)^(n+1)/(n+1)! < 1e-16 (|A| the infinity norm)."""
-        x = self._A_norm * delta
-        n, term = 1, x
-        while term > 1e-16 and n < 40:
-            n += 1
-            term *= x / n
-        return n
-
-    # ------------------------------------------------------------------ diagnostics
-    def timing(self, q, qdot, n: int = 2000):
-        """Median and 99th percentile of the tracking tick time (s) at a fixed state.
-
-        Runs ``n`` ticks on a copy of the state from plan time 0 onwards (the law is reset
-        before and after).
-        """
-        self.reset()
-        dts = []
-        for k in range(n):
-            t0 = _time.perf_counter()
-            self.update(k * self.period, q, qdot)
-            dts.append(_time.perf_counter() - t0)
-        self.reset()
-        dts.sort()
-        return dts[len(dts) // 2], dts[min(len(dts) - 1, int(0.99 * len(dts)))]
-
-
-def _interleave(phis):
-    """Two 6x6 error flows -> one 12x12 on the interleaved vector ``E[2 j + i]``."""
-    M = np.zeros((12, 12))
-    for i in range(2):
-        M[i::2, i::2] = phis[i]
-    return M
+        q_ref, qd_ref = self.plan.reference_scalar(s, self.plan.flat_scalar(s))
+        return self._output(tx, ty, a, q_ref, qd_ref, Phase.OPEN_LOOP, False, note)

@@ -20,6 +20,8 @@ import math
 
 import numpy as np
 
+from .flat_tracking import FlatTracking
+
 __all__ = ["zoh_effort_sequence", "integrate_held_effort"]
 
 
@@ -79,7 +81,7 @@ def zoh_effort_sequence(model, plan, period=1e-3, gains=None, substeps=2):
     period : float
         Hold period h (s).
     gains : TrackingGains, optional
-        Gains of the simulated tracking law (default: the law's default).
+        Gains of the simulated tracking law (default: all poles at ``-dfl.pole``).
     substeps : int
         RK4 steps per period of the simulated plant (2 suffices: the result changes by
         < 1e-6 m at T from 1 to 8 substeps on the paper's example).
@@ -90,8 +92,7 @@ def zoh_effort_sequence(model, plan, period=1e-3, gains=None, substeps=2):
         ``(tau_x, tau_y)`` (N) to hold over ``[k h, (k+1) h)``, k = 0..N-1,
         ``N = ceil(T/h)``.
     """
-    from .tracking_law import DFLTracking
-    law = DFLTracking(model, plan, gains, period=period, mode="tracking")
+    law = FlatTracking(model, plan, gains, period=period)
     n = int(math.ceil(plan.duration / period - 1e-9))
     state = [float(v) for v in plan.q_start] + [float(v) for v in plan.qdot_start]
     out = np.empty((n, 2))
