@@ -15,6 +15,7 @@ import pytest
 
 import pr_plant
 from uam_control.laws.steering.iterative_steering import IterativeSteering
+from uam_control.laws.steering.settings import SteeringSettings
 from uam_control.models.pr_model import PRModel
 
 P = math.pi
@@ -24,8 +25,8 @@ SUB = 2.5e-4
 
 
 def regulate(model, adapt, duration, friction=(0.0, 0.0)):
-    law = IterativeSteering(model, GOAL, effort_limit=100.0, q1_limits=(-10.0, 10.0),
-                            adapt_k2=adapt)
+    law = IterativeSteering(model, GOAL, SteeringSettings(adapt_k2=adapt), effort_limit=100.0,
+                            control_period=1e-3, q1_limits=(-10.0, 10.0))
     run = pr_plant.run(law, Q0, (0.0, 0.0), duration, friction=friction, substep=SUB,
                        effort_limit=100.0, stop_after_done=1.0)
     return law, run

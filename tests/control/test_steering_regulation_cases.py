@@ -15,11 +15,23 @@ import pytest
 
 import pr_plant
 from uam_control.laws.steering.iterative_steering import IterativeSteering
+from uam_control.laws.steering.settings import SteeringSettings
+from uam_control.laws.steering.tuning import SteeringTuning
 from uam_control.models.pr_model import PRModel
 
 P = math.pi
 LIMIT = 100.0
 SUB = 2.5e-4
+
+
+def steering(model, goal, effort_limit=100.0, q1_limits=None, adapt_k2=False, **kw):
+    """IterativeSteering with the paper's fixed k2 unless ``adapt_k2``; ``kw`` are fields
+    of SteeringSettings or SteeringTuning."""
+    settings = {k: kw.pop(k) for k in list(kw) if k in SteeringSettings.__dataclass_fields__}
+    return IterativeSteering(model, goal, SteeringSettings(adapt_k2=adapt_k2, **settings),
+                             effort_limit=effort_limit, control_period=1e-3,
+                             q1_limits=q1_limits, tuning=SteeringTuning(**kw))
+
 
 CASES = {
     # name: (q0, qdot0, goal)
@@ -42,7 +54,7 @@ FRICTION_CASES = ("goal_in_II", "goal_in_IV", "q2_moving_away", "rest_with_q1_at
 
 def run_case(name, friction=(0.0, 0.0), duration=150.0, **kw):
     q0, qd0, goal = CASES[name]
-    law = IterativeSteering(PRModel(), goal, effort_limit=LIMIT, q1_limits=(-10.0, 10.0), **kw)
+    law = steering(PRModel(), goal, effort_limit=LIMIT, q1_limits=(-10.0, 10.0), **kw)
     r = pr_plant.run(law, q0, qd0, duration, friction=friction, substep=SUB,
                      effort_limit=LIMIT, stop_after_done=3.0)
     return law, r, goal
@@ -74,14 +86,14 @@ def test_converges_with_viscous_friction_in_the_plant(name):
 
 
 def test_start_at_rest_on_the_goal_holds_at_once():
-    law = IterativeSteering(PRModel(), (0.3, 1.0))
+    law = steering(PRModel(), (0.3, 1.0))
     out = law.update(0.0, np.array([0.3, 1.0 + 2 * P]), np.zeros(2))   # q2 modulo 2 pi
     assert out.phase == "hold" and out.done and np.all(out.effort == 0.0)
     assert law.iterations == [] and law.pulses == []
 
 
 def test_q2_at_rest_on_the_prism_axis_is_reported_uncontrollable_and_q1_held():
-    law = IterativeSteering(PRModel(), (0.0, 1.0))
+    law = steering(PRModel(), (0.0, 1.0))
     x = [0.2, 0.0, 0.0, 0.0]
     for i in range(3000):
         out = law.update(i * 1e-3, np.array(x[:2]), np.array(x[2:]))
@@ -92,7 +104,7 @@ def test_q2_at_rest_on_the_prism_axis_is_reported_uncontrollable_and_q1_held():
 
 
 def test_degenerate_inputs_give_zero_effort_and_a_note_never_nan():
-    law = IterativeSteering(PRModel(), (0.0, P / 4))
+    law = steering(PRModel(), (0.0, P / 4))
     for q, qd in [((np.nan, 0.0), (0.0, 0.0)), ((0.0, np.inf), (0.0, 0.0)), ((0.0,), (0.0,)),
                   (None, None)]:
         out = law.update(0.0, q, qd)
@@ -104,9 +116,9 @@ def test_degenerate_inputs_give_zero_effort_and_a_note_never_nan():
 
 
 def test_goal_on_a_quadrant_boundary_is_moved_inside_and_reached():
-    law = IterativeSteering(PRModel(), (0.0, P / 2))
+    law = steering(PRModel(), (0.0, P / 2))
     assert "quadrant boundary" in law.goal_note and law.q2d == pytest.approx(P / 2 - 0.02)
-    law0 = IterativeSteering(PRModel(), (0.0, 0.0))
+    law0 = steering(PRModel(), (0.0, 0.0))
     assert "along the prism" in law0.goal_note and law0.q2d == pytest.approx(0.02)
     r = pr_plant.run(law, (1.0, -P / 4), (0.0, 0.0), 120.0, substep=SUB, stop_after_done=1.0)
     assert r.done_time is not None
@@ -116,7 +128,7 @@ def test_goal_on_a_quadrant_boundary_is_moved_inside_and_reached():
 
 def test_effort_is_clipped_to_the_limit_when_the_model_asks_for_more():
     # 3 rad/s of passive velocity: the centrifugal term alone, m2 d2 q2'^2 = 4.5 N
-    law = IterativeSteering(PRModel(), (0.0, P / 4), effort_limit=3.0)
+    law = steering(PRModel(), (0.0, P / 4), effort_limit=3.0)
     r = pr_plant.run(law, (0.0, 0.3), (0.0, 3.0), 2.0, substep=SUB, effort_limit=3.0)
     assert r.over_limit == 0 and r.nonfinite == 0 and r.peak_effort == pytest.approx(3.0)
     assert any("effort saturated" in n for n in r.notes) and law.saturated_ticks > 0
@@ -128,15 +140,15 @@ def test_invalid_parameters_are_rejected_naming_them():
                      (dict(amplitude_sine="mid"), "amplitude_sine"),
                      (dict(effort_limit=0.0), "effort_limit")]:
         with pytest.raises(ValueError, match=name):
-            IterativeSteering(PRModel(), (0.0, P / 4), **kw)
+            steering(PRModel(), (0.0, P / 4), **kw)
     with pytest.raises(ValueError, match="goal"):
-        IterativeSteering(PRModel(), (0.0, np.nan))
+        steering(PRModel(), (0.0, np.nan))
 
 
 def test_coarser_substep_is_as_good():
     q0, qd0, goal = CASES["rest_with_q1_at_goal"]
     finals = []
     for sub in (1e-4, SUB):
-        law = IterativeSteering(PRModel(), goal)
+        law = steering(PRModel(), goal)
         finals.append(pr_plant.run(law, q0, qd0, 6.0, substep=sub).x)
     np.testing.assert_allclose(finals[0], finals[1], atol=1e-9)

@@ -89,14 +89,11 @@ def _computed_torque(c: LawContext):
 
 
 def _iterative_steering(c: LawContext):
-    s = c.settings.steering
     try:
         return IterativeSteering(
-            c.model, c.goal, kp=s.kp, kd=s.kd, eta1=s.eta1, eta2=s.eta2,
-            tolerance=s.tolerance, velocity_tolerance=s.velocity_tolerance,
+            c.model, c.goal, c.settings.steering,
             effort_limit=float(c.effective.effort_limit[0]), control_period=c.control_period,
-            q1_limits=(float(c.robot.position_min[0]), float(c.robot.position_max[0])),
-            adapt_k2=s.adapt_k2)
+            q1_limits=(float(c.robot.position_min[0]), float(c.robot.position_max[0])))
     except ValueError as error:
         raise LawError("steering", str(error)) from error
 

@@ -14,7 +14,7 @@ velocity changes by ``-beta A^2 sin(2 q2k) / (k2^2 T)`` with ``beta = int P1^2 /
 3/80080`` (ERRATA 2).
 
 The same command, with an amplitude sized for a wanted velocity change instead of
-``-(1 - eta2) q2k'``, is the transition *pulse* of :mod:`uam_control.laws.steering.iterative_steering`.
+``-(1 - eta2) q2k'``, is the transition *pulse* of :mod:`uam_control.laws.steering.transition`.
 """
 
 from __future__ import annotations
