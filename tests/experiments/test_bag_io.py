@@ -1,9 +1,14 @@
-"""bag_io without ROS processes: writing, SIGKILL-truncated reading, metadata, extraction."""
+"""uam_experiments.bags without ROS processes: writing, SIGKILL-truncated reading, metadata,
+extraction."""
 
 from __future__ import annotations
 
 import json
 import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -11,11 +16,11 @@ import pytest
 import yaml
 from rosbags.rosbag2 import Reader, ReaderError
 
-from uam_experiments.bag_io import (BagError, BagWriter, joint_state_arrays, make_typestore,
-                                message_counts, offered_qos, read_bag, read_messages,
-                                scan_mcap)
+from uam_experiments.bags import (BagError, BagWriter, joint_state_arrays, make_typestore,
+                                  message_counts, offered_qos, read_bag, read_messages,
+                                  scan_mcap)
 from uam_experiments.recorder_parameters import (RECORDER_PARAMETERS, TOPICS, resolve_output_dir,
-                                             select_topics)
+                                                 select_topics)
 from uam_common.parameters import ParameterError, validate_parameters
 
 pytestmark = pytest.mark.timeout(60)
@@ -183,7 +188,7 @@ def test_rosbags_refuses_a_killed_writers_file_which_scan_reads(tmp_path):
         with Reader(tmp_path / "killed") as reader:
             list(reader.messages())
     scan = scan_mcap(tmp_path / "killed" / "bag.mcap")
-    assert not scan.complete and len(scan.messages) == 30 and scan.chunks == 1
+    assert not scan.complete and len(scan.messages) == 30
     assert scan_mcap(tmp_path / "bag" / "bag.mcap").complete
     # The metadata.yaml left behind is the one of the last flush.
     meta = yaml.safe_load((tmp_path / "killed" / "metadata.yaml").read_text())
@@ -230,8 +235,90 @@ def test_bag_cut_at_any_byte_reads_back_exactly_the_messages_of_its_complete_chu
         assert len(back) == expected, (cut, len(back), expected)
         assert all(m.msg is not None for m in back)
         assert [m.timestamp for m in back] == [1_000_000 * i for i in range(expected)]
-        if cut >= definitions_end:  # the definitions come first: every topic is known
+        if cut >= definitions_end:  # metadata.yaml names every topic from the start
             assert set(read_bag(cut_dir, deserialize=None)) == {t.name for t in TOPICS}
+
+
+#: Writes JointStates (message k with position[0] = k) into the bag argv[1] until
+#: killed, flushing every 40 messages and printing how many are on disk then.
+KILLED_WRITER = r"""
+import sys
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from uam_experiments.bags import BagWriter, make_typestore, offered_qos
+bag = BagWriter(sys.argv[1], make_typestore(), chunk_size=4096)
+index = bag.add_topic("/joint_states", "sensor_msgs/msg/JointState", [offered_qos(100)])
+bag.open()
+msg = JointState(name=["q1", "q2"], position=[0.0, 0.0], velocity=[0.0, 0.0])
+k = 0
+while True:
+    msg.position[0] = float(k)
+    bag.write(index, 1_000_000 * k, serialize_message(msg))
+    k += 1
+    if k % 40 == 0:
+        bag.flush()
+        print("flushed", k, flush=True)
+"""
+
+
+def test_writer_killed_mid_write_leaves_every_flushed_message_readable(tmp_path):
+    bag = tmp_path / "bag"
+    writer = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, str(bag)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        flushed, deadline = 0, time.monotonic() + 30
+        while flushed < 2000 and time.monotonic() < deadline:
+            line = writer.stdout.readline()
+            if not line:
+                break
+            flushed = int(line.split()[1])
+        writer.send_signal(signal.SIGKILL)  # mid-write: between two flushes
+    finally:
+        writer.kill()
+        writer.wait(timeout=10)
+        writer.stdout.close()
+    assert flushed >= 2000, f"the writer flushed {flushed} messages only"
+    with pytest.raises(ReaderError):
+        with Reader(bag) as reader:
+            list(reader.messages())
+    states = read_bag(bag)["/joint_states"]
+    # Every flushed message, and those of the 4 KiB chunks ended since: a gap-free
+    # prefix in write order, each deserialized whole.
+    assert len(states) >= flushed
+    assert [int(msg.position[0]) for _, msg in states] == list(range(len(states)))
+    assert [t for t, _ in states] == [1_000_000 * k for k in range(len(states))]
+
+
+def test_chunks_end_at_chunk_size_without_a_flush(tmp_path):
+    bag = BagWriter(tmp_path / "bag", make_typestore(), chunk_size=2048)
+    index = bag.add_topic("/joint_states", "sensor_msgs/msg/JointState", [offered_qos(100)])
+    bag.open()
+    data = serialize_message(sample_messages()["/joint_states"])
+    for k in range(200):
+        bag.write(index, k, data)
+    bag.abort()  # never flushed
+    scan = scan_mcap(tmp_path / "bag" / "bag.mcap")
+    # Everything up to the last full chunk is on disk (2 KiB hold about 12 messages).
+    assert 200 - 2048 // len(data) - 1 <= len(scan.messages) < 200
+
+
+def test_messages_written_out_of_time_order_read_back_in_time_order(tmp_path):
+    bag, index = new_bag(tmp_path / "bag", select_topics(["/joint_states", "/clock"]))
+    data = serialize_message(sample_messages()["/joint_states"])
+    clock = serialize_message(sample_messages()["/clock"])
+    stamps = [50, 40, 45, 10, 30, 20, 60, 5]
+    for k, stamp in enumerate(stamps):
+        bag.write(index["/joint_states" if k % 2 else "/clock"], stamp, data if k % 2 else clock)
+        if k % 3 == 2:
+            bag.flush()
+    bag.close()
+    with Reader(tmp_path / "bag") as reader:
+        assert [t for _, t, _ in reader.messages()] == sorted(stamps)
+    assert [m.timestamp for m in read_messages(tmp_path / "bag")] == sorted(stamps)
+    info = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())
+    info = info["rosbag2_bagfile_information"]
+    assert info["starting_time"]["nanoseconds_since_epoch"] == 5
+    assert info["duration"]["nanoseconds"] == 55
 
 
 def test_bag_killed_right_after_opening_lists_its_topics_and_no_message(tmp_path):

@@ -37,7 +37,7 @@ def check_bag(out, summary, sim_time):
     with Reader(out / "bag") as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
         # Every message deserializes with the definitions stored in the bag.
-        from uam_experiments.bag_io import read_bag
+        from uam_experiments.bags import read_bag
         bag = read_bag(out / "bag", ["/controller/status", "/faults"])
         assert all(msg.law for _, msg in bag["/controller/status"])
     assert EXPECTED_TOPICS <= set(counts)

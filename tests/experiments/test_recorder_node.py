@@ -15,7 +15,7 @@ from rosbags.rosbag2 import Reader
 
 from conftest import executable, wait_for
 from ros_helpers import diagnostic_values
-from uam_experiments.bag_io import bag_summary, message_counts, read_bag, read_messages
+from uam_experiments.bags import bag_summary, message_counts, read_bag, read_messages
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(90)]
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uam_experiments.bag_io import read_bag, stamp_seconds
+from uam_experiments.bags import read_bag, stamp_seconds
 from uam_experiments.experiment_config import Experiment
 from uam_control.supervisor.phase_machine import position_error
 from uam_control.models.xyrr_kinematics import cp4

@@ -23,13 +23,15 @@ Design
   ``/clock`` are stamped 0, as with rosbag2. ``stamp_source=system``: the DDS
   reception time, always (monotone in real time, independent of sim resets).
 * Writing: the intake puts ``(topic, stamp, bytes)`` on a queue; a writer
-  thread drains it into :class:`uam_experiments.bag_io.BagWriter`, so neither the
+  thread drains it into :class:`uam_experiments.bags.BagWriter`, so neither the
   intake nor the executor waits for the disk. A full queue (``max_queue``)
   drops and counts; DDS-level losses are counted from the message-lost event.
-* SIGKILL: the writer thread closes the MCAP chunk, flushes it to the kernel
+* SIGKILL: the writer thread ends the open MCAP chunk, flushes it to the kernel
   and rewrites ``metadata.yaml`` every ``flush_period`` (0.5 s, steady clock);
-  definitions are on disk from the start. A killed recorder loses at most about
-  the last period; :func:`uam_experiments.bag_io.read_messages` reads the rest.
+  the topics are in ``metadata.yaml`` from the start, the message definitions
+  in the first chunk. A killed recorder loses at most about the last period
+  (or one chunk, see :data:`uam_experiments.bags.writer.CHUNK_SIZE`);
+  :func:`uam_experiments.bags.read_messages` reads the rest.
 * SIGINT/SIGTERM: a last take, the queue drained, the MCAP summary and footer
   and the final ``metadata.yaml`` written, exit 0.
 * ``/diagnostics`` every ``diagnostics_period`` (steady clock): messages per
@@ -53,15 +55,15 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
-from uam_experiments.bag_io import BagError, BagWriter, make_typestore, offered_qos
-from uam_common.ros.polled_subscription import polled_subscription
-from uam_experiments.recorder_parameters import (RECORDER_PARAMETERS, TOPICS_BY_NAME, TopicSpec,
-                                             resolve_output_dir, select_topics)
-from uam_common.ros.message_info import subscribe_with_info
-from uam_common.ros.node_main import StartupError, run_node
 from uam_common.parameters import ParameterError
 from uam_common.ros.diagnostics import ERROR, OK, WARN, diagnostic_array
+from uam_common.ros.message_info import subscribe_with_info
+from uam_common.ros.node_main import StartupError, run_node
 from uam_common.ros.parameters import declare_parameters
+from uam_common.ros.polled_subscription import polled_subscription
+from uam_experiments.bags import BagError, BagWriter, make_typestore, offered_qos
+from uam_experiments.recorder_parameters import (RECORDER_PARAMETERS, TOPICS_BY_NAME, TopicSpec,
+                                                 resolve_output_dir, select_topics)
 
 DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
