@@ -21,16 +21,13 @@ from uam_control.laws.dfl import (FlatnessError, JetCompensator, PaperCompensato
 from uam_control.models.xyrr_model import XYRRModel
 from uam_common.robot_spec import load_robot
 
+from testing import cp4
+
 MODEL = XYRRModel.from_spec(load_robot("xyrr"))
 L3, K4, LAM = 1.0, 2.0 / 3.0, 1.0 / 3.0
 RNG = np.random.default_rng(7)
 
 
-def cp4(q):
-    """Eq. (12) from joint coordinates (q4 relative)."""
-    th3, th4 = q[2], q[2] + q[3]
-    return np.array([q[0] + L3 * math.cos(th3) + K4 * math.cos(th4),
-                     q[1] + L3 * math.sin(th3) + K4 * math.sin(th4)])
 
 
 def random_regular_state(c34_sign=1.0, xi1_sign=1.0):

@@ -37,6 +37,8 @@ from uam_sim.engine import SimEngine
 from uam_sim.mjcf import build_mjcf
 from uam_common.robot_spec import load_robot
 
+from testing import xyrr_joint_error as angle_error
+
 FULL = load_robot("xyrr_full")
 FAULTY = FULL.with_passive(["q3", "q4"])          # what remains after the fault
 MODEL = XYRRModel.from_spec(FAULTY)
@@ -48,10 +50,6 @@ T_CT, T_FAULT, T_SWITCH, T_DFL = 3.0, 1.0, 1.03, 10.0
 H = 1e-3
 
 
-def angle_error(q, goal):
-    d = np.asarray(q, dtype=float) - goal
-    d[2:] = (d[2:] + math.pi) % (2 * math.pi) - math.pi
-    return float(np.abs(d).max())
 
 
 def cp4_and_rate(q, qd):

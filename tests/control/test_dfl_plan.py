@@ -19,6 +19,8 @@ from uam_control.laws.dfl import (DEFAULT_XI_GOAL, DEFAULT_XI_START, JetCompensa
 from uam_control.models.xyrr_model import XYRRModel
 from uam_common.robot_spec import load_robot
 
+from testing import xyrr_joint_error as angle_error
+
 SPEC = load_robot("xyrr")
 MODEL = XYRRModel.from_spec(SPEC)
 Q0 = np.array([1.0, 1.0, 0.0, math.pi / 8])
@@ -31,10 +33,6 @@ def paper_plan():
     return plan_rest_to_rest(MODEL, Q0, QD, T)
 
 
-def angle_error(q, goal):
-    d = np.asarray(q, dtype=float) - goal
-    d[2:] = (d[2:] + math.pi) % (2 * math.pi) - math.pi
-    return float(np.abs(d).max())
 
 
 def integrate(plan, how):

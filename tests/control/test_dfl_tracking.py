@@ -20,6 +20,8 @@ from uam_control.laws.dfl import DFLTracking, TrackingGains, plan_rest_to_rest
 from uam_control.models.xyrr_model import XYRRModel
 from uam_common.robot_spec import load_robot
 
+from testing import cp4
+
 SPEC = load_robot("xyrr")
 MODEL = XYRRModel.from_spec(SPEC)
 Q0 = np.array([1.0, 1.0, 0.0, math.pi / 8])
@@ -76,10 +78,6 @@ def goal_error(q):
     return float(np.abs(d).max())
 
 
-def cp4(q):
-    th3, th4 = q[2], q[2] + q[3]
-    return np.array([q[0] + math.cos(th3) + 2 / 3 * math.cos(th4),
-                     q[1] + math.sin(th3) + 2 / 3 * math.sin(th4)])
 
 
 @pytest.fixture(scope="module")
