@@ -62,7 +62,7 @@ else
   "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps -r "$lock"
   "$VENV/bin/python" "$ROOT/scripts/fix_ros_wheel_paths.py" "$VENV"
 fi
-"$VENV/bin/python" -c 'import rclpy, mujoco, numpy, scipy, rosbags, matplotlib' || \
-  fail "the new venv cannot import rclpy/mujoco/numpy/scipy/rosbags/matplotlib"
+"$VENV/bin/python" -c 'import rclpy, mujoco, numpy, scipy, rosbags, mcap, matplotlib' || \
+  fail "the new venv cannot import rclpy/mujoco/numpy/scipy/rosbags/mcap/matplotlib"
 echo "$want" > "$stamp"
 echo "setup: $VENV ready"
