@@ -382,8 +382,35 @@ class IterativeSteering:
         return ""
 
     # ------------------------------------------------------------------ the tick
-    def _replan_if_over(self, t, q1, q2, v1, w, man):
-        """End-of-maneuver checks: re-plan (:meth:`_decide`) when ``man`` is over."""
+    def update(self, time: float, q, qdot) -> ControlOutput:
+        """One control tick: the effort for the state ``q`` (m, rad), ``qdot`` (m/s,
+        rad/s), both shape (2,), measured at ``time`` (s)."""
+        try:
+            t = float(time)
+            q1 = float(q[0])
+            q2 = float(q[1])
+            v1 = float(qdot[0])
+            w = float(qdot[1])
+            bad = not (math.isfinite(t) and math.isfinite(q1) and math.isfinite(q2)
+                       and math.isfinite(v1) and math.isfinite(w))
+        except (TypeError, ValueError, IndexError):
+            bad = True
+        if bad:
+            return self._output(0.0, 0.0, self.q1d, _NAN, 0.0, _NAN,
+                                "invalid state (non-finite or malformed): zero effort")
+        start = "start"
+        if self._t_last is not None and t < self._t_last - 1e-9:
+            self.reset()
+            start = "time went backwards: restarted"
+        self._t_last = t
+        if not self._started:
+            self._started = True
+            self._set_phase(t, ALIGNMENT)
+            self._decide(t, q1, q2, v1, w, start + (": " + self.goal_note
+                                                    if self.goal_note else ""))
+        # End-of-maneuver checks: re-plan (_decide) when the maneuver is over. Inline:
+        # the 1 kHz path makes no call it does not need.
+        man = self._maneuver
         if man is STEER or man is PULSE:
             if t - self._cmd.t0 >= self._cmd.T - 1e-9:
                 kind = "iteration" if man is STEER else "pulse"
@@ -415,34 +442,7 @@ class IterativeSteering:
         elif man is WAIT:
             if abs(math.sin(q2)) >= 1e-6 or abs(w) >= 1e-6 or self._align.misaligned(q1, v1):
                 self._decide(t, q1, q2, v1, w, "state changed")
-
-    def update(self, time: float, q, qdot) -> ControlOutput:
-        """One control tick: the effort for the state ``q`` (m, rad), ``qdot`` (m/s,
-        rad/s), both shape (2,), measured at ``time`` (s)."""
-        try:
-            t = float(time)
-            q1 = float(q[0])
-            q2 = float(q[1])
-            v1 = float(qdot[0])
-            w = float(qdot[1])
-            bad = not (math.isfinite(t) and math.isfinite(q1) and math.isfinite(q2)
-                       and math.isfinite(v1) and math.isfinite(w))
-        except (TypeError, ValueError, IndexError):
-            bad = True
-        if bad:
-            return self._output(0.0, 0.0, self.q1d, _NAN, 0.0, _NAN,
-                                "invalid state (non-finite or malformed): zero effort")
-        start = "start"
-        if self._t_last is not None and t < self._t_last - 1e-9:
-            self.reset()
-            start = "time went backwards: restarted"
-        self._t_last = t
-        if not self._started:
-            self._started = True
-            self._set_phase(t, ALIGNMENT)
-            self._decide(t, q1, q2, v1, w, start + (": " + self.goal_note
-                                                    if self.goal_note else ""))
-        self._replan_if_over(t, q1, q2, v1, w, self._maneuver)
+        # The command of this tick.
         man = self._maneuver
         if man is STEER or man is PULSE:
             a, r1, rv1, r2, rv2 = self._cmd.evaluate(t, self.control_period)
