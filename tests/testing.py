@@ -1,7 +1,8 @@
-"""Helpers the tests share: integration under a held input, angle errors, the CP4 point.
+"""Helpers the tests share: integration under a held input, angle errors, the CP4 point,
+and a steering law built from keyword arguments.
 
-They are the tests' own, independent of the code under test: a plant integrated
-here by RK4 is the truth a law is judged against.
+The plant, angle and CP4 helpers are the tests' own, independent of the code under
+test: a plant integrated here by RK4 is the truth a law is judged against.
 """
 
 from __future__ import annotations
@@ -9,6 +10,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from uam_control.laws.steering.iterative_steering import IterativeSteering
+from uam_control.laws.steering.settings import SteeringSettings
+from uam_control.laws.steering.tuning import SteeringTuning
 
 #: The paper's (XY)_a(RR)_u constants (Sect. VI-A): l3 = k3 = 1 m, k4 = 2/3 m.
 XYRR_L3, XYRR_K4 = 1.0, 2.0 / 3.0
@@ -48,3 +53,12 @@ def cp4(q) -> np.ndarray:
     th3, th4 = q[2], q[2] + q[3]
     return np.array([q[0] + XYRR_L3 * math.cos(th3) + XYRR_K4 * math.cos(th4),
                      q[1] + XYRR_L3 * math.sin(th3) + XYRR_K4 * math.sin(th4)])
+
+
+def steering(model, goal, effort_limit=100.0, q1_limits=None, adapt_k2=False, **kw):
+    """IterativeSteering with the paper's fixed k2 unless ``adapt_k2``; ``kw`` are fields
+    of SteeringSettings or SteeringTuning."""
+    settings = {k: kw.pop(k) for k in list(kw) if k in SteeringSettings.__dataclass_fields__}
+    return IterativeSteering(model, goal, SteeringSettings(adapt_k2=adapt_k2, **settings),
+                             effort_limit=effort_limit, control_period=1e-3,
+                             q1_limits=q1_limits, tuning=SteeringTuning(**kw))

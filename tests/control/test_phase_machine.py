@@ -7,6 +7,7 @@ import pytest
 
 from uam_control.supervisor.law_selection import law_for
 from uam_control.supervisor.phase_machine import Goal, Phase, PhaseMachine
+from uam_control.supervisor.goal_settings import GoalSettings
 from uam_common.robot_spec import load_robot
 
 GOAL_PR = (0.0, math.pi / 4)
@@ -52,7 +53,7 @@ def test_regulation_of_pr_starts_in_alignment_and_mirrors_the_steering_phases():
 
 
 def test_goal_succeeds_only_when_within_tolerance_long_enough_and_the_law_is_done():
-    m = PhaseMachine(load_robot("pr"), settle_time=0.2, long_settle_time=5.0)
+    m = PhaseMachine(load_robot("pr"), GoalSettings(settle_time=0.2, long_settle_time=5.0))
     m.start_goal(goal(), 0.0)
     at_goal = np.array(GOAL_PR)
     m.on_controller_status("iterative_steering", Phase.CONTRACTION, 5, False, 10.0)
@@ -72,7 +73,7 @@ def test_goal_succeeds_only_when_within_tolerance_long_enough_and_the_law_is_don
 
 
 def test_a_law_that_never_calls_itself_done_succeeds_after_the_long_settle_time():
-    m = PhaseMachine(load_robot("pr"), settle_time=0.2, long_settle_time=5.0)
+    m = PhaseMachine(load_robot("pr"), GoalSettings(settle_time=0.2, long_settle_time=5.0))
     m.start_goal(goal(), 0.0)
     m.on_controller_status("iterative_steering", Phase.CONTRACTION, 30, False, 20.0)
     noisy = np.array(GOAL_PR) + 3e-4
@@ -83,7 +84,7 @@ def test_a_law_that_never_calls_itself_done_succeeds_after_the_long_settle_time(
 
 
 def test_hinge_errors_count_modulo_two_pi():
-    m = PhaseMachine(load_robot("pr"), settle_time=0.0)
+    m = PhaseMachine(load_robot("pr"), GoalSettings(settle_time=0.0))
     m.start_goal(goal(), 0.0)
     m.on_controller_status("iterative_steering", "hold", 1, True, 1.0)
     done = finishes(m.on_state(1.0, np.array([0.0, math.pi / 4 + 2 * math.pi]), np.zeros(2)))

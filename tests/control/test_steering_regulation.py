@@ -16,23 +16,14 @@ from scipy.integrate import solve_ivp
 
 import pr_plant
 from uam_control.laws.steering import steering_command as sc
-from uam_control.laws.steering.iterative_steering import IterativeSteering
-from uam_control.laws.steering.settings import SteeringSettings
-from uam_control.laws.steering.tuning import SteeringTuning
 from uam_control.models.pr_model import PRModel
+
+from testing import steering
 from uam_common.robot_spec import load_robot
 
 Q0, GOAL = (1.0, -math.pi / 4), (0.0, math.pi / 4)      # Sect. VII-A
 LIMIT = float(load_robot("pr").effort_limit[0])
 
-
-def steering(model, goal, effort_limit=100.0, q1_limits=None, adapt_k2=False, **kw):
-    """IterativeSteering with the paper's fixed k2 unless ``adapt_k2``; ``kw`` are fields
-    of SteeringSettings or SteeringTuning."""
-    settings = {k: kw.pop(k) for k in list(kw) if k in SteeringSettings.__dataclass_fields__}
-    return IterativeSteering(model, goal, SteeringSettings(adapt_k2=adapt_k2, **settings),
-                             effort_limit=effort_limit, control_period=1e-3,
-                             q1_limits=q1_limits, tuning=SteeringTuning(**kw))
 
 
 def law_for(goal=GOAL, **kw):

@@ -14,23 +14,14 @@ import numpy as np
 import pytest
 
 import pr_plant
-from uam_control.laws.steering.iterative_steering import IterativeSteering
-from uam_control.laws.steering.settings import SteeringSettings
-from uam_control.laws.steering.tuning import SteeringTuning
 from uam_control.models.pr_model import PRModel
+
+from testing import steering
 
 P = math.pi
 LIMIT = 100.0
 SUB = 2.5e-4
 
-
-def steering(model, goal, effort_limit=100.0, q1_limits=None, adapt_k2=False, **kw):
-    """IterativeSteering with the paper's fixed k2 unless ``adapt_k2``; ``kw`` are fields
-    of SteeringSettings or SteeringTuning."""
-    settings = {k: kw.pop(k) for k in list(kw) if k in SteeringSettings.__dataclass_fields__}
-    return IterativeSteering(model, goal, SteeringSettings(adapt_k2=adapt_k2, **settings),
-                             effort_limit=effort_limit, control_period=1e-3,
-                             q1_limits=q1_limits, tuning=SteeringTuning(**kw))
 
 
 CASES = {

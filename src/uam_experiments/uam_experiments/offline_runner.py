@@ -37,6 +37,7 @@ from uam_control.laws.settings import law_settings_from
 from uam_control.models.model_settings import ModelSettings
 from uam_common.settings import settings_from
 from uam_control.laws.law_request import LawError
+from uam_control.supervisor.goal_settings import GoalSettings, RegulateSettings
 from uam_control.supervisor.phase_machine import PhaseMachine
 from uam_control.supervisor.supervisor_parameters import SUPERVISOR_PARAMETERS, goal_defaults
 from uam_sim.engine import SimEngine
@@ -121,10 +122,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     core = ControllerCore(robot, ctl_p["control_rate"], factory,
                           brake_damping=ctl_p["brake.damping"],
                           position_filter_bandwidth=ctl_p["position_filter_bandwidth"])
-    machine = PhaseMachine(robot, settle_time=sup_p["goal.settle_time"],
-                           long_settle_time=sup_p["goal.long_settle_time"],
-                           regulate_duration=sup_p["regulate_duration"],
-                           regulate_dfl_duration=sup_p["regulate_dfl_duration"])
+    machine = PhaseMachine(robot, settings_from(GoalSettings, sup_p, "goal."),
+                           settings_from(RegulateSettings, sup_p))
     faults = None
     detection, pairing = fault_settings_from(sup_p)
     if pairing.enabled:

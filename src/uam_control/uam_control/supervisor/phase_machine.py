@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uam_control.laws.law_request import LawRequest
+from uam_control.supervisor.goal_settings import GoalSettings, RegulateSettings
 from uam_control.supervisor.law_selection import describe, law_for
 from uam_common.robot_spec import RobotSpec
 
@@ -143,23 +144,15 @@ class PhaseMachine:
     ----------
     robot : RobotSpec
         The robot as built.
-    settle_time : float
-        s of sim time the errors must stay within tolerance before ``done`` (with the
-        law reporting that it is at its goal).
-    long_settle_time : float
-        s of sim time within tolerance that count as ``done`` even if the law does not
-        say so (noisy measurements).
-    regulate_duration : float
-        T of the rest-to-rest quintic computed torque follows for a regulate goal, s.
-    regulate_dfl_duration : float
-        T of the planned motion used to regulate an (XY)_a(RR)_u robot, s.
+    goal_settings : GoalSettings
+        When a goal counts as reached (``settle_time``, ``long_settle_time``).
+    regulate : RegulateSettings
+        Motion times of a regulate goal's planned motion.
     """
 
     robot: RobotSpec
-    settle_time: float = 0.2
-    long_settle_time: float = 5.0
-    regulate_duration: float = 4.0
-    regulate_dfl_duration: float = 10.0
+    goal_settings: GoalSettings = field(default_factory=GoalSettings)
+    regulate: RegulateSettings = field(default_factory=RegulateSettings)
     phase: Phase = Phase.IDLE
     goal: Goal | None = None
     failed: list = field(default_factory=list)
@@ -195,9 +188,9 @@ class PhaseMachine:
             if g.kind == "track":
                 duration = g.duration
             elif law.startswith("dfl"):
-                duration = self.regulate_dfl_duration
+                duration = self.regulate.regulate_dfl_duration
             else:
-                duration = self.regulate_duration
+                duration = self.regulate.regulate_duration
             if g.kind == "track" and law in ("dfl_tracking", "dfl_open_loop"):
                 # After a switch, the rest of the motion gets the time that is left
                 # (at least 2 s: a plan needs room).
@@ -272,7 +265,8 @@ class PhaseMachine:
         if within and time_ok:
             if self._within_since is None:
                 self._within_since = t
-            settle = self.settle_time if self._law_done else self.long_settle_time
+            settle = (self.goal_settings.settle_time if self._law_done
+                      else self.goal_settings.long_settle_time)
             if t - self._within_since >= settle - 1e-9:
                 self.phase = Phase.DONE
                 self.message = (f"goal reached at t = {t:.3f} s: |e| = "

@@ -48,9 +48,11 @@ from uam_common.ros.node_main import StartupError, run_node
 from uam_common.ros.parameters import declare_parameters
 from uam_common.ros.polled_subscription import polled_subscription, take_in_reception_order
 from uam_common.ros.stamps import to_seconds, to_time
+from uam_common.settings import settings_from
 from uam_control.supervisor.fault_reaction import FaultReaction
 from uam_control.supervisor.goal_server import GoalServer, LatestState
 from uam_control.supervisor.law_selection import describe
+from uam_control.supervisor.goal_settings import GoalSettings, RegulateSettings
 from uam_control.supervisor.phase_machine import Phase, PhaseMachine
 from uam_control.supervisor.realtime_watch import OverrunWatch, watched_node
 from uam_control.supervisor.supervisor_diagnostics import StreamHealth, diagnostic_status
@@ -84,10 +86,9 @@ class SupervisorNode(Node):
         p = declare_parameters(self, SUPERVISOR_PARAMETERS)
         try:
             robot = load_robot(p["robot"])
-            self.machine = PhaseMachine(robot, settle_time=p["goal.settle_time"],
-                                        long_settle_time=p["goal.long_settle_time"],
-                                        regulate_duration=p["regulate_duration"],
-                                        regulate_dfl_duration=p["regulate_dfl_duration"])
+            self.machine = PhaseMachine(
+                robot, settings_from(GoalSettings, p, "goal.", validate=False),
+                settings_from(RegulateSettings, p, validate=False))
             self.reaction = FaultReaction.from_parameters(robot, self.machine, p)
             self.overrun = OverrunWatch(p["overrun_report_timeout"])
         except (ParameterError, ValueError) as error:

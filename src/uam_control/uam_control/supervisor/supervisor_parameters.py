@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from uam_common.parameters import ParameterSpec
 from uam_common.settings import parameter_specs
+from uam_control.supervisor.goal_settings import GoalSettings, RegulateSettings
 from uam_control.faults.fault_settings import FAULT_DETECTION_PARAMETERS
 from uam_control.faults.state_jump import ResetDetectionSettings
 from uam_control.laws.dfl.settings import DflSettings
@@ -40,27 +41,8 @@ SUPERVISOR_PARAMETERS: tuple[ParameterSpec, ...] = (
                   choices=("executor", "poll")),
     ParameterSpec("stream_poll_period", "float", 0.002, "s",
                   "stream_intake=poll: steady time between two takes", min=0.0002, max=0.05),
-    ParameterSpec("goal.position_tolerance", "float", 1e-3, "m or rad",
-                  "default per-joint position tolerance of a goal", min=0.0,
-                  exclusive_min=True),
-    ParameterSpec("goal.velocity_tolerance", "float", 1e-3, "m/s or rad/s",
-                  "default per-joint velocity tolerance of a goal", min=0.0,
-                  exclusive_min=True),
-    ParameterSpec("goal.timeout", "float", 300.0, "s", "default /regulate timeout (sim time)",
-                  min=0.0, exclusive_min=True),
-    ParameterSpec("goal.timeout_margin", "float", 20.0, "s",
-                  "default /track timeout = duration + this", min=0.0),
-    ParameterSpec("goal.settle_time", "float", 0.2, "s",
-                  "errors must stay within tolerance this long before success", min=0.0),
-    ParameterSpec("goal.long_settle_time", "float", 5.0, "s",
-                  "within tolerance this long counts as success even if the law does not "
-                  "report done (noisy measurements)", min=0.0),
-    ParameterSpec("regulate_duration", "float", 4.0, "s",
-                  "/regulate by computed torque: motion time of its rest-to-rest quintic",
-                  min=0.0, exclusive_min=True),
-    ParameterSpec("regulate_dfl_duration", "float", 10.0, "s",
-                  "/regulate by DFL ((XY)_a(RR)_u robot): motion time of the planned motion",
-                  min=0.0, exclusive_min=True),
+    *parameter_specs(GoalSettings, "goal."),
+    *parameter_specs(RegulateSettings),
     # The DFL defaults its trial plans use and the model its observer uses: the
     # controller's declarations, so that the two nodes cannot disagree on a default.
     *(spec for spec in parameter_specs(DflSettings, "dfl.")
