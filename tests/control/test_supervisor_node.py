@@ -133,7 +133,7 @@ def test_cancel_brings_the_robot_to_a_hold_of_the_actuated_joint(processes, ros_
     _, handle = send_goal(node, spin_until, Regulate, "/regulate",
                           Regulate.Goal(positions=[0.0, math.pi / 4]))
     assert spin_until(lambda: status and status[-1].law == "iterative_steering", 20), \
-        "\n".join(processes.output(p) for p, _ in processes.procs)
+        "\n".join(processes.output(p) for p in processes.children.children)
     assert spin_until(lambda: False, 1.0) is False
     cancel = handle.cancel_goal_async()
     assert spin_until(cancel.done, 10)
@@ -154,7 +154,7 @@ def test_a_killed_controller_engages_the_sim_watchdog_and_the_supervisor_reports
     except AssertionError as first:
         print(f"first attempt failed, retrying with a fresh stack: {first}")
         processes.close()
-        processes.procs.clear()
+        processes.children.children.clear()
         killed_controller_run(processes, ros_node)
 
 
@@ -175,7 +175,8 @@ def killed_controller_run(processes, ros_node):
     assert spin_until(lambda: len(commands.msgs) > 300 and
                       any(abs(m.velocity[0]) > 0.05 for m in states.msgs[-100:]), 30), (
         f"{len(commands.msgs)} commands, last states {states.msgs[-1:]}, supervisor "
-        f"{supervisor[-1:]}\n" + "\n".join(processes.output(p) for p, _ in processes.procs))
+        f"{supervisor[-1:]}\n"
+        + "\n".join(processes.output(p) for p in processes.children.children))
     killed_at = time.monotonic()
     procs["controller_node"].send_signal(signal.SIGKILL)
 
@@ -202,7 +203,8 @@ def killed_controller_run(processes, ros_node):
     # says so, rightly; this node must then have seen that silence too.
     assert "lost controller" in result.message or (
         "lost joint states" in result.message and silence > 0.4), (
-        result.message, silence, "\n".join(processes.output(p) for p, _ in processes.procs))
+        result.message, silence,
+        "\n".join(processes.output(p) for p in processes.children.children))
     assert spin_until(lambda: supervisor and not supervisor[-1].controller_ok and
                       supervisor[-1].phase == "fault", 10)
 
