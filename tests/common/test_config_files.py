@@ -65,3 +65,19 @@ def test_bad_robot_parameter_is_rejected_naming_the_field(field, value, needle):
         robot_from_parameters(values)
     assert error.value.name.startswith(field)
     assert needle in str(error.value)
+
+
+def test_robot_files_are_found_through_the_ament_index_and_match_config_robots():
+    from uam_common.robot_spec import robot_file, robots_dir
+    assert robots_dir().endswith(os.path.join("share", "uam_common", "robots"))
+    for path in ROBOT_FILES:
+        installed = robot_file(os.path.basename(path)[:-5])
+        with open(installed) as a, open(path) as b:
+            assert a.read() == b.read(), f"{installed} differs from {path}: run make build"
+
+
+def test_without_the_installed_workspace_a_robot_name_is_refused_naming_robot(monkeypatch):
+    monkeypatch.setenv("AMENT_PREFIX_PATH", "/nonexistent")
+    with pytest.raises(ParameterError) as error:
+        load_robot("pr")
+    assert error.value.name == "robot"

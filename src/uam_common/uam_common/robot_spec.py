@@ -68,8 +68,21 @@ UNLIMITED = 1.0e8
 
 
 def robots_dir() -> str:
-    """Where the installed robot files are: ``share/uam_common/robots`` (ament index)."""
-    return os.path.join(get_package_share_directory("uam_common"), "robots")
+    """Where the installed robot files are: ``share/uam_common/robots`` (ament index).
+
+    The files are copied there by ``make build``: an edit of ``config/robots`` takes
+    effect after the next build, as with any ROS package's share directory.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``robot`` when uam_common is not installed in the sourced workspace.
+    """
+    try:
+        return os.path.join(get_package_share_directory("uam_common"), "robots")
+    except (LookupError, OSError) as error:
+        raise ParameterError("robot", "cannot find the installed robot files (is the "
+                                      f"workspace's install/setup.bash sourced?): {error}")
 
 
 @dataclass(frozen=True)
@@ -203,5 +216,5 @@ def robot_file(name_or_path: str) -> str:
 
 
 def load_robot(name_or_path: str) -> RobotSpec:
-    """Load and validate ``config/robots/NAME.yaml`` (or a path)."""
+    """Load and validate the robot ``NAME`` (``config/robots/NAME.yaml``, installed) or a path."""
     return robot_from_parameters(load_ros_parameters_file(robot_file(name_or_path)))

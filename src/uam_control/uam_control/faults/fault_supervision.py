@@ -42,8 +42,8 @@ braked meanwhile: the states from the last command before the stall to
 come back from a stall may answer with commands the simulator finds stale (it
 keeps braking) for a few more periods. The same holds in realtime from the very
 first command to ``stall_resume`` after it: it jumps from nothing to a full
-effort at a time known only to the latency (replayed runs here: the simulator
-took it one or two periods after the supervisor saw it, a 57 N step).
+effort at a time known only to the latency (the simulator may apply it one or
+two periods after the supervisor sees it, and a first command can be a 57 N step).
 
 A reset of the robot's state (``/sim/reset``) is not a motion: the node tells
 :meth:`FaultSupervision.restart`, which starts the observer again at the new

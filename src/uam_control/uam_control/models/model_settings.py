@@ -12,11 +12,12 @@ from uam_common.settings import setting
 class ModelSettings:
     """``model.*``: a model mismatch studied without editing the simulated robot."""
 
-    mass_scale: float = setting("float", 1.0, "", "controller model masses = robot masses x this",
-                                min=0.1, max=10.0)
+    mass_scale: float = setting("float", 1.0, "",
+                                "model masses = robot masses x this (the controller's laws, "
+                                "the supervisor's fault observer)", min=0.1, max=10.0)
     inertia_scale: float = setting("float", 1.0, "",
-                                   "controller model inertias = robot inertias x this",
-                                   min=0.1, max=10.0)
+                                   "model inertias = robot inertias x this (the controller's "
+                                   "laws, the supervisor's fault observer)", min=0.1, max=10.0)
 
     def believed(self, robot: RobotSpec) -> RobotSpec:
         """The robot as the controller believes it to be (masses and inertias scaled)."""

@@ -34,7 +34,11 @@ WATCHED_NODES = ("sim_node", "controller_node")
 
 
 def watched_node(status_name: str) -> str | None:
-    """The watched node a /diagnostics status name belongs to, else None."""
+    """The watched node a /diagnostics status name belongs to, else None.
+
+    Matched on the node part of ``"PACKAGE: NODE"``: the controller must not name the
+    simulator's package, and node names are unique in a ROS graph.
+    """
     package, separator, node = status_name.rpartition(": ")
     return node if separator and package and node in WATCHED_NODES else None
 
