@@ -53,8 +53,9 @@ def measure() -> dict:
 
 
 def measure_in(install: str) -> dict:
+    # UAM_CONFIG_DIR: the robot files of a tree from before they were installed to share/.
     script = (f"source scripts/ros_env.sh >/dev/null; set +u; source {install}/setup.bash; "
-              f"UAM_INSTALL_DIR={install} python {Path(__file__).resolve()} --measure")
+              f"UAM_INSTALL_DIR={install} UAM_CONFIG_DIR={REPO / 'config'} python {Path(__file__).resolve()} --measure")
     proc = subprocess.run(["bash", "-c", script], cwd=REPO, capture_output=True, text=True,
                           timeout=1800, check=True)
     return json.loads(proc.stdout.strip().splitlines()[-1])
