@@ -1,6 +1,7 @@
 """The supervisor's phase machine, alone: laws chosen, phases sequenced, faults survived."""
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -15,6 +16,12 @@ GOAL_PR = (0.0, math.pi / 4)
 
 def goal(kind="regulate", position=GOAL_PR, duration=0.0, timeout=100.0):
     return Goal(kind, tuple(position), 1e-3, 1e-3, timeout, duration)
+
+
+def lost(*names, kind="torque_loss"):
+    """Fault reports as the detector makes them (duck-typed: the fields on_fault reads)."""
+    return [SimpleNamespace(joint_name=n, kind=kind, delivered_fraction=math.nan,
+                            stuck_effort=math.nan) for n in names]
 
 
 def commands(actions):
@@ -34,8 +41,8 @@ def test_each_robot_gets_the_law_designed_for_it(robot, kind, expected):
     assert law_for(kind, load_robot(robot)) == expected
 
 
-def test_robot_left_with_one_distal_actuator_has_no_designed_law():
-    assert law_for("regulate", load_robot("xyrr_full").with_passive(["q3"])) is None
+def test_pr_full_left_with_only_its_revolute_actuator_has_no_designed_law():
+    assert law_for("regulate", load_robot("pr_full").with_passive(["q1"])) is None
 
 
 def test_regulation_of_pr_starts_in_alignment_and_mirrors_the_steering_phases():
@@ -114,14 +121,14 @@ def test_torque_loss_on_pr_full_switches_to_steering_for_the_pr_robot_that_remai
     m = PhaseMachine(load_robot("pr_full"))
     (ct,) = commands(m.start_goal(goal(), 0.0))
     assert ct.law == "computed_torque" and ct.duration > 0 and m.phase == Phase.TRACKING
-    actions = m.on_fault(["q2"], 1.05)
+    actions = m.on_fault(lost("q2"), 1.05)
     (request,) = commands(actions)
     assert request.law == "iterative_steering"
     assert request.passive_joints == ("q2",)
     assert request.goal == GOAL_PR
     assert m.phase == Phase.FAULT and m.failed == ["q2"]
     # The same fault again changes nothing.
-    assert m.on_fault(["q2"], 1.06) == []
+    assert m.on_fault(lost("q2"), 1.06) == []
     # Once the controller reports the new law, its phases are mirrored again.
     m.on_controller_status("iterative_steering", Phase.ALIGNMENT, 0, False, 1.1)
     assert m.phase == Phase.ALIGNMENT
@@ -130,7 +137,7 @@ def test_torque_loss_on_pr_full_switches_to_steering_for_the_pr_robot_that_remai
 def test_losing_both_distal_actuators_of_xyrr_full_switches_to_dfl_with_the_time_left():
     m = PhaseMachine(load_robot("xyrr_full"))
     m.start_goal(goal("track", (1.0, 2.0, 0.0, math.pi / 4), duration=10.0), 0.0)
-    (request,) = commands(m.on_fault(["q3", "q4"], 1.0))
+    (request,) = commands(m.on_fault(lost("q3", "q4"), 1.0))
     assert request.law == "dfl_tracking"
     assert set(request.passive_joints) == {"q3", "q4"}
     assert request.duration == pytest.approx(9.0)
@@ -138,13 +145,15 @@ def test_losing_both_distal_actuators_of_xyrr_full_switches_to_dfl_with_the_time
 
 
 def test_a_fault_that_leaves_no_designed_law_aborts_the_goal_and_holds():
-    m = PhaseMachine(load_robot("xyrr_full"))
-    m.start_goal(goal("regulate", (2.0, 2.0, 1.0, 0.5)), 0.0)
-    actions = m.on_fault(["q3"], 1.0)
-    assert [r.law for r in commands(actions)] == ["hold"]
+    m = PhaseMachine(load_robot("pr_full"))
+    m.start_goal(goal(), 0.0)
+    actions = m.on_fault(lost("q1"), 1.0)
+    (hold,) = commands(actions)
+    assert hold.law == "hold" and hold.passive_joints == ("q1",)
     (finish,) = finishes(actions)
-    assert not finish.success and "no regulate controller" in finish.message
-    assert m.phase == Phase.FAULT
+    assert not finish.success
+    assert "no regulate controller is designed for the P_u R_a robot" in finish.message
+    assert m.phase == Phase.FAULT and "holding" in m.message
 
 
 def test_lost_joint_states_abort_the_goal_and_brake_through_the_live_controller():
@@ -174,7 +183,7 @@ def test_a_goal_no_law_is_designed_for_fails_at_once():
 def test_clearing_faults_while_the_stack_is_lost_keeps_it_lost_and_sends_nothing():
     m = PhaseMachine(load_robot("pr_full"))
     m.start_goal(goal(), 0.0)
-    m.on_fault(["q2"], 1.0)
+    m.on_fault(lost("q2"), 1.0)
     m.on_health(states_ok=False, controller_ok=True, t=2.0)
     actions = m.clear_faults(2.5)
     assert m.failed == [] and m.phase == Phase.FAULT and m.message.startswith("lost")
@@ -186,7 +195,7 @@ def test_clearing_faults_while_the_stack_is_lost_keeps_it_lost_and_sends_nothing
 def test_clearing_faults_recaptures_a_hold_with_every_actuator_from_a_fault_tolerant_law():
     m = PhaseMachine(load_robot("pr_full"))
     m.start_goal(goal(), 0.0)
-    m.on_fault(["q2"], 1.0)            # iterative steering for the P_a R_u that remains
+    m.on_fault(lost("q2"), 1.0)            # iterative steering for the P_a R_u that remains
     m.cancel(2.0)
     actions = m.clear_faults(2.5)
     (hold,) = commands(actions)

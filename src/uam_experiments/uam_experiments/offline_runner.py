@@ -32,7 +32,7 @@ from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_settings import fault_settings_from
 from uam_control.faults.fault_supervision import FaultSupervision
 from uam_control.supervisor.goal_validation import validate_goal
-from uam_control.laws.registry import controller_model, make_law
+from uam_control.laws.registry import make_law
 from uam_control.laws.settings import law_settings_from
 from uam_control.models.model_settings import ModelSettings
 from uam_common.settings import settings_from
@@ -127,9 +127,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     faults = None
     detection, pairing = fault_settings_from(sup_p)
     if pairing.enabled:
-        monitor = FaultMonitor(controller_model(robot, settings_from(ModelSettings, sup_p, "model.")),
-                               robot.joint_names,
-                               robot.actuated, robot.effort_limit, detection)
+        monitor = FaultMonitor(settings_from(ModelSettings, sup_p, "model.").believed(robot),
+                               detection)
         # Lockstep: every command answers the state before it, exactly.
         faults = FaultSupervision(monitor, replace(pairing, command_lag=0, pairing_margin=0.0))
 
@@ -149,7 +148,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
             compensator_start=experiment["goal.compensator_start"],
             compensator_end=experiment["goal.compensator_end"],
             open_loop=experiment["goal.open_loop"], plan_start=experiment["goal.plan_start"],
-            q_now=engine.q)
+            q_now=engine.q, stuck=machine.stuck)
     except LawError as error:
         result.goal_message = str(error)
         return result
@@ -186,7 +185,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
             faults.on_command(t, effort)
             group = faults.ready_group(t)
             if group:
-                apply(machine.on_fault([r.joint_name for r in group], t), t)
+                apply(machine.on_fault(group, t), t)
         status = tick.output
         machine.on_controller_status(core.law_name, status.phase, status.iteration,
                                      status.done, t)

@@ -15,5 +15,6 @@ float64 detection_time           # s, sim time the residual crossed its threshol
 float64 residual                 # N or N m, residual of that joint at detection
 float64 threshold                # N or N m, its threshold
 float64 delivered_fraction       # estimated fraction of the commanded effort still delivered
+float64 stuck_effort             # N or N m, estimated constant effort of a stuck actuator (NaN otherwise)
 string new_law                   # ControllerStatus.LAW_* switched to
 string message                   # human-readable description

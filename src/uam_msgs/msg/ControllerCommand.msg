@@ -12,4 +12,7 @@ float64 duration                 # s, motion time T of a planned rest-to-rest mo
 float64[] compensator_start      # DFL compensator (xi1, xi1', xi1'', xi1''') at t = 0 (empty: default)
 float64[] compensator_end        # the same at t = T (empty: default)
 float64[] plan_start             # rest configuration a planned motion starts from (empty: measured)
-string[] passive_joints          # joints to treat as passive (the robot's own plus failed actuators)
+string[] passive_joints          # joints to treat as passive: the robot's own, failed or stuck actuators, idled ones
+string[] derated_joints          # actuated joints whose actuator delivers only a fraction of the command
+float64[] delivered_fractions    # per derated_joints: delivered / commanded effort, in (0, 1]; the law
+                                 # sees the limit fraction * effort_limit, the controller sends output / fraction

@@ -11,7 +11,10 @@ run twice for one instant.
 Every effort that leaves the core is finite and within the limits of the
 robot as the active law treats it (zero on passive and failed joints); a law
 that returns something else is replaced by the brake for that tick, with a
-note saying why.
+note saying why. On a derated joint (an actuator that delivers a fraction f of
+what it is sent, ``LawRequest.derated_joints``) the law plans within
+``f * limit`` and the core sends ``output / f``, within the actuator's own
+limit, so that the delivered effort is the one the law asked for.
 
 A new law is built when the first state after its request arrives. Building
 takes from microseconds (hold) to ~0.1 s (a DFL plan searched from a moving
@@ -35,7 +38,7 @@ import numpy as np
 
 from uam_control.laws.safe.safe_laws import BrakeLaw
 from uam_control.laws.control_law import ControlLaw, ControlOutput
-from uam_control.laws.law_request import LawRequest, validate_request
+from uam_control.laws.law_request import LawRequest, delivered_gain, validate_request
 from uam_control.estimation.position_filter import PositionFilter
 from uam_common.robot_spec import RobotSpec
 
@@ -52,7 +55,8 @@ class Tick:
     stamp : float
         Sim time of the state answered, s (the command carries it).
     effort : ndarray, shape (n,)
-        N or N m, robot order.
+        N or N m, robot order, as sent: the law's output within the limits of the
+        robot as it treats it, divided by the delivered fraction on derated joints.
     output : ControlOutput
         The law's output of the last evaluation (held between ticks).
     evaluated : bool
@@ -103,11 +107,12 @@ class ControllerCore:
         self.clock = clock
         self.position_filter = PositionFilter(position_filter_bandwidth)
         self.effective = robot
+        self.gain = np.ones(robot.n)   # delivered / sent effort per joint (derating)
         self.request = LawRequest("idle")
         self.law: ControlLaw | None = None
         self._pending: LawRequest | None = None
         self.build_in_background = bool(build_in_background)
-        self._build = None  # (request, effective, thread, result box, start stamp)
+        self._build = None  # (request, effective, thread, result box, start stamp, gain)
         self._next_tick = -np.inf
         self._anchor = 0.0
         self._last: Tick | None = None
@@ -138,6 +143,7 @@ class ControllerCore:
         effective = validate_request(self.robot, request)
         law = self.factory(self.robot, effective, request, t, q, qdot)
         self.request, self.effective, self.law = request, effective, law
+        self.gain = delivered_gain(self.robot, request)
         self._next_tick = -np.inf  # evaluate the new law at once
         self.switch_log.append((t, request.law, ""))
 
@@ -153,16 +159,17 @@ class ControllerCore:
                 box["error"] = error
 
         thread = threading.Thread(target=work, name=f"build {request.law}", daemon=True)
-        self._build = (request, effective, thread, box, t)
+        self._build = (request, effective, thread, box, t, delivered_gain(self.robot, request))
         thread.start()
 
     def _finish_build(self, stamp: float) -> None:
-        request, effective, thread, box, started = self._build
+        request, effective, thread, box, started, gain = self._build
         if thread.is_alive():
             return
         self._build = None
         if "law" in box:
             self.request, self.effective, self.law = request, effective, box["law"]
+            self.gain = gain
             self._next_tick = -np.inf
             self.switch_log.append((stamp, request.law, ""))
             self.last_note = (f"switched to {request.law} (built in the background over "
@@ -240,12 +247,18 @@ class ControllerCore:
             output.note = f"law failed ({error}); braking this tick"
             effort = output.effort
         compute = self.clock() - started
-        limit = self.effective.effort_limit
+        limit, gain = self.effective.effort_limit, self.gain
         if self._build is not None:
-            # The law being built is for this robot: no effort on joints it has lost.
+            # The law being built is for this robot: no effort on joints it has lost, and
+            # its derating is the newest estimate of what the actuators deliver.
             limit = np.minimum(limit, self._build[1].effort_limit)
+            gain = self._build[5]
         clipped = np.minimum(np.maximum(effort, -limit), limit)
         saturated = bool((clipped != effort).any())
+        if (gain != 1.0).any():
+            # The actuator delivers gain * sent: send what makes the delivery the law's.
+            actuator = self.robot.effort_limit
+            clipped = np.minimum(np.maximum(clipped / gain, -actuator), actuator)
         self.ticks += 1
         self.compute_time_max = max(self.compute_time_max, compute)
         if compute > self.period:

@@ -178,7 +178,8 @@ class ControllerNode(Node):
             request = LawRequest(msg.law, goal, float(msg.duration),
                                  tuple(msg.compensator_start), tuple(msg.compensator_end),
                                  tuple(msg.passive_joints), int(msg.sequence),
-                                 tuple(msg.plan_start))
+                                 tuple(msg.plan_start), tuple(msg.derated_joints),
+                                 tuple(float(f) for f in msg.delivered_fractions))
             with self._core_lock:
                 self.core.request_law(request)
         except LawError as error:
@@ -343,6 +344,9 @@ class ControllerNode(Node):
                   "note": core.last_note,
                   "passive_joints": ",".join(np.asarray(core.effective.joint_names)
                                              [~core.effective.actuated]),
+                  "derated_joints": ",".join(f"{n}:{f:g}" for n, f in
+                                             zip(core.request.derated_joints,
+                                                 core.request.delivered_fractions)),
                   **rate.values(), "realtime_scheduler": self._realtime.state,
                   "realtime_cpu_share": self._realtime.measured_share}
         stamp = self.get_clock().now().to_msg()

@@ -1,4 +1,4 @@
-"""What the controller is asked to run: a law, a goal and the passive joints (no rclpy).
+"""What the controller is asked to run: a law, a goal, the passive and derated joints (no rclpy).
 
 :class:`LawRequest` is the core's mirror of ``uam_msgs/msg/ControllerCommand``;
 :func:`validate_request` checks one against a robot before anything changes, and
@@ -50,6 +50,11 @@ class LawRequest:
     plan_start : tuple of float
         Rest configuration a planned motion starts from, robot order (empty: the
         measured state), for off-trajectory starts.
+    derated_joints : tuple of str
+        Actuated joints whose actuator delivers only a fraction of what it is sent.
+    delivered_fractions : tuple of float
+        Per ``derated_joints``: delivered / commanded effort, in (0, 1]. The law plans
+        within ``fraction * effort_limit``; the controller sends ``output / fraction``.
     """
 
     law: str
@@ -60,6 +65,8 @@ class LawRequest:
     passive_joints: tuple = ()
     sequence: int = 0
     plan_start: tuple = ()
+    derated_joints: tuple = ()
+    delivered_fractions: tuple = ()
     extras: dict = field(default_factory=dict, compare=False)
 
 
@@ -100,12 +107,53 @@ def goal_in_robot_order(robot: RobotSpec, names, positions) -> tuple:
     return tuple(ordered)
 
 
-def effective_robot(robot: RobotSpec, passive_joints) -> RobotSpec:
-    """The robot as the controller must treat it: its own passive joints plus failed ones."""
+def effective_robot(robot: RobotSpec, passive_joints, derated_joints=(),
+                    delivered_fractions=()) -> RobotSpec:
+    """The robot as the controller must treat it: its own passive joints plus the
+    requested ones, and the derated joints' limits scaled by their fractions.
+
+    Raises
+    ------
+    LawError
+        Naming ``passive_joints[k]``, ``derated_joints[k]`` (unknown, repeated, passive)
+        or ``delivered_fractions[k]`` (a count that differs, not in (0, 1]).
+    """
     for k, name in enumerate(passive_joints):
         if name not in robot.joint_names:
             raise LawError(f"passive_joints[{k}]", f"unknown joint '{name}'")
-    return robot.with_passive(passive_joints) if passive_joints else robot
+    effective = robot.with_passive(passive_joints) if passive_joints else robot
+    if len(delivered_fractions) != len(derated_joints):
+        raise LawError("delivered_fractions", f"expected one per derated joint "
+                                              f"({len(derated_joints)}), got "
+                                              f"{len(delivered_fractions)}")
+    if not derated_joints:
+        return effective
+    limits = effective.effort_limit.copy()
+    for k, (name, fraction) in enumerate(zip(derated_joints, delivered_fractions)):
+        if name not in robot.joint_names:
+            raise LawError(f"derated_joints[{k}]", f"unknown joint '{name}'; known: "
+                                                   f"{list(robot.joint_names)}")
+        if name in derated_joints[:k]:
+            raise LawError(f"derated_joints[{k}]", f"joint '{name}' is given twice")
+        i = robot.index(name)
+        if not effective.actuated[i]:
+            raise LawError(f"derated_joints[{k}]", f"joint '{name}' is passive: only an "
+                                                   f"actuated joint can be derated")
+        fraction = float(fraction)
+        if not (math.isfinite(fraction) and 0.0 < fraction <= 1.0):
+            raise LawError(f"delivered_fractions[{k}]", f"joint '{name}': must be in (0, 1], "
+                                                        f"got {fraction}")
+        limits[i] *= fraction
+    return effective.with_changes(effort_limit=limits)
+
+
+def delivered_gain(robot: RobotSpec, request: LawRequest) -> np.ndarray:
+    """Delivered / commanded effort per joint, robot order, shape (n,): the request's
+    fractions on its derated joints, 1 elsewhere (the request already validated)."""
+    gain = np.ones(robot.n)
+    for name, fraction in zip(request.derated_joints, request.delivered_fractions):
+        gain[robot.index(name)] = float(fraction)
+    return gain
 
 
 def validate_request(robot: RobotSpec, request: LawRequest) -> RobotSpec:
@@ -115,11 +163,13 @@ def validate_request(robot: RobotSpec, request: LawRequest) -> RobotSpec:
     ------
     LawError
         Naming the field: unknown law, a goal of the wrong length or outside the
-        joint range, a duration <= 0, a law that does not fit the robot's actuation.
+        joint range, a duration <= 0, a law that does not fit the robot's actuation,
+        a derated joint that is unknown or passive, a fraction outside (0, 1].
     """
     if request.law not in LAWS:
         raise LawError("law", f"unknown law '{request.law}'; known: {list(LAWS)}")
-    effective = effective_robot(robot, request.passive_joints)
+    effective = effective_robot(robot, request.passive_joints, request.derated_joints,
+                                request.delivered_fractions)
     if request.law in GOAL_LAWS:
         if len(request.goal) != robot.n:
             raise LawError("goal_position", f"expected {robot.n} values (joints "

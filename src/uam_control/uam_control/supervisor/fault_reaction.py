@@ -27,7 +27,6 @@ from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_settings import fault_settings_from
 from uam_control.faults.fault_supervision import FaultSupervision
 from uam_control.faults.state_jump import ResetDetectionSettings, StateJumpDetector
-from uam_control.laws.registry import controller_model
 from uam_control.models.model_settings import ModelSettings
 from uam_control.supervisor.phase_machine import Action, PhaseMachine
 
@@ -61,9 +60,9 @@ class FaultReaction:
         """Built from the supervisor's validated parameters ``values`` (ValueError naming
         a ``fault_detection.*`` field that does not fit the robot).
 
-        The observer runs on the controller's model (``model.*``): the closed forms,
-        checked against MuJoCo's model in the tests, take ~4 us per sample where the
-        generic model takes ~40 us.
+        The observer runs on the robot as the controller believes it (``model.*``), in
+        the closed forms (checked against MuJoCo's model in the tests; ~4 us per
+        evaluation where the generic model takes ~40 us).
         """
         detection, pairing = fault_settings_from(values, validate=False)
         detection.checked(robot.joint_names)   # refused at start-up even when disabled
@@ -71,10 +70,9 @@ class FaultReaction:
                               validate=False)
         supervision = None
         if pairing.enabled:
-            model = controller_model(robot, settings_from(ModelSettings, values, "model.",
-                                                          validate=False))
-            monitor = FaultMonitor(model, robot.joint_names, robot.actuated,
-                                   robot.effort_limit, detection)
+            believed = settings_from(ModelSettings, values, "model.",
+                                     validate=False).believed(robot)
+            monitor = FaultMonitor(believed, detection)
             supervision = FaultSupervision(monitor, pairing)
         return cls(machine, supervision, reset)
 
@@ -103,7 +101,7 @@ class FaultReaction:
         group = self.supervision.ready_group(t)
         if not group:
             return actions, []
-        actions += self.machine.on_fault([r.joint_name for r in group], t)
+        actions += self.machine.on_fault(group, t)
         return actions, [(report, self.machine.active_law) for report in group]
 
     def on_command(self, stamp: float, effort: np.ndarray, received: float,

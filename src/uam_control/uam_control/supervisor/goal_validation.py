@@ -5,7 +5,8 @@ field: NaN or inf, wrong lengths, unknown or duplicate joints, a position
 outside the joint range (unreachable), negative tolerances or timeouts, a
 duration <= 0, compensator values of the wrong length, a motion the planner
 refuses (DFL regularity), or a goal kind no controller is designed for on the
-robot as it is now.
+robot as it is now (among them: a stuck actuator whose effort nothing balances, so
+that no rest configuration exists).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from uam_control.laws.dfl.plan_construction import plan_rest_to_rest
 from uam_control.laws.dfl.plan_error import PlanError
 from uam_control.laws.law_request import LawError, goal_in_robot_order
 from uam_control.models.xyrr_model import XYRRModel
-from uam_control.supervisor.law_selection import describe, law_for
+from uam_control.supervisor.law_selection import choose_law
 from uam_control.supervisor.phase_machine import Goal
 from uam_common.robot_spec import RobotSpec
 
@@ -34,7 +35,7 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
                   *, position_tolerance: float, velocity_tolerance: float, timeout: float,
                   defaults: dict, now: float, duration: float = 0.0,
                   compensator_start=(), compensator_end=(), open_loop: bool = False,
-                  plan_start=(), q_now=None) -> Goal:
+                  plan_start=(), q_now=None, stuck=None) -> Goal:
     """A checked :class:`Goal`, or :class:`LawError` naming the field.
 
     Parameters
@@ -48,6 +49,8 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
     q_now : ndarray, optional
         The current joint positions; a DFL motion is trial-planned from them so
         that a motion the planner refuses is refused here, before the goal starts.
+    stuck : mapping of str to float, optional
+        Stuck joints (passive in ``effective``) -> their constant effort, N or N m.
     """
     position = goal_in_robot_order(robot, joint_names, positions)
     for i, name in enumerate(robot.joint_names):
@@ -82,11 +85,11 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
         if len(plan_start) != robot.n or not all(math.isfinite(v) for v in plan_start):
             raise LawError("plan_start", f"expected 0 or {robot.n} finite values, got "
                                          f"{list(plan_start)}")
-    law = law_for(kind, effective)
+    choice = choose_law(kind, effective, stuck)
+    law = choice.law
     if law is None:
-        raise LawError("goal", f"no {kind} controller is designed for the "
-                               f"{describe(effective)} robot"
-                       + ("; use /regulate" if kind == "track" else ""))
+        also = kind == "track" and choose_law("regulate", effective, stuck).law is not None
+        raise LawError("goal", choice.reason + ("; use /regulate" if also else ""))
     if law == "dfl_tracking" and q_now is not None:
         _trial_plan(effective, plan_start or q_now, position, duration if kind == "track" else
                     defaults["regulate_duration"], compensator_start, compensator_end,

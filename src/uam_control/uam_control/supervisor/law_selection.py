@@ -10,31 +10,105 @@ robot (as it remains)  /regulate               /track
 all joints actuated    computed_torque         computed_torque (*)
 P_a R_u (pr)           iterative_steering      refused
 (XY)_a (RR)_u (xyrr)   dfl_tracking (**)       dfl_tracking
+a designed pattern     its law, the spare      the same
+plus working spares    actuators idled (***)
+a stuck joint whose    refused (no rest        refused
+effort nothing         configuration)
+balances
 anything else          hold (no law designed)  hold
 =====================  ======================  ====================
 
-(*) along a rest-to-rest quintic in joint space of the requested duration.
+(*) along a rest-to-rest quintic in joint space of the requested duration; a
+derated actuator counts as actuated (the law sees its reduced limit).
 (**) a planned rest-to-rest motion of ``regulate_duration`` seconds.
+(***) e.g. ``xyrr_full`` without q3 (P_a P_a R_u R_a): ``dfl_tracking`` with q4
+treated as passive and commanded 0. An idled joint must be free: a stuck actuator
+delivers its effort whatever it is sent, so it is never idled into a pattern.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
 from uam_common.robot_spec import RobotSpec
+from uam_control.supervisor.actuator_health import rest_balances
+
+__all__ = ["LawChoice", "choose_law", "law_for", "describe"]
+
+#: Underactuated robots a law is designed for: structure -> [(actuated, {goal kind: law})].
+DESIGNED = {
+    "pr": [((True, False), {"regulate": "iterative_steering"})],
+    "xyrr": [((True, True, False, False), {"regulate": "dfl_tracking",
+                                           "track": "dfl_tracking"})],
+}
 
 
-def law_for(goal_kind: str, effective: RobotSpec) -> str | None:
-    """The law for ``goal_kind`` ("regulate" or "track") on ``effective``, or None.
+@dataclass(frozen=True)
+class LawChoice:
+    """The law for a goal, or why there is none.
 
-    None means no controller is designed for that goal on that robot.
+    Attributes
+    ----------
+    law : str or None
+        None: no controller is designed for the goal on that robot.
+    idled : tuple of str
+        Joints with a working actuator the law treats as passive (commanded 0).
+    reason : str
+        Why there is no law, or which joints are idled and why ("" otherwise).
     """
-    actuated = list(effective.actuated)
-    if all(actuated):
-        return "computed_torque"
-    if effective.structure == "pr" and actuated == [True, False]:
-        return "iterative_steering" if goal_kind == "regulate" else None
-    if effective.structure == "xyrr" and actuated == [True, True, False, False]:
-        return "dfl_tracking"
-    return None
+
+    law: str | None
+    idled: tuple = ()
+    reason: str = ""
+
+
+def choose_law(goal_kind: str, effective: RobotSpec,
+               stuck: Mapping[str, float] | None = None) -> LawChoice:
+    """The law for ``goal_kind`` ("regulate" or "track") on ``effective``.
+
+    Parameters
+    ----------
+    effective : RobotSpec
+        The robot as it remains (failed and stuck actuators passive).
+    stuck : mapping of str to float, optional
+        Stuck joints (passive in ``effective``) -> the constant effort they deliver, N
+        or N m.
+    """
+    for name, effort in (stuck or {}).items():
+        if not rest_balances(effective, name, effort):
+            unit = "N m" if effective.joint_types[effective.index(name)] == "hinge" else "N"
+            return LawChoice(None, reason=(
+                f"the actuator of {name} is stuck at {effort:+.3g} {unit}: nothing balances "
+                f"a constant effort on an unactuated joint of this robot (no gravity), so no "
+                f"rest configuration exists"))
+    working = np.asarray(effective.actuated, dtype=bool)
+    if working.all():
+        return LawChoice("computed_torque")
+    no_law = LawChoice(None, reason=f"no {goal_kind} controller is designed for the "
+                                    f"{describe(effective)} robot")
+    for pattern, laws in DESIGNED.get(effective.structure, ()):
+        pattern = np.array(pattern, dtype=bool)
+        if np.any(pattern & ~working):
+            continue   # the pattern needs an actuator that does not work
+        law = laws.get(goal_kind)
+        if law is None:
+            continue
+        idled = tuple(np.asarray(effective.joint_names)[working & ~pattern].tolist())
+        if not idled:
+            return LawChoice(law)
+        works = "its actuator works" if len(idled) == 1 else "their actuators work"
+        return LawChoice(law, idled, f"{', '.join(idled)} idled: {works} but no law is "
+                                     f"designed for {describe(effective)}")
+    return no_law
+
+
+def law_for(goal_kind: str, effective: RobotSpec,
+            stuck: Mapping[str, float] | None = None) -> str | None:
+    """The name of :func:`choose_law`'s law (None: no controller designed)."""
+    return choose_law(goal_kind, effective, stuck).law
 
 
 def describe(effective: RobotSpec) -> str:

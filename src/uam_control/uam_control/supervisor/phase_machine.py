@@ -6,7 +6,7 @@ Phases (``uam_msgs/msg/SupervisorState.PHASE_*``)::
                    tracking                                                (CT, DFL)
          ... --goal reached--> done --> hold (holding the goal; the next goal may start)
          ... --cancel / timeout / no law--> hold
-         any --actuator fault--> fault --> (the law for the remaining robot) ...
+         any --actuator fault--> fault --> (the law for the robot as it is) ...
          any --states or controller lost--> fault (goal aborted; safe state)
          any --state set by /sim/reset--> hold (goal aborted)
          fault --faults cleared--> hold or idle (the nominal robot again)
@@ -17,6 +17,12 @@ phases are mirrored from ``/controller/status``: the steering law sequences
 its own alignment/transition/contraction (it must, to be deterministic in
 lockstep), and the supervisor follows, reports, and decides when the goal is
 met, failed, or must change law.
+
+After a fault the robot is what :mod:`~uam_control.supervisor.actuator_health` makes
+of the reports (lost and stuck joints passive, derated ones with a reduced limit), and
+the law is :func:`~uam_control.supervisor.law_selection.choose_law`'s for it: spare
+working actuators are idled into a designed pattern, a stuck joint whose effort
+nothing balances leaves no goal to reach (the robot is held).
 """
 
 from __future__ import annotations
@@ -29,8 +35,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uam_control.laws.law_request import LawRequest
+from uam_control.supervisor.actuator_health import (OK, effective_from_health,
+                                                    health_from_report)
 from uam_control.supervisor.goal_settings import GoalSettings, RegulateSettings
-from uam_control.supervisor.law_selection import describe, law_for
+from uam_control.supervisor.law_selection import LawChoice, choose_law, describe
 from uam_common.robot_spec import RobotSpec
 
 __all__ = ["Phase", "Goal", "Action", "Errors", "PhaseMachine", "position_error"]
@@ -155,7 +163,8 @@ class PhaseMachine:
     regulate: RegulateSettings = field(default_factory=RegulateSettings)
     phase: Phase = Phase.IDLE
     goal: Goal | None = None
-    failed: list = field(default_factory=list)
+    failed: list = field(default_factory=list)       # joints with a fault, in report order
+    health: dict = field(default_factory=dict)       # joint name -> ActuatorHealth
     active_law: str = "idle"
     iteration: int = 0
     sequence: int = 0
@@ -165,18 +174,45 @@ class PhaseMachine:
     _law_done: bool = False
     _law_started: float = 0.0
     _last_time: float = 0.0
+    _in_force: LawRequest | None = None
 
     # ------------------------------------------------------------ queries
     @property
     def effective(self) -> RobotSpec:
-        """The robot that remains after the detected faults."""
-        return self.robot.with_passive(self.failed) if self.failed else self.robot
+        """The robot as it is after the isolated faults: lost and stuck joints passive,
+        derated joints actuated with limit ``fraction * effort_limit``."""
+        return effective_from_health(self.robot, self.health)
+
+    @property
+    def stuck(self) -> dict:
+        """Stuck joints -> the constant effort they deliver, N or N m."""
+        return {n: h.stuck_effort for n, h in self.health.items() if h.state == "stuck"}
 
     @property
     def passive_joints(self) -> list:
+        """The joints the law in force treats as passive (idled ones included)."""
+        if self._in_force is not None:
+            return list(self._in_force.passive_joints)
         return [n for n, a in zip(self.robot.joint_names, self.effective.actuated) if not a]
 
-    def _request(self, law: str, t: float) -> LawRequest:
+    def choose(self, goal_kind: str) -> LawChoice:
+        """The law for a ``goal_kind`` goal on the robot as it is."""
+        return choose_law(goal_kind, self.effective, self.stuck)
+
+    def _actuation(self, idled=()) -> tuple[tuple, tuple, tuple]:
+        """``(passive_joints, derated_joints, delivered_fractions)`` of a request."""
+        effective = self.effective
+        passive = tuple(n for n, a in zip(self.robot.joint_names, effective.actuated)
+                        if not a or n in idled)
+        derated = [(n, h.fraction) for n, h in self.health.items()
+                   if h.state == "derated" and n not in passive]
+        return passive, tuple(n for n, _ in derated), tuple(f for _, f in derated)
+
+    def _goal_law(self, law: str) -> str:
+        g = self.goal
+        return "dfl_open_loop" if law == "dfl_tracking" and g is not None and g.open_loop else law
+
+    def _request(self, law: str, t: float, idled=()) -> LawRequest:
         self.sequence += 1
         g = self.goal
         duration = 0.0
@@ -195,31 +231,33 @@ class PhaseMachine:
                 # After a switch, the rest of the motion gets the time that is left
                 # (at least 2 s: a plan needs room).
                 duration = max(g.duration - (t - g.accepted_at), 2.0)
-        if law == "dfl_tracking" and g is not None and g.open_loop:
-            law = "dfl_open_loop"
+        law = self._goal_law(law)
         # Only the goal's first plan may start from a given configuration; a plan made
         # after a switch starts where the robot is.
         plan_start = g.plan_start if (g is not None and t <= g.accepted_at + 1e-9) else ()
         self.active_law = law
         self._law_started = t
-        return LawRequest(law, tuple(goal), float(duration), tuple(xi0), tuple(xi1),
-                          tuple(self.passive_joints), self.sequence, tuple(plan_start))
+        passive, derated, fractions = self._actuation(idled)
+        self._in_force = LawRequest(law, tuple(goal), float(duration), tuple(xi0), tuple(xi1),
+                                    passive, self.sequence, tuple(plan_start), derated,
+                                    fractions)
+        return self._in_force
 
     # ------------------------------------------------------------ events
     def start_goal(self, goal: Goal, t: float) -> list[Action]:
         """Accept ``goal`` (already validated) at sim time ``t``."""
-        law = law_for(goal.kind, self.effective)
+        choice = self.choose(goal.kind)
+        law = choice.law
         if law is None:
-            return [Action("finish", success=False,
-                           message=f"no {goal.kind} controller is designed for the "
-                                   f"{describe(self.effective)} robot")]
+            return [Action("finish", success=False, message=choice.reason)]
         self.goal = goal
         self.iteration = 0
         self._within_since = None
         self.phase = Phase.ALIGNMENT if law == "iterative_steering" else Phase.TRACKING
         self._law_done = False
-        self.message = f"{goal.kind} goal accepted: {law}"
-        return [Action("command", request=self._request(law, t)),
+        self.message = f"{goal.kind} goal accepted: {law}" + (
+            f" ({choice.reason})" if choice.idled else "")
+        return [Action("command", request=self._request(law, t, choice.idled)),
                 Action("log", message=self.message)]
 
     def cancel(self, t: float, why: str = "goal canceled") -> list[Action]:
@@ -286,32 +324,72 @@ class PhaseMachine:
         if self.phase == Phase.DONE:
             self.phase = Phase.HOLD
 
-    def on_fault(self, joint_names, t: float) -> list[Action]:
-        """Actuators of ``joint_names`` failed: switch to the law for the robot that remains."""
-        new = [n for n in joint_names if n not in self.failed]
-        if not new:
+    def on_fault(self, reports, t: float) -> list[Action]:
+        """Actuators failed: switch to the law for the robot as it now is.
+
+        Parameters
+        ----------
+        reports : sequence of FaultReport
+            One group isolated together (objects with ``joint_name``, ``kind``,
+            ``delivered_fraction``, ``stuck_effort``); a report that says again what
+            is known of its joint changes nothing.
+        t : float
+            Sim time, s.
+        """
+        changed = []
+        for report in reports:
+            name = report.joint_name
+            new = health_from_report(report)
+            limit = float(self.robot.effort_limit[self.robot.index(name)])
+            if self.health.get(name, OK).same_as(new, limit):
+                continue
+            self.health[name] = new
+            changed.append(name)
+            if name not in self.failed:
+                self.failed.append(name)
+        if not changed:
             return []
-        self.failed.extend(new)
-        remaining = describe(self.effective)
+        what = ", ".join(f"{n} {self.health[n].describe()}" for n in changed)
+        now = f"the robot is now {self._described()}"
         self.phase = Phase.FAULT
         if self.goal is None:
-            self.message = f"actuator fault on {new}: the robot is now {remaining}; holding"
+            self.message = f"actuator fault ({what}): {now}; holding"
             return [Action("command", request=self._request("hold", t)),
                     Action("log", message=self.message, level="error")]
-        law = law_for(self.goal.kind, self.effective)
-        if law is None:
-            actions = self.cancel(t, f"actuator fault on {new}: no {self.goal.kind} "
-                                     f"controller is designed for the {remaining} robot; "
-                                     f"holding")
+        choice = self.choose(self.goal.kind)
+        if choice.law is None:
+            actions = self.cancel(t, f"actuator fault ({what}): {choice.reason}; goal given "
+                                     f"up, holding")
             self.phase = Phase.FAULT
             return actions + [Action("log", message=self.message, level="error")]
-        self.message = (f"actuator fault on {new}: the robot is now {remaining}; "
-                        f"switching to {law}")
-        request = self._request(law, t)
+        idled = f" ({choice.reason})" if choice.idled else ""
+        if self._unchanged(choice):
+            # The law in force already treats the robot so (e.g. the joint was idled):
+            # re-planning from a moving state would only disturb the motion.
+            self.message = f"actuator fault ({what}): {now}; {choice.law} continues{idled}"
+            return [Action("log", message=self.message, level="error")]
+        self.message = f"actuator fault ({what}): {now}; switching to {choice.law}{idled}"
+        request = self._request(choice.law, t, choice.idled)
         self._within_since = None
         self._law_done = False
         return [Action("command", request=request),
                 Action("log", message=self.message, level="error")]
+
+    def _described(self) -> str:
+        derated = [f"{n} at {100.0 * h.fraction:.0f} %" for n, h in self.health.items()
+                   if h.state == "derated"]
+        return describe(self.effective) + (f" ({', '.join(derated)} of its effort)"
+                                           if derated else "")
+
+    def _unchanged(self, choice: LawChoice) -> bool:
+        """The law in force is ``choice`` for the robot as it is now."""
+        r = self._in_force
+        if r is None or r.law != self._goal_law(choice.law):
+            return False
+        passive, derated, fractions = self._actuation(choice.idled)
+        return (set(r.passive_joints) == set(passive) and
+                dict(zip(r.derated_joints, r.delivered_fractions)) == dict(zip(derated,
+                                                                               fractions)))
 
     def on_reset(self, t: float, why: str) -> list[Action]:
         """The robot's state was set (``/sim/reset``), not reached.
@@ -340,6 +418,7 @@ class PhaseMachine:
         every actuator (the law in force treated the failed ones as passive).
         """
         cleared, self.failed = list(self.failed), []
+        self.health = {}
         said = (f"actuator faults of {cleared} cleared: the robot is {describe(self.robot)} "
                 f"again" if cleared else "no actuator fault to clear")
         # (a lost stack stays lost, and its message says so: on_health keys on it)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 from uam_common.ros.diagnostics import ERROR, OK, WARN
+from uam_control.supervisor.actuator_health import describe_health
 from uam_control.supervisor.phase_machine import PhaseMachine
 
 __all__ = ["StreamHealth", "diagnostic_status"]
@@ -82,7 +83,7 @@ def diagnostic_status(machine: PhaseMachine, healthy: bool, overrun: str, behind
     if overrun:
         return WARN, overrun
     if machine.failed:
-        return WARN, f"running without the actuators of {machine.failed}"
+        return WARN, f"actuator faults: {describe_health(machine.health)}; {machine.message}"
     if behind:
         return WARN, behind
     return OK, f"phase {machine.phase}"

@@ -173,7 +173,9 @@ class SupervisorNode(Node):
                                 compensator_start=list(request.compensator_start),
                                 compensator_end=list(request.compensator_end),
                                 passive_joints=list(request.passive_joints),
-                                plan_start=list(request.plan_start))
+                                plan_start=list(request.plan_start),
+                                derated_joints=list(request.derated_joints),
+                                delivered_fractions=list(request.delivered_fractions))
         t = self.latest.time
         msg.header.stamp = to_time(t)
         self.command_pub.publish(msg)
@@ -319,6 +321,7 @@ class SupervisorNode(Node):
                             delivered_fraction=(report.delivered_fraction
                                                 if math.isfinite(report.delivered_fraction)
                                                 else 0.0),
+                            stuck_effort=float(report.stuck_effort),
                             new_law=new_law, message=report.message())
         msg.header.stamp = to_time(report.isolation_time)
         self.fault_pub.publish(msg)
