@@ -31,6 +31,7 @@ import report  # noqa: E402
 from report import print_table  # noqa: E402,F401 - the table lives with the ratios
 import realtime_loop  # noqa: E402
 import robustness_sweep  # noqa: E402
+import fault_sweep  # noqa: E402
 
 CONFIG = REPO / "config"
 
@@ -172,6 +173,7 @@ def main(argv=None) -> int:
                         help="shorter realtime run, no robustness sweep (for a smoke test)")
     parser.add_argument("--only", action="append", default=[], metavar="SECTION",
                         help="recompute only this section of the existing --out file "
+                             "(fault_sweep runs only when named here) "
                              "(repeatable; the floors are measured again around the rerun and "
                              "kept with it under reruns.SECTION, its ratios use them)")
     args = parser.parse_args(argv)
@@ -197,6 +199,8 @@ def main(argv=None) -> int:
                                                            5.0 if args.quick else 30.0))]
     if not args.quick:
         sections.append(("robustness", lambda: robustness_sweep.sweep(str(CONFIG))))
+    if "fault_sweep" in args.only:  # 20-25 min on its own: only when asked for by name
+        sections.append(("fault_sweep", fault_sweep.run))
     sections.append(("floors_end", lambda: floors_section(children)))
     if args.only:  # a rerun measures floors of its own, at its start and end
         sections = [(name, section) for name, section in sections
@@ -217,6 +221,8 @@ def main(argv=None) -> int:
         print_table(results)
     except (KeyError, TypeError) as error:  # a failed section: its error is in the JSON
         print(f"(table incomplete: {error!r}; see {args.out})")
+    if "summary" in (results.get("fault_sweep") or {}) and "fault_sweep" in args.only:
+        print(fault_sweep.table(results["fault_sweep"]["summary"]))
     print(f"wrote {args.out}")
     return 0
 
