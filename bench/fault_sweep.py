@@ -65,8 +65,8 @@ The kind reported is scored (``kind accuracy``) but is not part of a target.
 
 Usage::
 
-    python bench/fault_sweep.py --quick                      # smoke grid, ~1-2 min
-    python bench/fault_sweep.py                              # the full grid (~20-25 min, 2 cores)
+    python bench/fault_sweep.py --quick                      # smoke grid, ~2 min
+    python bench/fault_sweep.py                              # the default grid (~26 min idle, 2 cores: estimated)
     python bench/fault_sweep.py --robots pr_full --onsets 3 --jobs 2 --out /tmp/f.json
 """
 
@@ -739,7 +739,7 @@ def main(argv=None) -> int:
     parser.add_argument("--kinds", nargs="+", default=list(KINDS), choices=list(KINDS))
     parser.add_argument("--no-nominal", action="store_true", help="fault runs only")
     parser.add_argument("--quick", action="store_true",
-                        help="small grid for smoke use: one onset, true model (~1-2 min)")
+                        help="small grid for smoke use: one onset, true model, no noise (~2 min)")
     parser.add_argument("--max-duration", type=float, default=None,
                         help="s of sim time a run may take (runs still going are 'cut'; "
                              f"default {DEFAULT_MAX_DURATION:g}, with --quick "
