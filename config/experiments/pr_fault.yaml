@@ -31,6 +31,3 @@ experiment:
 supervisor_node:
   ros__parameters:
     regulate_duration: 4.0    # computed torque moves along a 4 s rest-to-rest quintic
-    # q2 carries a few tenths of N m at t = 1 s: a lower base threshold on it than on q1
-    # (residual noise from 1e-4 rad of position noise is ~0.002 N m).
-    fault_detection.threshold_base: [0.5, 0.2]

@@ -33,5 +33,3 @@ supervisor_node:
   ros__parameters:
     regulate_duration: 3.0         # computed torque: 3 s quintic
     regulate_dfl_duration: 10.0    # after the fault: DFL motion of 10 s
-    # The distal links are light: their torques are a few tenths of N m.
-    fault_detection.threshold_base: [0.5, 0.5, 0.1, 0.1]

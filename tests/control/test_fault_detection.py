@@ -8,8 +8,9 @@ the controller's MuJoCoModel (the production law is elsewhere); a fault is
 only observable while the command on the failed joint is nonzero, so the
 reference keeps every joint moving.
 
-Defaults under test (FaultDetectionSettings): K = 50 1/s, threshold 0.5 + 0.2 S
-(S: filtered term-by-term effort scale), persistence 5 samples,
+Defaults under test (FaultDetectionSettings): K = 50 1/s, thresholds from the model
+(+-10 % on every mass and inertia, 0.05 of viscous friction) and the sensor noise the
+supervisor is told of (here the noise the run adds), persistence 5 samples,
 classification window 20 ms. Measured numbers are printed with -s.
 """
 
@@ -67,7 +68,9 @@ def run(name, duration, faults=(), noise=(0.0, 0.0), plant=None, config=None, se
     for fault in faults:
         engine.inject_fault(*fault)
     model = MuJoCoModel(spec)
-    monitor = FaultMonitor.from_spec(spec, model=model, settings=config)
+    if config is None and noise != (0.0, 0.0):
+        config = told_noise(noise)
+    monitor = FaultMonitor(spec, config)
     rng = np.random.default_rng(seed)
 
     def measure():
@@ -93,6 +96,11 @@ def run(name, duration, faults=(), noise=(0.0, 0.0), plant=None, config=None, se
         us.append(u)
     trace = tuple(np.array(x) for x in (ts, rs, ths, us, aps))
     return reports, monitor, trace
+
+
+def told_noise(noise, **changes):
+    """Default settings, told the sensor noise ``(position, velocity)`` std."""
+    return FaultDetectionSettings(position_noise=noise[0], velocity_noise=noise[1], **changes)
 
 
 def utilisation(trace, until, persistence=5):
@@ -235,7 +243,7 @@ def pr_underactuated_run(plant_friction, config=None, fault_at=None, duration=3.
     engine.reset([0.0, 0.5], [0.0, 0.0])
     if fault_at is not None:
         engine.inject_fault("q1", "torque_loss", at_time=fault_at)
-    monitor = FaultMonitor.from_spec(spec, settings=config)
+    monitor = FaultMonitor(spec, config)
     monitor.update(engine.time, engine.q, engine.qdot, np.zeros(2))
     reports = []
     for _ in range(int(round(duration / engine.physics_dt))):
@@ -289,7 +297,7 @@ def test_persistence_rejects_short_spikes_and_saturation_is_not_a_fault():
     # Commands beyond the actuator limit are clipped as the simulator clips them.
     spec = load_robot("pr_full")
     engine = SimEngine(spec)
-    monitor = FaultMonitor.from_spec(spec)
+    monitor = FaultMonitor(spec)
     monitor.update(0.0, engine.q, engine.qdot, np.zeros(2))
     u = np.array([250.0, -80.0])                        # limits 100 N, 50 N m
     engine.set_command(u)
@@ -308,18 +316,19 @@ def test_configuration_from_parameters_and_validation_names_the_field():
             value = getattr(default, field)
             assert (list(value) if isinstance(value, tuple) else value) == spec.default, spec.name
     config, _ = fault_settings_from(
-        {"fault_detection.threshold_base": [0.4, 0.6], "fault_detection.persistence": 3,
+        {"fault_detection.friction_uncertainty": [0.4, 0.6], "fault_detection.persistence": 3,
          "robot": "pr_full"})
-    assert dict(config.checked(["a", "b"]).per_joint("threshold_base", ["a", "b"])) == \
+    assert dict(config.checked(["a", "b"]).per_joint("friction_uncertainty", ["a", "b"])) == \
         {"a": 0.4, "b": 0.6}
     assert "fault_detection.gain" in names and set(KINDS) == {"unknown", "torque_loss",
                                                               "partial", "stuck"}
     with pytest.raises(ParameterError, match="fault_detection.bogus") as error:
         fault_settings_from({"fault_detection.bogus": 1})
     assert error.value.name == "fault_detection.bogus"
-    bad = [("threshold_base", [0.5, 0.5, 0.5]), ("threshold_base", 0.0), ("gain", -1.0),
-           ("threshold_relative", 1.5), ("persistence", 0), ("classification_window", -1.0),
-           ("onset_band", 0.0), ("stuck_ratio", 2.0)]
+    bad = [("friction_uncertainty", [0.5, 0.5, 0.5]), ("friction_uncertainty", -0.1),
+           ("gain", -1.0), ("mass_uncertainty", 1.5), ("velocity_noise", math.nan),
+           ("noise_sigmas", 0.5), ("threshold_floor", 0.0), ("persistence", 0),
+           ("classification_window", -1.0), ("onset_band", 0.0), ("stuck_ratio", 2.0)]
     for field, value in bad:
         with pytest.raises(ValueError, match=f"^{field}"):
             FaultDetectionSettings(**{field: value}).checked(["a", "b"])

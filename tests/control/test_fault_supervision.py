@@ -13,7 +13,6 @@ from uam_control.faults.fault_supervision import FaultSupervision
 from uam_control.laws.registry import make_law
 from uam_control.laws.settings import LawSettings
 from uam_control.laws.law_request import LawRequest
-from uam_sim.mujoco_model import MuJoCoModel
 from uam_sim.engine import SimEngine
 from uam_common.robot_spec import load_robot
 
@@ -46,8 +45,7 @@ def run_pr_full(fault_time=None, seconds=2.0):
 
 
 def supervision(robot, lag=0):
-    monitor = FaultMonitor(MuJoCoModel(robot), robot.joint_names, robot.actuated,
-                           robot.effort_limit, FaultDetectionSettings())
+    monitor = FaultMonitor(robot, FaultDetectionSettings())
     return FaultSupervision(monitor, FaultSupervisionSettings(
         grouping_window=0.02, command_lag=lag, pairing_margin=0.0, pairing_window=5,
         pair_by_arrival=False, stall_guard=math.inf))
@@ -168,8 +166,7 @@ def run_realtime_like(fault_time=None, seconds=2.0, seed=3, robot_name="pr_full"
 
 
 def replay_realtime(robot, events, by_arrival):
-    monitor = FaultMonitor(MuJoCoModel(robot), robot.joint_names, robot.actuated,
-                           robot.effort_limit, FaultDetectionSettings())
+    monitor = FaultMonitor(robot, FaultDetectionSettings())
     sup = FaultSupervision(monitor, FaultSupervisionSettings(
         grouping_window=0.02, command_lag=1, pairing_margin=1.5, pairing_window=5,
         pair_by_arrival=by_arrival, stall_guard=0.04))

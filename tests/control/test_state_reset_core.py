@@ -13,7 +13,6 @@ from uam_control.faults.fault_supervision import FaultSupervision
 from uam_control.laws.registry import make_law
 from uam_control.laws.settings import LawSettings
 from uam_control.laws.law_request import LawRequest
-from uam_sim.mujoco_model import MuJoCoModel
 from uam_control.faults.state_jump import ResetDetectionSettings, StateJumpDetector
 from uam_sim.engine import SimEngine
 from uam_common.robot_spec import load_robot
@@ -67,8 +66,7 @@ def lockstep_run(robot_name="pr_full", start=(1.0, -math.pi / 4), goal=(0.0, mat
 
 
 def supervision(robot):
-    monitor = FaultMonitor(MuJoCoModel(robot), robot.joint_names, robot.actuated,
-                           robot.effort_limit, FaultDetectionSettings())
+    monitor = FaultMonitor(robot, FaultDetectionSettings())
     return FaultSupervision(monitor, FaultSupervisionSettings(
         grouping_window=0.02, command_lag=0, pairing_margin=0.0, pairing_window=5,
         pair_by_arrival=False, stall_guard=math.inf))

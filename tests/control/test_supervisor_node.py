@@ -237,7 +237,7 @@ def test_in_realtime_a_torque_loss_is_isolated_and_no_false_alarm_comes_before(
     node, spin_until = ros_node
     require_realtime_machine(processes)
     start_stack(processes, robot="pr_full", composed=True, supervisor_params=(
-        "regulate_duration:=6.0", "fault_detection.threshold_base:=[0.5, 0.2]"))
+        "regulate_duration:=6.0",))
     wait_until_the_supervisor_sees_the_stack(node, spin_until)
     with RealtimeWatch(node):
         status, faults = [], []

@@ -79,15 +79,6 @@ def _vector(field: str, value, n: int) -> np.ndarray:
     return arr
 
 
-def _solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``M^-1 b`` for a small SPD inertia matrix; 2 x 2 in closed form (10x cheaper)."""
-    if M.shape == (2, 2):
-        a, c, d = M[0, 0], M[0, 1], M[1, 1]
-        det = a * d - c * c
-        return np.array([(d * b[0] - c * b[1]) / det, (a * b[1] - c * b[0]) / det])
-    return np.linalg.solve(M, b)
-
-
 class MomentumObserver:
     """Sampled generalized-momentum residual.
 
@@ -239,17 +230,3 @@ class MomentumObserver:
     def filter_factor(self, dt: float) -> np.ndarray:
         """``a = exp(-K dt)`` per joint: ``r_k = a r_{k-1} + (1 - a) tau_f``."""
         return np.exp(-self.gain * float(dt))
-
-    def effort_scale(self, tau) -> np.ndarray:
-        """Term-by-term size of the effort the model expects, shape (n,).
-
-        ``s_i = sum_j |M_ij qddot_j| + |(C qdot + g)_i|`` at the last sample,
-        with ``qddot = M^-1 (tau - C qdot - g)`` the acceleration the model
-        predicts for the command ``tau``. A relative error ``delta`` on every
-        inertial parameter gives residuals below about ``delta * s`` (filtered),
-        also on passive joints, whose command is 0 but whose terms are not.
-        """
-        tau = _vector("tau", tau, self.n)
-        M = self.inertia
-        qdd = _solve(M, tau - self.coriolis)
-        return np.abs(M * qdd[None, :]).sum(axis=1) + np.abs(self.coriolis)

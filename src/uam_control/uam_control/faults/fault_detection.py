@@ -7,12 +7,17 @@ Inputs are only what the supervisor sees: measured ``q``, ``qdot`` and the
 
 Detection
     ``|r_i| > th_i`` for ``persistence`` consecutive samples, with
-    ``th_i = base_i + relative_i * S_i`` where ``S_i`` is the effort scale
-    (:meth:`MomentumObserver.effort_scale`: term-by-term size of the effort
-    the model expects, ``>= |tau_cmd,i|``) filtered by the residual's own
-    first-order filter. The absolute part rejects measurement noise, the
-    relative part model mismatch: a relative error ``delta`` on the inertial
-    parameters gives residuals up to about ``delta * S_i``.
+    ``th_i = threshold_floor + noise_sigmas * n_i + bound_margin * F[b_i]``:
+    ``n_i`` the residual's noise std and ``b_i`` the bound of the model's effort
+    error at this sample (:class:`~uam_control.faults.residual_bounds.ResidualBounds`:
+    both from the configured model uncertainty and sensor noise), ``F`` the residual's
+    own first-order filter (a model error reaches the residual through it).
+Detectability
+    A fault shows in the residual only as the effort it fails to deliver: a joint
+    asked for less than its threshold (``F[|tau_cmd,i|] <= th_i``) cannot be checked
+    (:attr:`FaultDetector.unchecked`). A fault that strikes then is isolated when the
+    joint's effort is next demanded, and its report says when that was
+    (``demanded_time``).
 Isolation
     The joint whose residual crossed (structural: an actuator fault on joint
     ``j`` leaves the other residuals at zero with an exact model).
@@ -30,7 +35,7 @@ Kind
 
     ``f`` and ``s`` by least squares. The stuck model wins when its squared
     error is below ``stuck_ratio`` times the gain model's and ``|s|`` exceeds
-    the base threshold (stuck near zero is a torque loss); otherwise
+    the noise part of the threshold (stuck near zero is a torque loss); otherwise
     ``f < loss_fraction`` -> ``torque_loss``, ``f < 1 - partial_margin`` ->
     ``partial``, else ``unknown`` (e.g. an external push). Telling stuck from
     partial needs the command to vary after the onset; with a constant command
@@ -104,6 +109,9 @@ class FaultReport:
         RMS of the chosen model's fit of the residual (N or N m).
     model_consistent : bool
         False if a passive joint's residual had flagged a model mismatch.
+    demanded_time : float
+        s, first sample from the onset estimate on at which the joint was asked for
+        more effort than its threshold (a fault is visible only then).
     """
 
     joint: int
@@ -118,6 +126,12 @@ class FaultReport:
     stuck_effort: float = math.nan
     fit_error: float = math.nan
     model_consistent: bool = True
+    demanded_time: float = math.nan
+
+    @property
+    def waited_for_demand(self) -> bool:
+        """Whether the joint carried too little effort to be checked at the onset."""
+        return self.demanded_time > self.onset_time + 1e-9
 
     def message(self) -> str:
         """A human-readable one-liner."""
@@ -125,10 +139,13 @@ class FaultReport:
                 "partial": f"delivers {self.delivered_fraction:.2f} of the command",
                 "stuck": f"is stuck at {self.stuck_effort:.3g}",
                 "unknown": "misbehaves (unknown kind)"}[self.kind]
+        waited = (f" (it carried too little effort to be checked until "
+                  f"{self.demanded_time:.3f} s: isolated once its effort was demanded)"
+                  if self.waited_for_demand else "")
         return (f"actuator of '{self.joint_name}' {what}: onset ~{self.onset_time:.3f} s, "
                 f"residual {self.residual:.3g} > {self.threshold:.3g} at "
                 f"{self.detection_time:.3f} s, isolated at {self.isolation_time:.3f} s"
-                + ("" if self.model_consistent else " (model mismatch flagged)"))
+                + waited + ("" if self.model_consistent else " (model mismatch flagged)"))
 
 
 @dataclass
@@ -158,9 +175,10 @@ class FaultDetector:
 
     Attributes
     ----------
-    gain, base, relative : ndarray, shape (n,)
-        Per joint, robot order: residual gain K (1/s), absolute threshold part
-        (N or N m), relative threshold part.
+    gain : ndarray, shape (n,)
+        Per joint, robot order: residual gain K (1/s).
+    thresholds : ndarray, shape (n,)
+        N or N m, at the last sample.
 
     Notes
     -----
@@ -177,11 +195,10 @@ class FaultDetector:
         if self.actuated.shape != (n,):
             raise ValueError(f"actuated: expected {n} booleans, got {actuated!r}")
         self.settings = (settings or FaultDetectionSettings()).checked(self.joint_names)
-        by_joint = [self.settings.per_joint(field, self.joint_names)
-                    for field in ("gain", "threshold_base", "threshold_relative")]
-        self.gain, self.base, self.relative = (
-            np.array([values[name] for name in self.joint_names]) for values in by_joint)
-        self._t, self._r, self._u, self._th = (deque(maxlen=HISTORY) for _ in range(4))
+        gains = self.settings.per_joint("gain", self.joint_names)
+        self.gain = np.array([gains[name] for name in self.joint_names])
+        self._t, self._r, self._u, self._th, self._demand = (deque(maxlen=HISTORY)
+                                                             for _ in range(5))
         self.reset()
 
     def reset(self) -> None:
@@ -208,10 +225,12 @@ class FaultDetector:
                 st.detected_time = st.detected_residual = st.detected_threshold = math.nan
             st.alarm = False
         self._k = -1
-        for history in (self._t, self._r, self._u, self._th):
+        for history in (self._t, self._r, self._u, self._th, self._demand):
             history.clear()
-        self.scale = np.zeros(n)
-        self.thresholds = self.base.copy()
+        self.bound = np.zeros(n)      # F[model-error bound]
+        self.demand = np.zeros(n)     # F[|tau_cmd|]
+        self.noise_floor = np.full(n, self.settings.threshold_floor)
+        self.thresholds = self.noise_floor.copy()
         self.residual = np.zeros(n)
         self.time = math.nan
         if self.model_mismatch and since is not None and self.model_mismatch_time >= since:
@@ -231,13 +250,20 @@ class FaultDetector:
         return [self.joint_names[i] for i, j in enumerate(self._joints)
                 if j.detected >= 0 and not j.reported]
 
+    @property
+    def unchecked(self) -> list[str]:
+        """Actuated, not yet reported joints asked for too little effort to be checked now."""
+        return [self.joint_names[i] for i in range(self.n)
+                if self.actuated[i] and not self._joints[i].reported
+                and not self.demand[i] > self.thresholds[i]]
+
     def _index(self, k: int) -> int:
         """Position in the history deques of absolute sample index k (or -1)."""
         pos = len(self._t) - 1 - (self._k - k)
         return pos if pos >= 0 else -1
 
     # -------------------------------------------------------------- update
-    def update(self, t: float, residual, tau_cmd, effort_scale=None) -> list[FaultReport]:
+    def update(self, t: float, residual, tau_cmd, bound=None, noise=None) -> list[FaultReport]:
         """Take one residual sample; return the reports made at this sample.
 
         Parameters
@@ -249,24 +275,30 @@ class FaultDetector:
         tau_cmd : array_like, shape (n,)
             The command held over the interval ending at ``t`` (the one the
             observer was given).
-        effort_scale : array_like, shape (n,), optional
-            Term-by-term effort scale (:meth:`MomentumObserver.effort_scale`);
-            default ``|tau_cmd|``.
+        bound : array_like, shape (n,), optional
+            N or N m, bound of the model's effort error over the interval
+            (:meth:`ResidualBounds.model_error`, plus any pairing margin); default 0.
+        noise : array_like, shape (n,), optional
+            N or N m, std of the residual's noise (:meth:`ResidualBounds.noise_std`);
+            default 0.
         """
         n, c = self.n, self.settings
         r = np.asarray(residual, dtype=float)
         u = np.asarray(tau_cmd, dtype=float)
         if r.shape != (n,) or u.shape != (n,):
             raise ValueError(f"residual, tau_cmd: expected shape ({n},)")
-        s = np.abs(u) if effort_scale is None else np.asarray(effort_scale, dtype=float)
+        b = np.zeros(n) if bound is None else np.asarray(bound, dtype=float)
         if self._k >= 0:
             dt = float(t) - self._t[-1]
             if not dt > 0.0:
                 raise ValueError(f"t: must increase, got {t} after {self._t[-1]}")
             a = np.exp(-self.gain * dt)
-            self.scale = a * self.scale + (1.0 - a) * s
+            self.bound = a * self.bound + (1.0 - a) * b
+            self.demand = a * self.demand + (1.0 - a) * np.abs(u)
         self._k += 1
-        th = self.base + self.relative * self.scale
+        self.noise_floor = c.threshold_floor + (
+            0.0 if noise is None else c.noise_sigmas * np.asarray(noise, dtype=float))
+        th = self.noise_floor + c.bound_margin * self.bound
         self.thresholds = th
         self.residual = r.copy()
         self.time = float(t)
@@ -274,6 +306,7 @@ class FaultDetector:
         self._r.append(r.copy())
         self._u.append(u.copy())
         self._th.append(th.copy())
+        self._demand.append(self.demand.copy())
         k = self._k
         reports = []
         for i, st in enumerate(self._joints):
@@ -360,7 +393,7 @@ class FaultDetector:
                 best = (total, j0, alpha, sse_gain, stuck, sse_stuck, len(y))
         _, j0, alpha, sse_gain, stuck, sse_stuck, m = best
         frac = 1.0 + alpha
-        if sse_stuck < c.stuck_ratio * sse_gain and abs(stuck) > self.base[i]:
+        if sse_stuck < c.stuck_ratio * sse_gain and abs(stuck) > self.noise_floor[i]:
             kind, frac_out, stuck_out, sse = "stuck", math.nan, stuck, sse_stuck
         else:
             stuck_out, sse = math.nan, sse_gain
@@ -371,10 +404,14 @@ class FaultDetector:
             else:
                 kind = "unknown"
             frac_out = frac
+        onset = j0 + p_start
+        demanded = next((p for p in range(onset, len(self._t))
+                         if self._demand[p][i] > self._th[p][i]), len(self._t) - 1)
         return FaultReport(
             joint=i, joint_name=self.joint_names[i], kind=kind,
             onset_time=float(t[j0]), detection_time=float(st.detected_time),
             isolation_time=float(self._t[-1]), residual=st.detected_residual,
             threshold=st.detected_threshold, delivered_fraction=float(frac_out),
             stuck_effort=float(stuck_out), fit_error=math.sqrt(sse / max(m, 1)),
-            model_consistent=not self.model_mismatch)
+            model_consistent=not self.model_mismatch,
+            demanded_time=float(self._t[max(demanded, onset)]))

@@ -1,8 +1,9 @@
 """The momentum observer and the fault detector of one robot, fed by samples (no rclpy).
 
 :class:`FaultMonitor` clips the commands to the actuator bounds, runs
-:class:`~uam_control.estimation.momentum_observer.MomentumObserver` on them and hands
-the residuals with their effort scale to
+:class:`~uam_control.estimation.momentum_observer.MomentumObserver` on them, bounds
+what a healthy robot's residual can be
+(:class:`~uam_control.faults.residual_bounds.ResidualBounds`) and hands both to
 :class:`~uam_control.faults.fault_detection.FaultDetector`.
 """
 
@@ -10,55 +11,48 @@ from __future__ import annotations
 
 import numpy as np
 
+from uam_common.robot_spec import RobotSpec
 from uam_control.estimation.momentum_observer import MomentumObserver
 from uam_control.faults.fault_detection import FaultDetector, FaultReport
 from uam_control.faults.fault_settings import FaultDetectionSettings
+from uam_control.faults.residual_bounds import ResidualBounds
 from uam_control.models.closed_form import closed_form_model
 
 __all__ = ["FaultMonitor"]
 
 
 class FaultMonitor:
-    """Momentum observer and fault detector of one robot, fed by samples.
+    """Momentum observer, residual bounds and fault detector of one robot.
 
     Parameters
     ----------
-    model
-        Controller-side dynamic model (e.g. ``closed_form_model(spec)``).
-    joint_names, actuated : sequences
-        The robot's joints and which of them have an actuator.
-    effort_limit : array_like, shape (n,), optional
-        Actuator bounds: commands are clipped to them (as the simulator
-        does) before they reach the observer, so that saturation is not
-        mistaken for a partial fault. Passive joints' commands are set to 0.
+    spec : RobotSpec
+        The robot as the supervisor's model has it (believed masses and inertias:
+        ``ModelSettings.believed``); its ``viscous_friction`` is the friction the
+        observer assumes, its ``effort_limit`` clips the commands (as the simulator
+        does) so that saturation is not mistaken for a partial fault, and its
+        passive joints' commands are set to 0.
     settings : FaultDetectionSettings, optional
-        The detector's; its per-joint ``gain`` is the observer's too.
-    friction : array_like, optional
-        Viscous friction the observer assumes (default none).
+        The detector's; its per-joint ``gain`` is the observer's too, its
+        ``*_uncertainty`` and ``*_noise`` size the thresholds.
+    model_of : callable, optional
+        ``model_of(spec)`` -> dynamic model with ``momentum_terms``; default the
+        structure's closed form.
     """
 
-    def __init__(self, model, joint_names, actuated, effort_limit=None,
-                 settings: FaultDetectionSettings | None = None, friction=None):
-        self.detector = FaultDetector(joint_names, actuated, settings)
-        n = self.detector.n
-        self.observer = MomentumObserver(model, gain=self.detector.gain.copy(), friction=friction)
+    def __init__(self, spec: RobotSpec, settings: FaultDetectionSettings | None = None,
+                 model_of=closed_form_model):
+        self.detector = FaultDetector(spec.joint_names, spec.actuated, settings)
+        settings = self.detector.settings
+        friction = settings.per_joint("friction_uncertainty", spec.joint_names)
+        self.bounds = ResidualBounds(
+            spec, model_of, self.detector.gain, settings.mass_uncertainty,
+            settings.inertia_uncertainty, [friction[name] for name in spec.joint_names],
+            settings.position_noise, settings.velocity_noise)
+        self.observer = MomentumObserver(self.bounds.model, gain=self.detector.gain.copy(),
+                                         friction=spec.viscous_friction)
         self.actuated = self.detector.actuated
-        if effort_limit is None:
-            self.effort_limit = np.where(self.actuated, np.inf, 0.0)
-        else:
-            lim = np.asarray(effort_limit, dtype=float)
-            if lim.shape != (n,) or np.any(lim < 0.0):
-                raise ValueError(f"effort_limit: expected {n} numbers >= 0")
-            self.effort_limit = np.where(self.actuated, lim, 0.0)
-
-    @classmethod
-    def from_spec(cls, spec, model=None, settings: FaultDetectionSettings | None = None,
-                  friction=None) -> "FaultMonitor":
-        """Monitor of a RobotSpec; the model defaults to its structure's closed form."""
-        if model is None:
-            model = closed_form_model(spec)
-        return cls(model, spec.joint_names, spec.actuated, spec.effort_limit, settings,
-                   friction)
+        self.effort_limit = np.where(self.actuated, np.asarray(spec.effort_limit, float), 0.0)
 
     def reset(self, t: float | None = None, q=None, qdot=None) -> None:
         """Start afresh: observer at ``(t, q, qdot)``, detector without history or
@@ -78,16 +72,20 @@ class FaultMonitor:
     def update(self, t: float, q, qdot, tau_cmd, extra_scale=None) -> list[FaultReport]:
         """One sample: ``tau_cmd`` is the command held over ``[t_prev, t]``.
 
-        ``extra_scale`` (shape (n,), N or N m) is added to the effort scale of the
-        relative threshold, e.g. for commands whose timing is known only to a step.
+        ``extra_scale`` (shape (n,), N or N m) is added to the model-error bound, e.g.
+        for commands whose timing is known only to a step.
         """
         u = np.minimum(np.maximum(np.asarray(tau_cmd, dtype=float), -self.effort_limit),
                        self.effort_limit)
+        t_prev = self.observer.time
         r = self.observer.update(t, q, qdot, u)
-        scale = self.observer.effort_scale(u)
+        if t_prev is None:
+            return self.detector.update(t, r, u)
+        bound = self.bounds.model_error(q, qdot, u)
         if extra_scale is not None:
-            scale = scale + extra_scale
-        return self.detector.update(t, r, u, scale)
+            bound = bound + extra_scale
+        noise = self.bounds.noise_std(q, qdot, t - t_prev)
+        return self.detector.update(t, r, u, bound, noise)
 
     @property
     def residual(self) -> np.ndarray:

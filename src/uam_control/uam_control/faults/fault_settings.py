@@ -6,9 +6,9 @@ thresholds, persistence, onset and kind estimates) and :class:`FaultSupervisionS
 reports). Each field is the parameter's one declaration (type, default, unit, range);
 the ROS specs are derived from them (:data:`FAULT_DETECTION_PARAMETERS`).
 
-The detector's defaults are tuned for 1 kHz samples of the shipped robots, velocity
-noise up to 1e-3 and inertial-parameter errors up to +-10 % (see
-``tests/control/test_fault_detection.py``).
+The detector's thresholds are not tuned per robot or experiment: they follow from what
+the supervisor is told about its model (``*_uncertainty``) and its sensors
+(``*_noise``), see :mod:`uam_control.faults.residual_bounds`.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ __all__ = ["FaultDetectionSettings", "FaultSupervisionSettings", "FAULT_DETECTIO
 FAULT_DETECTION_PREFIX = "fault_detection."
 
 #: Detector fields given as one value for every joint or one per joint (robot order).
-PER_JOINT = ("gain", "threshold_base", "threshold_relative")
+PER_JOINT = ("gain", "friction_uncertainty")
 
 _EACH = " (one value, or one per joint)"
 
@@ -38,18 +38,35 @@ _EACH = " (one value, or one per joint)"
 class FaultDetectionSettings:
     """The detector's settings (see :mod:`uam_control.faults.fault_detection`).
 
-    ``gain``, ``threshold_base`` and ``threshold_relative`` hold one value (every
-    joint) or one per joint; the code reads them by joint name (:meth:`per_joint`).
+    ``gain`` and ``friction_uncertainty`` hold one value (every joint) or one per
+    joint; the code reads them by joint name (:meth:`per_joint`).
     """
 
     gain: tuple = setting("float_list", [DEFAULT_GAIN], "1/s",
                           "momentum residual gain K" + _EACH, min=0.0)
-    threshold_base: tuple = setting("float_list", [0.5], "N or N m",
-                                    "absolute threshold part (rejects measurement noise)"
-                                    + _EACH, min=0.0)
-    threshold_relative: tuple = setting("float_list", [0.2], "",
-                                        "threshold part relative to the effort scale "
-                                        "(rejects model mismatch)" + _EACH, min=0.0)
+    mass_uncertainty: float = setting("float", 0.1, "",
+                                      "relative error each link mass of the model may have "
+                                      "(0.1: +-10 %)", min=0.0, max=0.9)
+    inertia_uncertainty: float = setting("float", 0.1, "",
+                                         "relative error each link inertia of the model may "
+                                         "have", min=0.0, max=0.9)
+    friction_uncertainty: tuple = setting("float_list", [0.05], "N s/m or N m s/rad",
+                                          "viscous friction the model may miss" + _EACH,
+                                          min=0.0)
+    position_noise: float = setting("float", 1.0e-4, "m or rad",
+                                    "std of the measured positions' noise", min=0.0, max=1.0)
+    velocity_noise: float = setting("float", 1.0e-4, "m/s or rad/s",
+                                    "std of the measured velocities' noise", min=0.0,
+                                    max=10.0)
+    noise_sigmas: float = setting("float", 6.0, "",
+                                  "thresholds hold this many noise stds of the residual",
+                                  min=1.0, max=100.0)
+    bound_margin: float = setting("float", 1.5, "",
+                                  "model-error bound times this (the bound is taken at the "
+                                  "acceleration the model predicts)", min=1.0, max=100.0)
+    threshold_floor: float = setting("float", 0.005, "N or N m",
+                                     "smallest threshold (integration error is ~1e-5)",
+                                     min=1.0e-9, max=1.0e3)
     persistence: int = setting("int", 5, "samples", "consecutive samples above threshold",
                                min=0.0)
     onset_band: float = setting("float", 0.25, "",
@@ -93,14 +110,24 @@ class FaultDetectionSettings:
         k = joint_values("gain")
         if not np.all(np.isfinite(k)) or np.any(k <= 0.0):
             raise ValueError(f"gain: must be finite and > 0 (1/s), got {self.gain!r}")
-        base = joint_values("threshold_base")
-        if not np.all(np.isfinite(base)) or np.any(base <= 0.0):
-            raise ValueError(f"threshold_base: must be finite and > 0, got "
-                             f"{self.threshold_base!r}")
-        rel = joint_values("threshold_relative")
-        if not np.all(np.isfinite(rel)) or np.any(rel < 0.0) or np.any(rel >= 1.0):
-            raise ValueError(f"threshold_relative: must be in [0, 1), got "
-                             f"{self.threshold_relative!r}")
+        friction = joint_values("friction_uncertainty")
+        if not np.all(np.isfinite(friction)) or np.any(friction < 0.0):
+            raise ValueError(f"friction_uncertainty: must be finite and >= 0, got "
+                             f"{self.friction_uncertainty!r}")
+        for name in ("mass_uncertainty", "inertia_uncertainty"):
+            v = getattr(self, name)
+            if not _is_number(v) or not 0.0 <= v < 1.0:
+                raise ValueError(f"{name}: must be in [0.0, 1.0), got {v!r}")
+        for name in ("position_noise", "velocity_noise"):
+            v = getattr(self, name)
+            if not _is_number(v) or not math.isfinite(v) or v < 0.0:
+                raise ValueError(f"{name}: must be a finite std >= 0, got {v!r}")
+        for name, lowest in (("noise_sigmas", 1.0), ("bound_margin", 1.0),
+                             ("threshold_floor", 0.0)):
+            v = getattr(self, name)
+            if not _is_number(v) or not math.isfinite(v) or v < lowest or v <= 0.0:
+                raise ValueError(f"{name}: must be finite and >= {lowest} (and > 0), "
+                                 f"got {v!r}")
         _check_int("persistence", self.persistence, 1)
         for name in ("onset_band", "loss_fraction", "partial_margin", "stuck_ratio"):
             v = getattr(self, name)

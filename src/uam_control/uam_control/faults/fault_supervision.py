@@ -374,8 +374,8 @@ class FaultSupervision:
             # residual a misplaced one makes is at most their spread.
             recent = np.array(self._recent)
             spread = recent.max(axis=0) - recent.min(axis=0)
-            relative = np.maximum(self.monitor.detector.relative, 1e-6)
-            extra = self.pairing_margin * spread / relative
+            # (the detector multiplies the bound by its margin; the pairing one is ours)
+            extra = self.pairing_margin * spread / self.monitor.detector.settings.bound_margin
         reports = self.monitor.update(t_k, q_k, v_k, command, extra)
         self.samples += 1
         self._prev_time = t_k
