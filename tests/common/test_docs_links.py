@@ -1,4 +1,5 @@
-"""Every relative link of the README and docs/*.md points at a file or folder that exists."""
+"""Every relative link of the README and docs/*.md points at a file or folder of the repository
+that exists (a link out of it would break in a clone made elsewhere)."""
 
 import re
 
@@ -16,7 +17,7 @@ def test_relative_links_resolve(document):
     for target in LINK.findall(document.read_text()):
         if re.match(r"[a-z]+://", target) or target.startswith("#"):
             continue
-        path = target.split("#", 1)[0]
-        if not (document.parent / path).exists():
+        path = (document.parent / target.split("#", 1)[0]).resolve()
+        if not path.exists() or not path.is_relative_to(REPO.resolve()):
             broken.append(target)
     assert not broken, f"{document.name}: broken links {broken}"

@@ -41,7 +41,9 @@ from rosgraph_msgs.msg import Clock
 from uam_msgs.action import Regulate, TrackTrajectory
 from uam_msgs.msg import SupervisorState
 from uam_msgs.srv import InjectFault
+from uam_common.parameters import defaults
 from uam_experiments.experiment_config import Experiment
+from uam_sim.sim_parameters import SIM_PARAMETERS
 from uam_control.supervisor.realtime_watch import BEHIND, OVERRUN, diagnostic_number, watched_node
 from uam_experiments.child_processes import ChildProcesses, Interrupted
 
@@ -212,11 +214,6 @@ def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
                initial_position=list(experiment["start.position"]))
     if experiment["start.velocity"]:
         sim["initial_velocity"] = list(experiment["start.velocity"])
-    if lockstep:
-        # Sim time stands still while the simulator waits for a command, so waiting is
-        # safe; a law switch that plans (a DFL plan takes ~0.1-0.3 s) must not trip the
-        # watchdog. A dead controller still engages it, after this long.
-        sim.setdefault("command_timeout", 2.0)
     # 1 kHz of /joint_states and /effort_command is what the figures and the fault
     # detector need; /clock and the controller status at 100 Hz are plenty and halve
     # the messages every node and the recorder handle.
@@ -238,8 +235,9 @@ def node_parameters(experiment: Experiment, bag_dir: Path) -> dict:
     supervisor.setdefault("fault_detection.command_lag", 0 if exact else 1)
     supervisor.setdefault("fault_detection.pairing_margin", 0.0 if exact else 1.5)
     # Below the simulator's watchdog timeout, so that the stretches it braked are skipped.
+    timeout = "lockstep_command_timeout" if lockstep else "command_timeout"
     supervisor.setdefault("fault_detection.stall_guard",
-                          0.8 * sim.get("command_timeout", 0.05))
+                          0.8 * sim.get(timeout, defaults(SIM_PARAMETERS)[timeout]))
     # Pairing by arrival replays the simulator's staleness rule and watchdog: its values.
     for mine, the_sims in (("fault_detection.sim_max_command_age", "max_command_age"),
                            ("fault_detection.sim_command_timeout", "command_timeout")):

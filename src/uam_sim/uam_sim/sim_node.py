@@ -80,7 +80,9 @@ class SimNode(Node):
             raise StartupError(self.get_name(), str(error)) from error
         self.robot = robot
         self.params = p
-        self.loop = SimLoop(engine, steps, p["mode"], p["command_timeout"],
+        self.command_timeout = p["lockstep_command_timeout" if p["mode"] == "lockstep"
+                                 else "command_timeout"]
+        self.loop = SimLoop(engine, steps, p["mode"], self.command_timeout,
                             p["max_command_age"], p["brake_damping"],
                             resend_period=p["lockstep_resend_period"],
                             position_noise=p["position_noise"],
@@ -136,7 +138,7 @@ class SimNode(Node):
         self.get_logger().info(
             f"sim_node is up: robot '{robot.name}' ({robot.structure}), mode {p['mode']}, "
             f"physics_dt {p['physics_dt']} s, {steps} step(s) per state at "
-            f"{p['publish_rate']:g} Hz, command_timeout {p['command_timeout']} s")
+            f"{p['publish_rate']:g} Hz, command_timeout {self.command_timeout} s")
 
     # ------------------------------------------------------------ loop thread
     def _run_loop(self) -> None:
@@ -295,7 +297,7 @@ class SimNode(Node):
         self._say_rate(rate)
         if braking:
             level, message = ERROR, (f"watchdog: no valid /effort_command for "
-                                     f"{age:.3f} s (> {self.params['command_timeout']} s); "
+                                     f"{age:.3f} s (> {self.command_timeout} s); "
                                      f"actuated joints braked")
         elif rate.state == OVERRUN:
             level, message = ERROR, rate.message

@@ -30,8 +30,12 @@ SIM_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "actuator effort bounds per joint, 0 on passive (empty: the robot file's)",
                   min=0.0),
     ParameterSpec("command_timeout", "float", 0.05, "s",
-                  "steady-clock time without a valid command before the watchdog brakes",
-                  min=0.001, max=10.0),
+                  "realtime: steady-clock time without a valid command before the watchdog "
+                  "brakes", min=0.001, max=10.0),
+    ParameterSpec("lockstep_command_timeout", "float", 2.0, "s",
+                  "lockstep: the same (sim time stands still while the simulator waits, so "
+                  "a slow controller on a loaded machine costs no motion; only a silent one "
+                  "is braked)", min=0.001, max=600.0),
     ParameterSpec("max_command_age", "float", 0.02, "s",
                   "a command stamped more than this before (or after) the sim time is stale",
                   min=1e-6, max=10.0),
