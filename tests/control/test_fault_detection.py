@@ -332,3 +332,46 @@ def test_configuration_from_parameters_and_validation_names_the_field():
     for field, value in bad:
         with pytest.raises(ValueError, match=f"^{field}"):
             FaultDetectionSettings(**{field: value}).checked(["a", "b"])
+
+
+# ----------------------------------------------- a joint that carries little effort
+def test_a_fault_on_a_joint_asked_for_nothing_is_isolated_once_its_effort_is_demanded():
+    # Joint a loses its actuator at 0.3 s while commanded 0 (nothing to see: the
+    # residual is the effort not delivered); its effort is demanded from 0.5 s on.
+    det = FaultDetector(["a", "b"], [True, True])
+    dt, a = 1e-3, math.exp(-det.gain[0] * 1e-3)
+    r, reports, unchecked_at = 0.0, [], {}
+    for k in range(1, 701):
+        t = k * dt
+        u = np.array([0.0 if t < 0.5 else 2.0, 1.0])
+        delivered = 0.0 if t >= 0.3 else u[0]
+        r = a * r + (1.0 - a) * (delivered - u[0])
+        reports += det.update(t, [r, 0.0], u, bound=0.1 * np.abs(u), noise=[0.002, 0.002])
+        unchecked_at[round(t, 3)] = det.unchecked
+    assert unchecked_at[0.4] == ["a"] and unchecked_at[0.6] == []
+    (report,) = reports
+    assert report.joint_name == "a" and report.kind == "torque_loss"
+    assert 0.5 <= report.demanded_time < 0.51 and 0.5 <= report.detection_time < 0.52
+    assert report.waited_for_demand
+    assert "may have struck earlier" in report.message()
+    # The same loss while its effort is demanded: no such caveat.
+    det = FaultDetector(["a", "b"], [True, True])
+    r, reports = 0.0, []
+    for k in range(1, 701):
+        t = k * dt
+        u = np.array([2.0, 1.0])
+        r = a * r + (1.0 - a) * ((0.0 if t >= 0.3 else u[0]) - u[0])
+        reports += det.update(t, [r, 0.0], u, bound=0.1 * np.abs(u), noise=[0.002, 0.002])
+    (report,) = reports
+    assert abs(report.onset_time - 0.3) < 0.003 and not report.waited_for_demand
+    assert "earlier" not in report.message()
+
+
+def test_no_experiment_file_tunes_the_detector():
+    # The thresholds come from the model and the sensors: every file runs the defaults.
+    import yaml
+    from conftest import REPO
+    for path in sorted((REPO / "config" / "experiments").glob("*.yaml")):
+        section = (yaml.safe_load(path.read_text()).get("supervisor_node") or {})
+        tuned = [k for k in section.get("ros__parameters", {}) if k.startswith("fault_detection")]
+        assert tuned == [], f"{path.name} sets {tuned}"

@@ -15,9 +15,10 @@ Detection
 Detectability
     A fault shows in the residual only as the effort it fails to deliver: a joint
     asked for less than its threshold (``F[|tau_cmd,i|] <= th_i``) cannot be checked
-    (:attr:`FaultDetector.unchecked`). A fault that strikes then is isolated when the
-    joint's effort is next demanded, and its report says when that was
-    (``demanded_time``).
+    (:attr:`FaultDetector.unchecked`). A fault that strikes then is isolated once the
+    joint's effort is next demanded; its report gives the time since which the joint
+    could be checked (``demanded_time``) and, when the residual left its band no later
+    than ``DEMAND_SLACK`` after it, says that the fault may have struck earlier.
 Isolation
     The joint whose residual crossed (structural: an actuator fault on joint
     ``j`` leaves the other residuals at zero with an exact model).
@@ -74,6 +75,10 @@ __all__ = ["FaultReport", "FaultDetector", "KINDS", "HISTORY"]
 #: Kinds a report can carry (as in uam_msgs/msg/ActuatorFault KIND_*).
 KINDS = ("unknown", "torque_loss", "partial", "stuck")
 
+#: s: a residual that leaves its band this soon after the joint could be checked again
+#: may come from a fault that struck while it could not.
+DEMAND_SLACK = 0.01
+
 #: Samples of history kept for the onset and kind estimates (2 s at 1 kHz: the onset
 #: search and the classification window need a few tens).
 HISTORY = 2000
@@ -110,8 +115,8 @@ class FaultReport:
     model_consistent : bool
         False if a passive joint's residual had flagged a model mismatch.
     demanded_time : float
-        s, first sample from the onset estimate on at which the joint was asked for
-        more effort than its threshold (a fault is visible only then).
+        s, since when the joint had been asked for more effort than its threshold
+        (checkable) at detection; NaN if it never was (e.g. stuck while commanded 0).
     """
 
     joint: int
@@ -130,8 +135,10 @@ class FaultReport:
 
     @property
     def waited_for_demand(self) -> bool:
-        """Whether the joint carried too little effort to be checked at the onset."""
-        return self.demanded_time > self.onset_time + 1e-9
+        """Whether the fault showed only once the joint's effort was demanded again (it
+        may have struck earlier, while the joint could not be checked)."""
+        return (math.isfinite(self.demanded_time)
+                and self.onset_time <= self.demanded_time + DEMAND_SLACK)
 
     def message(self) -> str:
         """A human-readable one-liner."""
@@ -140,8 +147,8 @@ class FaultReport:
                 "stuck": f"is stuck at {self.stuck_effort:.3g}",
                 "unknown": "misbehaves (unknown kind)"}[self.kind]
         waited = (f" (it carried too little effort to be checked until "
-                  f"{self.demanded_time:.3f} s: isolated once its effort was demanded)"
-                  if self.waited_for_demand else "")
+                  f"{self.demanded_time:.3f} s: the fault may have struck earlier; isolated "
+                  f"once its effort was demanded)" if self.waited_for_demand else "")
         return (f"actuator of '{self.joint_name}' {what}: onset ~{self.onset_time:.3f} s, "
                 f"residual {self.residual:.3g} > {self.threshold:.3g} at "
                 f"{self.detection_time:.3f} s, isolated at {self.isolation_time:.3f} s"
@@ -157,8 +164,11 @@ class _Joint:
     detected_residual: float = math.nan
     detected_threshold: float = math.nan
     onset: int = -1             # sample index of the onset estimate
+    demanded_time: float = math.nan
     reported: bool = False
     alarm: bool = False         # passive joints: current mismatch alarm
+    checkable: bool = False     # asked for more effort than the threshold
+    checkable_since: float = math.nan
 
 
 class FaultDetector:
@@ -197,8 +207,7 @@ class FaultDetector:
         self.settings = (settings or FaultDetectionSettings()).checked(self.joint_names)
         gains = self.settings.per_joint("gain", self.joint_names)
         self.gain = np.array([gains[name] for name in self.joint_names])
-        self._t, self._r, self._u, self._th, self._demand = (deque(maxlen=HISTORY)
-                                                             for _ in range(5))
+        self._t, self._r, self._u, self._th = (deque(maxlen=HISTORY) for _ in range(4))
         self.reset()
 
     def reset(self) -> None:
@@ -224,8 +233,9 @@ class FaultDetector:
                 st.count, st.crossing, st.detected, st.onset = 0, -1, -1, -1
                 st.detected_time = st.detected_residual = st.detected_threshold = math.nan
             st.alarm = False
+            st.checkable, st.checkable_since = False, math.nan
         self._k = -1
-        for history in (self._t, self._r, self._u, self._th, self._demand):
+        for history in (self._t, self._r, self._u, self._th):
             history.clear()
         self.bound = np.zeros(n)      # F[model-error bound]
         self.demand = np.zeros(n)     # F[|tau_cmd|]
@@ -306,12 +316,15 @@ class FaultDetector:
         self._r.append(r.copy())
         self._u.append(u.copy())
         self._th.append(th.copy())
-        self._demand.append(self.demand.copy())
         k = self._k
         reports = []
         for i, st in enumerate(self._joints):
             if st.reported:
                 continue
+            checkable = self.demand[i] > th[i]
+            if checkable and not st.checkable:
+                st.checkable_since = float(t)
+            st.checkable = checkable
             above = abs(r[i]) > th[i]
             if above:
                 if st.count == 0:
@@ -331,6 +344,7 @@ class FaultDetector:
                 st.alarm = alarm
                 continue
             if st.detected < 0 and st.count >= c.persistence:
+                st.demanded_time = st.checkable_since if st.checkable else math.nan
                 st.detected = st.crossing
                 p = max(self._index(st.crossing), 0)
                 st.detected_time = self._t[p]
@@ -404,9 +418,6 @@ class FaultDetector:
             else:
                 kind = "unknown"
             frac_out = frac
-        onset = j0 + p_start
-        demanded = next((p for p in range(onset, len(self._t))
-                         if self._demand[p][i] > self._th[p][i]), len(self._t) - 1)
         return FaultReport(
             joint=i, joint_name=self.joint_names[i], kind=kind,
             onset_time=float(t[j0]), detection_time=float(st.detected_time),
@@ -414,4 +425,4 @@ class FaultDetector:
             threshold=st.detected_threshold, delivered_fraction=float(frac_out),
             stuck_effort=float(stuck_out), fit_error=math.sqrt(sse / max(m, 1)),
             model_consistent=not self.model_mismatch,
-            demanded_time=float(self._t[max(demanded, onset)]))
+            demanded_time=st.demanded_time)

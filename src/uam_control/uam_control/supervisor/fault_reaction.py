@@ -167,5 +167,8 @@ class FaultReaction:
                 "fdi_paused_samples": s.paused_samples if s else 0,
                 "fdi_state_gaps": s.gaps if s else 0,
                 "fdi_restarts": s.restarts if s else 0,
+                # Actuators asked for too little effort to be checked now: a fault on one
+                # of them is isolated once its effort is next demanded.
+                "fdi_unchecked": ",".join(s.monitor.detector.unchecked) if s else "",
                 "state_resets_seen": self.jumps.jumps,
                 "sim_reset_count": self.reset_count_seen}
