@@ -117,8 +117,9 @@ NOMINAL_GOAL_RANGE = {"slide": 1.0, "hinge": 1.5}
 #: s of sim time after the goal ended: long enough for a second fault of a sequence (0.2 s
 #: after the first, which may end the goal at once when no law is designed) to be isolated
 STOP_AFTER_GOAL = 1.0
-#: the message of a goal the supervisor gave up because no law exists for what remains
-NO_LAW = re.compile(r"no \w+ controller is designed")
+#: the message of a goal the supervisor gave up because no law exists for what remains (or,
+#: for a stuck actuator, because nothing balances its effort at rest)
+NO_LAW = re.compile(r"no \w+ controller is designed|no rest configuration exists")
 NO_RESULT = "no result within the experiment's duration"
 #: s of sim time a run may take: the full grid's, the quick grid's
 DEFAULT_MAX_DURATION = 60.0
@@ -548,11 +549,16 @@ def judge_targets(rows: list[dict]) -> dict:
             out[name] = {"status": "NO CASES"}
             continue
         s = group_summary(chosen)
-        p99 = s["isolation_delay"].get("p99", math.inf)
+        # The issue: a joint that carries little effort when it fails is isolated when its
+        # effort is next demanded; the delay counts from then (from the onset when the
+        # effort it failed to deliver was over DEMAND_LEVEL already).
+        p99 = s["isolation_delay_from_demand"].get("p99", math.inf)
         ok = s["right_joints_rate"] == 1.0 and p99 <= limit
         out[name] = {"status": "ERROR" if s["errors"] else "PASS" if ok else "FAIL",
                      "limit_s": limit, "right_joints_rate": s["right_joints_rate"],
-                     "isolation_p99_s": p99, "missed": len(s["missed"]),
+                     "isolation_p99_s": p99,
+                     "isolation_p99_from_onset_s": s["isolation_delay"].get("p99", math.inf),
+                     "missed": len(s["missed"]),
                      "false_alarm_cases": s["false_alarm_cases"], "errors": s["errors"]}
     nominal = [r for r in rows if r["nominal"]]
     if nominal:
@@ -647,7 +653,9 @@ def table(summary: dict) -> str:
             v = verdicts.get(name, {})
             extra = ""
             if "isolation_p99_s" in v and math.isfinite(v["isolation_p99_s"]):
-                extra = f" (p99 {1e3 * v['isolation_p99_s']:.0f} ms, missed {v['missed']})"
+                extra = (f" (p99 {1e3 * v['isolation_p99_s']:.0f} ms from demand, "
+                         f"{1e3 * v['isolation_p99_from_onset_s']:.0f} ms from onset, "
+                         f"missed {v['missed']})")
             elif "isolation_p99_s" in v:
                 extra = f" (missed {v['missed']})"
             elif "false_alarm_cases" in v:

@@ -187,8 +187,9 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
             if group:
                 apply(machine.on_fault(group, t), t)
         status = tick.output
-        machine.on_controller_status(core.law_name, status.phase, status.iteration,
-                                     status.done, t)
+        apply(machine.on_controller_status(core.law_name, status.phase, status.iteration,
+                                           status.done, t, core.request.sequence,
+                                           core.fallback_note), t)
         apply(machine.on_state(t, q, v), t)
         phase = (core.law_name, status.phase)
         if phase != last_phase:

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import threading
 import time as _time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import math
@@ -121,6 +121,8 @@ class ControllerCore:
         self.compute_time_max = 0.0
         self.last_note = ""
         self.switch_log: list[tuple[float, str, str]] = []  # (time, law, note)
+        #: Why the hold in force replaced a request that could not be built ("" if none).
+        self.fallback_note = ""
 
     # ------------------------------------------------------------ requests
     def request_law(self, request: LawRequest) -> RobotSpec:
@@ -133,6 +135,7 @@ class ControllerCore:
         """
         effective = validate_request(self.robot, request)
         self._pending = request
+        self.fallback_note = ""
         return effective
 
     @property
@@ -146,6 +149,30 @@ class ControllerCore:
         self.gain = delivered_gain(self.robot, request)
         self._next_tick = -np.inf  # evaluate the new law at once
         self.switch_log.append((t, request.law, ""))
+
+    def _refused(self, request: LawRequest, error, stamp: float, state) -> None:
+        """A request could not be built. If it was for another robot than the law in
+        force treats (actuators lost, idled or derated), that law no longer fits the
+        robot: a hold of the robot as requested takes over, under the request's sequence,
+        so that the supervisor sees its command answered with a hold (and the note)."""
+        self.last_note = (f"request {request.law} (#{request.sequence}) refused: "
+                          f"{type(error).__name__}: {error}")
+        self.switch_log.append((stamp, request.law, self.last_note))
+        in_force = self.request
+        robot_changed = (set(request.passive_joints) != set(in_force.passive_joints) or
+                         tuple(request.derated_joints) != tuple(in_force.derated_joints) or
+                         tuple(request.delivered_fractions) != tuple(in_force.delivered_fractions))
+        if not robot_changed or request.law in ("hold", "brake", "idle"):
+            return
+        hold = replace(request, law="hold", goal=(), duration=0.0, compensator_start=(),
+                       compensator_end=(), plan_start=())
+        try:
+            self._switch(hold, stamp, *state)
+        except Exception as hold_error:  # noqa: BLE001 - the brake of the tick is the last resort
+            self.last_note += f"; hold refused too: {hold_error}"
+            return
+        self.last_note += "; holding the robot as requested"
+        self.fallback_note = self.last_note
 
     def _start_build(self, request: LawRequest, t: float, q, qdot) -> None:
         effective = validate_request(self.robot, request)
@@ -175,10 +202,7 @@ class ControllerCore:
             self.last_note = (f"switched to {request.law} (built in the background over "
                               f"{stamp - started:.3f} s of sim time)")
         else:
-            error = box.get("error")
-            self.last_note = (f"request {request.law} (#{request.sequence}) refused: "
-                              f"{type(error).__name__}: {error}")
-            self.switch_log.append((stamp, request.law, self.last_note))
+            self._refused(request, box.get("error"), stamp, self._state)
 
     @property
     def building(self) -> str:
@@ -198,6 +222,7 @@ class ControllerCore:
         if self._last is not None and stamp == self._last.stamp:
             return self._last
         q = self.position_filter(stamp, q, qdot)
+        self._state = (q, qdot)
         if self._build is not None:
             self._finish_build(stamp)
         if self._pending is not None and self.build_in_background:
@@ -208,18 +233,14 @@ class ControllerCore:
                 try:
                     self._start_build(request, stamp, q, qdot)
                 except Exception as error:  # noqa: BLE001 - a bad request must not stop the loop
-                    self.last_note = (f"request {request.law} (#{request.sequence}) refused: "
-                                      f"{type(error).__name__}: {error}")
-                    self.switch_log.append((stamp, request.law, self.last_note))
+                    self._refused(request, error, stamp, (q, qdot))
         if self._pending is not None and not self.build_in_background:
             request, self._pending = self._pending, None
             try:
                 self._switch(request, stamp, q, qdot)
                 self.last_note = f"switched to {request.law}"
             except Exception as error:  # noqa: BLE001 - a bad request must not stop the loop
-                self.last_note = (f"request {request.law} (#{request.sequence}) refused: "
-                                  f"{type(error).__name__}: {error}")
-                self.switch_log.append((stamp, request.law, self.last_note))
+                self._refused(request, error, stamp, (q, qdot))
         if self.law is None:
             self._switch(LawRequest("idle"), stamp, q, qdot)
         if stamp + 1e-9 < self._next_tick and self._last is not None:

@@ -52,8 +52,9 @@ Passive joints
     (default off: an unknown friction or a payload must not mask a real
     actuator failure; the supervisor sees the flag and decides).
 
-Every joint is reported at most once (until :meth:`FaultDetector.reset`).
-After a reset of the robot's state, :meth:`FaultDetector.restart` starts the
+A reported joint is not checked again until :meth:`FaultDetector.rearm` (the
+monitor re-arms it once it feeds what the report said the actuator delivers: a wrong
+estimate, or an actuator that gets worse, is then reported again). After a reset of the robot's state, :meth:`FaultDetector.restart` starts the
 sample history again and keeps the reports made. The settings are
 :class:`~uam_control.faults.fault_settings.FaultDetectionSettings`; the observer
 and the detector together are :class:`~uam_control.faults.fault_monitor.FaultMonitor`.
@@ -168,6 +169,7 @@ class _Joint:
     reported: bool = False
     alarm: bool = False         # passive joints: current mismatch alarm
     checkable: bool = False     # asked for more effort than the threshold
+    since: int = -1             # sample index from which its history may be used
     checkable_since: float = math.nan
 
 
@@ -234,6 +236,7 @@ class FaultDetector:
                 st.detected_time = st.detected_residual = st.detected_threshold = math.nan
             st.alarm = False
             st.checkable, st.checkable_since = False, math.nan
+            st.since = -1
         self._k = -1
         for history in (self._t, self._r, self._u, self._th):
             history.clear()
@@ -251,8 +254,8 @@ class FaultDetector:
     # ------------------------------------------------------------- queries
     @property
     def isolated(self) -> list[str]:
-        """Names of the joints reported as failed, in report order."""
-        return [r.joint_name for r in self.reports]
+        """Names of the joints reported as failed, in the order of their first report."""
+        return list(dict.fromkeys(r.joint_name for r in self.reports))
 
     @property
     def pending(self) -> list[str]:
@@ -266,6 +269,16 @@ class FaultDetector:
         return [self.joint_names[i] for i in range(self.n)
                 if self.actuated[i] and not self._joints[i].reported
                 and not self.demand[i] > self.thresholds[i]]
+
+    def rearm(self, joint: int) -> None:
+        """Check joint ``joint`` again from the next sample on (its report stays): the
+        caller now feeds what the report said the actuator delivers, so a residual that
+        leaves its band again means the estimate was wrong or the actuator got worse."""
+        st = self._joints[joint]
+        st.reported = False
+        st.count, st.crossing, st.detected, st.onset = 0, -1, -1, -1
+        st.detected_time = st.detected_residual = st.detected_threshold = math.nan
+        st.since = self._k + 1
 
     def _index(self, k: int) -> int:
         """Position in the history deques of absolute sample index k (or -1)."""
@@ -365,7 +378,8 @@ class FaultDetector:
     def _onset(self, i: int, crossing: int) -> int:
         band = self.settings.onset_band
         pos = max(self._index(crossing), 0)
-        while pos > 0:
+        first = max(self._index(self._joints[i].since), 0)
+        while pos > first:
             pos -= 1
             if abs(self._r[pos][i]) <= band * self._th[pos][i]:
                 break
@@ -374,7 +388,7 @@ class FaultDetector:
     def _report(self, i: int, st: _Joint) -> FaultReport:
         c = self.settings
         kb = max(self._index(st.onset), 0)  # last in-band sample (coarse onset)
-        p_start = max(kb - c.onset_search, 0)
+        p_start = max(kb - c.onset_search, self._index(st.since), 0)
         t = np.array([self._t[p] for p in range(p_start, len(self._t))])
         r = np.array([self._r[p][i] for p in range(p_start, len(self._t))])
         u = np.array([self._u[p][i] for p in range(p_start, len(self._t))])

@@ -1,13 +1,23 @@
 """The momentum observer and the fault detector of one robot, fed by samples (no rclpy).
 
-:class:`FaultMonitor` clips the commands to the actuator bounds, runs
-:class:`~uam_control.estimation.momentum_observer.MomentumObserver` on them, bounds
+:class:`FaultMonitor` clips the commands to the actuator bounds, turns them into the
+efforts it believes the actuators deliver, runs
+:class:`~uam_control.estimation.momentum_observer.MomentumObserver` on those, bounds
 what a healthy robot's residual can be
 (:class:`~uam_control.faults.residual_bounds.ResidualBounds`) and hands both to
 :class:`~uam_control.faults.fault_detection.FaultDetector`.
+
+After a report its belief about that actuator is the report's (a lost one delivers 0,
+a partial one its fraction of the command, a stuck one its constant effort) and the
+joint is checked again against it: a kind or fraction misjudged from a short window
+(a small residual just over its threshold), or an actuator that gets worse, is reported
+again with the new estimate. A torque loss that turns out to be stuck at a small effort
+is reported as stuck once the residual of the now passive joint shows that effort.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
@@ -53,12 +63,51 @@ class FaultMonitor:
                                          friction=spec.viscous_friction)
         self.actuated = self.detector.actuated
         self.effort_limit = np.where(self.actuated, np.asarray(spec.effort_limit, float), 0.0)
+        self.forget_beliefs()
+
+    def forget_beliefs(self) -> None:
+        """Every actuator delivers what it is sent again (they were repaired)."""
+        n = self.detector.n
+        self.delivered_gain = np.ones(n)          # delivered / commanded, believed
+        self.stuck_effort = np.full(n, np.nan)    # N or N m, believed constant effort
+
+    def forget_faults(self) -> None:
+        """The actuators were repaired: no reports, no beliefs about them."""
+        self.detector.reset()
+        self.forget_beliefs()
+
+    def expected_effort(self, tau_cmd) -> np.ndarray:
+        """What the actuators are believed to deliver for the command ``tau_cmd``
+        (clipped to their bounds), shape (n,), N or N m."""
+        u = np.minimum(np.maximum(np.asarray(tau_cmd, dtype=float), -self.effort_limit),
+                       self.effort_limit)
+        return np.where(np.isnan(self.stuck_effort), self.delivered_gain * u,
+                        self.stuck_effort)
+
+    def _believe(self, report: FaultReport) -> FaultReport:
+        """Take ``report`` (fitted against the believed effort) as the new belief about
+        its actuator; returns it with the fraction relative to the command."""
+        j = report.joint
+        if report.kind == "stuck":
+            self.stuck_effort[j], self.delivered_gain[j] = report.stuck_effort, 0.0
+        else:
+            fraction = self.delivered_gain[j] * report.delivered_fraction
+            kind = report.kind
+            if kind == "partial" and fraction < self.detector.settings.loss_fraction:
+                kind = "torque_loss"
+            self.delivered_gain[j] = fraction if kind == "partial" else 0.0
+            self.stuck_effort[j] = np.nan
+            report = dataclasses.replace(report, kind=kind, delivered_fraction=fraction)
+        # The residual answered the old belief: it starts again from the new one.
+        self.observer.residual[j] = 0.0
+        self.detector.rearm(j)
+        return report
 
     def reset(self, t: float | None = None, q=None, qdot=None) -> None:
         """Start afresh: observer at ``(t, q, qdot)``, detector without history or
         reports; with ``t`` a zero residual sample is taken there."""
         self.observer.reset(t, q, qdot)
-        self.detector.reset()
+        self.forget_faults()
         if t is not None:
             self.detector.update(t, np.zeros(self.detector.n), np.zeros(self.detector.n))
 
@@ -70,13 +119,13 @@ class FaultMonitor:
         self.detector.restart(since)
 
     def update(self, t: float, q, qdot, tau_cmd, extra_scale=None) -> list[FaultReport]:
-        """One sample: ``tau_cmd`` is the command held over ``[t_prev, t]``.
+        """One sample: ``tau_cmd`` is the command held over ``[t_prev, t]``; returns the
+        reports made (``delivered_fraction`` relative to the command).
 
         ``extra_scale`` (shape (n,), N or N m) is added to the model-error bound, e.g.
         for commands whose timing is known only to a step.
         """
-        u = np.minimum(np.maximum(np.asarray(tau_cmd, dtype=float), -self.effort_limit),
-                       self.effort_limit)
+        u = self.expected_effort(tau_cmd)
         t_prev = self.observer.time
         r = self.observer.update(t, q, qdot, u)
         if t_prev is None:
@@ -85,7 +134,8 @@ class FaultMonitor:
         if extra_scale is not None:
             bound = bound + extra_scale
         noise = self.bounds.noise_std(q, qdot, t - t_prev)
-        return self.detector.update(t, r, u, bound, noise)
+        return [self._believe(report)
+                for report in self.detector.update(t, r, u, bound, noise)]
 
     @property
     def residual(self) -> np.ndarray:

@@ -254,7 +254,7 @@ class FaultSupervision:
             if self._group_start is not None:
                 self._group_start = -math.inf        # hand them over at once
         if forget_reports:
-            self.monitor.detector.reset()
+            self.monitor.forget_faults()
             self.reports = []
             self._group, self._group_start = [], None
         self.monitor.detector.restart(since)

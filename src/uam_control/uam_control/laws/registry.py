@@ -98,6 +98,10 @@ def _iterative_steering(c: LawContext):
         raise LawError("steering", str(error)) from error
 
 
+#: From a moving state, motion times tried after the requested one (multiples of it).
+MOVING_START_STRETCH = (2.0, 4.0)
+
+
 def _dfl(c: LawContext):
     request, s = c.request, c.settings.dfl
     # From a moving state (a switch after a fault) the compensator end values are
@@ -105,16 +109,26 @@ def _dfl(c: LawContext):
     moving = not request.plan_start and bool(np.any(np.asarray(c.qdot, dtype=float) != 0.0))
     xi_start = request.compensator_start or (None if moving else tuple(s.compensator_start))
     xi_end = request.compensator_end or (None if moving else tuple(s.compensator_end))
-    try:
-        start = np.array(request.plan_start or c.q, dtype=float)
-        return DFLTracking.from_spec(
-            c.settings.model.believed(c.effective), start, c.goal, request.duration,
-            xi_start=xi_start, xi_goal=xi_end, poles=s.pole,
-            mode=Mode.OPEN_LOOP if request.law == "dfl_open_loop" else Mode.TRACKING,
-            period=c.control_period, start_time=c.time, open_loop_input=s.open_loop_input,
-            name=request.law, qdot_start=np.array(c.qdot, dtype=float) if moving else None)
-    except PlanError as error:
-        raise LawError(error.parameter, str(error)) from error
+    start = np.array(request.plan_start or c.q, dtype=float)
+    # From a moving state a regular plan within the effort limits may need more time than
+    # asked for (the motion has to undo the velocity it starts with): longer ones are
+    # tried before the switch is refused.
+    durations = [request.duration] + ([k * request.duration for k in MOVING_START_STRETCH]
+                                      if moving else [])
+    first = None
+    for duration in durations:
+        try:
+            return DFLTracking.from_spec(
+                c.settings.model.believed(c.effective), start, c.goal, duration,
+                xi_start=xi_start, xi_goal=xi_end, poles=s.pole,
+                mode=Mode.OPEN_LOOP if request.law == "dfl_open_loop" else Mode.TRACKING,
+                period=c.control_period, start_time=c.time,
+                open_loop_input=s.open_loop_input, name=request.law,
+                qdot_start=np.array(c.qdot, dtype=float) if moving else None)
+        except PlanError as error:
+            first = first or error
+    tried = ", ".join(f"{d:g}" for d in durations)
+    raise LawError(first.parameter, f"{first} (motion times tried: {tried} s)") from first
 
 
 #: Law name (``LawRequest.law``, ``ControllerStatus.law``) -> its builder.

@@ -149,7 +149,7 @@ class FaultReaction:
         if q is not None:
             self.supervision.restart(t, q, qdot, settle=self.reset.settle, forget_reports=True)
         else:
-            self.supervision.monitor.detector.reset()
+            self.supervision.monitor.forget_faults()
         return "; fault observer restarted"
 
     # ------------------------------------------------------------ reporting

@@ -271,17 +271,33 @@ class PhaseMachine:
         return actions
 
     def on_controller_status(self, law: str, phase: str, iteration: int,
-                             goal_reached: bool, t: float) -> None:
-        """Mirror the law's phase while a goal runs."""
+                             goal_reached: bool, t: float, sequence: int | None = None,
+                             note: str = "") -> list[Action]:
+        """Mirror the law's phase while a goal runs; returns what to do.
+
+        ``sequence`` (the command in force) answered with a ``hold`` that was not asked
+        for means the controller could not build the law for the robot as it is (e.g. no
+        plan from the moving state after a fault) and holds instead: the goal ends,
+        saying so (``note``: the controller's reason, when known).
+        """
+        if (self.goal is not None and sequence is not None and sequence == self.sequence
+                and law == "hold" and self.active_law not in ("hold", "brake", "idle")):
+            refused = self.active_law
+            self.active_law = "hold"
+            why = f": {note}" if note else ""
+            actions = self.cancel(t, f"the controller could not run {refused} for the "
+                                     f"{self._described()} robot{why}; holding")
+            return actions + [Action("log", message=self.message, level="error")]
         # Until the controller reports the law the supervisor asked for, its phases belong
         # to the previous law (the switch after a fault takes a few ticks to land).
         if self.goal is None or law != self.active_law or self.phase == Phase.DONE:
-            return
+            return []
         self.iteration = int(iteration)
         self._law_done = bool(goal_reached)
         mirrored = _MIRRORED.get(phase)
         if mirrored is not None:
             self.phase = mirrored
+        return []
 
     def on_state(self, t: float, q, qdot) -> list[Action]:
         """Check the goal against the measured state; returns what to do."""

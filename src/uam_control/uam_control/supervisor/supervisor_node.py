@@ -310,8 +310,9 @@ class SupervisorNode(Node):
     def on_status(self, msg: ControllerStatus) -> None:
         self.health.last_status_steady = self._steady_now()
         self._status_seen = msg
-        self.machine.on_controller_status(msg.law, msg.phase, msg.iteration, msg.goal_reached,
-                                          to_seconds(msg.header.stamp))
+        self._apply(self.machine.on_controller_status(
+            msg.law, msg.phase, msg.iteration, msg.goal_reached, to_seconds(msg.header.stamp),
+            msg.command_sequence, msg.note))
         self.goals.on_status(msg)
 
     def _publish_fault(self, report, new_law: str) -> None:
