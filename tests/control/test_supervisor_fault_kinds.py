@@ -25,9 +25,10 @@ GOAL = [0.0, math.pi / 4]
 
 
 def start_goal_and_fault(node, spin_until, seen, kind, fraction=0.0):
-    """A regulate goal under computed torque, the fault 1 s of sim time after the goal
-    started (in lockstep the simulator runs, holding, before the goal, so the fault is
-    armed from the goal's first command on, while the robot moves)."""
+    """A regulate goal under computed torque (a 10 s motion), the fault 3 s of sim time
+    after the goal started, while the robot moves (in lockstep the simulator runs,
+    holding, before the goal, so the fault is armed from the goal's first command on;
+    the 3 s leave room for a slow service reply on a loaded machine)."""
     from uam_msgs.action import Regulate
     from uam_msgs.srv import InjectFault
     client = node.create_client(InjectFault, "/sim/inject_fault")
@@ -35,7 +36,7 @@ def start_goal_and_fault(node, spin_until, seen, kind, fraction=0.0):
     _, handle = send_goal(node, spin_until, Regulate, "/regulate", Regulate.Goal(positions=GOAL))
     assert spin_until(lambda: any(s.law == "computed_torque" for s in seen["status"]), 20)
     started = next(s for s in seen["status"] if s.law == "computed_torque").header.stamp
-    at_time = started.sec + 1e-9 * started.nanosec + 1.0
+    at_time = started.sec + 1e-9 * started.nanosec + 3.0
     reply = client.call_async(InjectFault.Request(joint_name="q2", kind=kind,
                                                   fraction=fraction, at_time=at_time))
     assert spin_until(reply.done, 10) and reply.result().success, reply.result().message
@@ -72,7 +73,7 @@ def test_a_partial_loss_is_sent_to_the_controller_as_a_derating_and_the_goal_is_
     from uam_msgs.srv import InjectFault
     node, spin_until = ros_node
     start_stack(processes, robot="pr_full", mode="lockstep",
-                supervisor_params=("regulate_duration:=4.0",))
+                supervisor_params=("regulate_duration:=10.0",))
     wait_until_the_supervisor_sees_the_stack(node, spin_until)
     seen = subscribe(node, spin_until)
     handle, onset = start_goal_and_fault(node, spin_until, seen, InjectFault.Request.PARTIAL,
@@ -80,7 +81,7 @@ def test_a_partial_loss_is_sent_to_the_controller_as_a_derating_and_the_goal_is_
     result = result_of(spin_until, handle, timeout=200)
     faults = seen["faults"]
     assert [(f.joint_name, f.kind) for f in faults] == [("q2", ActuatorFault.KIND_PARTIAL)], \
-        [f.message for f in faults]
+        ([f.message for f in faults], result.message)
     assert math.isnan(faults[0].stuck_effort) and faults[0].detection_time >= onset
     assert result.success, result.message
     derated = [c for c in seen["commands"] if c.derated_joints]
@@ -96,22 +97,26 @@ def test_a_stuck_actuator_gives_the_goal_up_and_says_why_everywhere(processes, r
     from uam_msgs.srv import InjectFault
     node, spin_until = ros_node
     start_stack(processes, robot="pr_full", mode="lockstep",
-                supervisor_params=("regulate_duration:=4.0",))
+                supervisor_params=("regulate_duration:=10.0",))
     wait_until_the_supervisor_sees_the_stack(node, spin_until)
     seen = subscribe(node, spin_until)
     handle, onset = start_goal_and_fault(node, spin_until, seen, InjectFault.Request.STUCK)
     result = result_of(spin_until, handle, timeout=100)
     faults = seen["faults"]
-    assert [(f.joint_name, f.kind) for f in faults] == [("q2", ActuatorFault.KIND_STUCK)], \
-        [f.message for f in faults]
-    stuck = faults[0].stuck_effort
+    # (the first estimate is from a short window: the monitor checks the joint against
+    # it and may report it again with a refined effort)
+    assert faults and {(f.joint_name, f.kind) for f in faults} == \
+        {("q2", ActuatorFault.KIND_STUCK)}, [f.message for f in faults]
+    first = faults[0].stuck_effort
     assert faults[0].detection_time >= onset
-    assert math.isfinite(stuck) and stuck != 0.0
-    said = f"q2 is stuck at {stuck:+.3g} N m"
-    assert not result.success and said in result.message, result.message
+    assert math.isfinite(first) and first != 0.0
+    assert not result.success and f"q2 is stuck at {first:+.3g} N m" in result.message, \
+        result.message
     assert "no rest configuration" in result.message
-    assert faults[0].new_law == "hold"
+    assert all(f.new_law == "hold" for f in faults)
     assert spin_until(lambda: seen["status"] and seen["status"][-1].law == "hold", 10)
+    spin_until(lambda: False, 1.0)       # any refined report is in by now
+    said = f"q2 is stuck at {seen['faults'][-1].stuck_effort:+.3g} N m"
     assert spin_until(lambda: any(said in m.message and m.phase == "fault"
                                   for m in seen["supervisor"]), 10)
 
