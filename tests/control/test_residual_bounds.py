@@ -23,9 +23,10 @@ pytestmark = pytest.mark.timeout(120)
 ROBOTS = ["pr_full", "xyrr_full", "pr", "xyrr"]
 
 
-def bounds(spec, uncertainty=0.1, friction=0.0, noise=(0.0, 0.0), gain=50.0):
+def bounds(spec, uncertainty=0.1, friction=0.0, noise=(0.0, 0.0), gain=50.0, refresh=1):
+    """Every sample evaluated (refresh 1): the states of these tests jump."""
     return ResidualBounds(spec, closed_form_model, np.full(spec.n, gain), uncertainty,
-                          uncertainty, np.full(spec.n, friction), *noise)
+                          uncertainty, np.full(spec.n, friction), *noise, refresh=refresh)
 
 
 def inverse_dynamics(model, q, qdot, qdd):

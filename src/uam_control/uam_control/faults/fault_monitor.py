@@ -130,7 +130,8 @@ class FaultMonitor:
         r = self.observer.update(t, q, qdot, u)
         if t_prev is None:
             return self.detector.update(t, r, u)
-        bound = self.bounds.model_error(q, qdot, u)
+        bound = self.bounds.model_error(q, qdot, u, self.observer.inertia,
+                                        self.observer.coriolis)
         if extra_scale is not None:
             bound = bound + extra_scale
         noise = self.bounds.noise_std(q, qdot, t - t_prev)

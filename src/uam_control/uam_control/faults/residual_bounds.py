@@ -71,18 +71,24 @@ class ResidualBounds:
         Viscous friction the model may miss, N s/m or N m s/rad per joint.
     position_noise, velocity_noise : float
         Std of the measured positions (m or rad) and velocities (m/s or rad/s).
+    refresh : int
+        Samples between evaluations of what depends on the state only (each
+        parameter's share of ``M`` and ``C qdot + g``, the noise std): they change
+        little over a few ms, while the bound follows the command at every sample. 1:
+        every sample.
     """
 
     def __init__(self, spec: RobotSpec, model_of: Callable, gain: Sequence[float],
                  mass_uncertainty: float, inertia_uncertainty: float,
                  friction_uncertainty: Sequence[float], position_noise: float,
-                 velocity_noise: float):
+                 velocity_noise: float, refresh: int = 10):
         self.n = spec.n
         self.model = model_of(spec)
         self.gain = np.asarray(gain, dtype=float)
         self.friction_uncertainty = np.asarray(friction_uncertainty, dtype=float)
         self.position_noise = float(position_noise)
         self.velocity_noise = float(velocity_noise)
+        self.refresh = max(int(refresh), 1)
         mass, inertia = np.asarray(spec.link_mass), np.asarray(spec.link_inertia)
         # (uncertainty, model with that one parameter doubled) for each parameter > 0
         self._parts = []
@@ -98,26 +104,45 @@ class ResidualBounds:
                 doubled[link] *= 2.0
                 self._parts.append((float(inertia_uncertainty),
                                     model_of(spec.with_changes(link_inertia=doubled))))
+        self._uncertainty = np.array([u for u, _ in self._parts])
+        self._calls = {"model_error": 0, "noise_std": 0}
+        self._dM = np.zeros((len(self._parts), self.n, self.n))
+        self._dc = np.zeros((len(self._parts), self.n))
+        self._noise = np.zeros(self.n)
 
-    def model_error(self, q, qdot, tau) -> np.ndarray:
+    def _due(self, what: str) -> bool:
+        due = self._calls[what] % self.refresh == 0
+        self._calls[what] += 1
+        return due
+
+    def model_error(self, q, qdot, tau, M=None, bias=None) -> np.ndarray:
         """Bound of the inverse-dynamics error for the command ``tau``, shape (n,).
 
         Parameters
         ----------
         q, qdot, tau : array_like, shape (n,)
             State (m or rad, m/s or rad/s) and the effort held (N or N m).
+        M, bias : ndarray, optional
+            The model's ``M(q)`` (n, n) and ``C qdot + g`` (n,) at that state, when the
+            caller has them (the observer does); evaluated otherwise.
 
         Returns
         -------
         ndarray, shape (n,)
             N or N m, at the acceleration the model predicts for ``tau``.
         """
-        M, c, g, _ = self.model.momentum_terms(q, qdot)
-        qdd = _solve(M, np.asarray(tau, dtype=float) - c - g)
+        if M is None or bias is None:
+            M, c, g, _ = self.model.momentum_terms(q, qdot)
+            bias = c + g
+        if self._parts and self._due("model_error"):
+            for k, (_, model) in enumerate(self._parts):
+                Mp, cp, gp, _ = model.momentum_terms(q, qdot)
+                self._dM[k] = Mp - M
+                self._dc[k] = cp + gp - bias
+        qdd = _solve(M, np.asarray(tau, dtype=float) - bias)
         bound = self.friction_uncertainty * np.abs(qdot)
-        for uncertainty, model in self._parts:
-            Mp, cp, gp, _ = model.momentum_terms(q, qdot)
-            bound = bound + uncertainty * np.abs((Mp - M) @ qdd + (cp - c) + (gp - g))
+        if self._parts:
+            bound = bound + self._uncertainty @ np.abs(self._dM @ qdd + self._dc)
         return bound
 
     def noise_std(self, q, qdot, dt: float) -> np.ndarray:
@@ -125,6 +150,8 @@ class ResidualBounds:
 
         ``dt`` is the sampling period, s.
         """
+        if not self._due("noise_std"):
+            return self._noise
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         M = self.model.momentum_terms(q, qdot)[0]
@@ -137,7 +164,8 @@ class ResidualBounds:
                 rows[:, j] = (self.model.momentum_terms(shifted, qdot)[0] - M) @ qdot / _DQ
             var = var + self.position_noise ** 2 * np.sum(rows * rows, axis=1)
         a = np.exp(-self.gain * dt)
-        return (1.0 - a) / dt * np.sqrt(2.0 / (1.0 + a)) * np.sqrt(var)
+        self._noise = (1.0 - a) / dt * np.sqrt(2.0 / (1.0 + a)) * np.sqrt(var)
+        return self._noise
 
     def __repr__(self) -> str:
         return (f"ResidualBounds(n={self.n}, parts={len(self._parts)}, "
