@@ -201,3 +201,20 @@ def test_clearing_the_faults_forgets_the_health():
     (hold,) = commands(m.clear_faults(2.0))
     assert hold.passive_joints == () and m.health == {} and m.stuck == {}
     assert m.effective.effort_limit.tolist() == [100.0, 50.0]
+
+
+def test_a_refined_stuck_effort_is_kept_and_said_without_a_new_command():
+    m = PhaseMachine(load_robot("pr_full"))
+    m.start_goal(goal("regulate", GOAL_PR), 0.0)
+    m.on_fault([report("q2", "stuck", stuck=2.5)], 1.0)
+    actions = m.on_fault([report("q2", "stuck", stuck=2.6)], 1.2)
+    assert commands(actions) == [] and finishes(actions) == []
+    assert m.stuck == {"q2": 2.6} and "q2 is stuck at +2.6 N m" in m.message
+    (finish,) = finishes(m.start_goal(goal("regulate", GOAL_PR), 2.0))
+    assert "q2 is stuck at +2.6 N m" in finish.message
+
+
+def test_a_stuck_fault_without_a_goal_says_why_no_goal_can_be_reached():
+    m = PhaseMachine(load_robot("pr_full"))
+    (hold,) = commands(m.on_fault([report("q2", "stuck", stuck=-3.0)], 1.0))
+    assert hold.law == "hold" and "q2 is stuck at -3 N m" in m.message

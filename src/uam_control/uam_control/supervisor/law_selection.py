@@ -36,7 +36,7 @@ import numpy as np
 from uam_common.robot_spec import RobotSpec
 from uam_control.supervisor.actuator_health import rest_balances
 
-__all__ = ["LawChoice", "choose_law", "law_for", "describe"]
+__all__ = ["LawChoice", "choose_law", "law_for", "describe", "unbalanced_stuck"]
 
 #: Underactuated robots a law is designed for: structure -> [(actuated, {goal kind: law})].
 DESIGNED = {
@@ -77,13 +77,9 @@ def choose_law(goal_kind: str, effective: RobotSpec,
         Stuck joints (passive in ``effective``) -> the constant effort they deliver, N
         or N m.
     """
-    for name, effort in (stuck or {}).items():
-        if not rest_balances(effective, name, effort):
-            unit = "N m" if effective.joint_types[effective.index(name)] == "hinge" else "N"
-            return LawChoice(None, reason=(
-                f"the actuator of {name} is stuck at {effort:+.3g} {unit}: nothing balances "
-                f"a constant effort on an unactuated joint of this robot (no gravity), so no "
-                f"rest configuration exists"))
+    why = unbalanced_stuck(effective, stuck)
+    if why:
+        return LawChoice(None, reason=why)
     working = np.asarray(effective.actuated, dtype=bool)
     if working.all():
         return LawChoice("computed_torque")
@@ -103,6 +99,18 @@ def choose_law(goal_kind: str, effective: RobotSpec,
         return LawChoice(law, idled, f"{', '.join(idled)} idled: {works} but no law is "
                                      f"designed for {describe(effective)}")
     return no_law
+
+
+def unbalanced_stuck(effective: RobotSpec, stuck: Mapping[str, float] | None) -> str:
+    """Why no rest configuration exists (a stuck joint whose effort nothing balances at
+    rest, named with its effort), or "" when every stuck effort is balanced."""
+    for name, effort in (stuck or {}).items():
+        if not rest_balances(effective, name, effort):
+            unit = "N m" if effective.joint_types[effective.index(name)] == "hinge" else "N"
+            return (f"the actuator of {name} is stuck at {effort:+.3g} {unit}: nothing "
+                    f"balances a constant effort on an unactuated joint of this robot (no "
+                    f"gravity), so no rest configuration exists")
+    return ""
 
 
 def law_for(goal_kind: str, effective: RobotSpec,

@@ -38,7 +38,8 @@ from uam_control.laws.law_request import LawRequest
 from uam_control.supervisor.actuator_health import (OK, effective_from_health,
                                                     health_from_report)
 from uam_control.supervisor.goal_settings import GoalSettings, RegulateSettings
-from uam_control.supervisor.law_selection import LawChoice, choose_law, describe
+from uam_control.supervisor.law_selection import LawChoice, choose_law, describe, \
+    unbalanced_stuck
 from uam_common.robot_spec import RobotSpec
 
 __all__ = ["Phase", "Goal", "Action", "Errors", "PhaseMachine", "position_error"]
@@ -348,28 +349,39 @@ class PhaseMachine:
         reports : sequence of FaultReport
             One group isolated together (objects with ``joint_name``, ``kind``,
             ``delivered_fraction``, ``stuck_effort``); a report that says again what
-            is known of its joint changes nothing.
+            is known of its joint changes no law (a refined stuck effort is kept and
+            said: it is what the robot must live with).
         t : float
             Sim time, s.
         """
-        changed = []
+        changed, refined = [], []
         for report in reports:
             name = report.joint_name
             new = health_from_report(report)
             limit = float(self.robot.effort_limit[self.robot.index(name)])
-            if self.health.get(name, OK).same_as(new, limit):
+            old = self.health.get(name, OK)
+            if old.same_as(new, limit):
+                if new.state == "stuck" and new.stuck_effort != old.stuck_effort:
+                    self.health[name] = new
+                    refined.append(name)
                 continue
             self.health[name] = new
             changed.append(name)
             if name not in self.failed:
                 self.failed.append(name)
+        why = unbalanced_stuck(self.effective, self.stuck)
         if not changed:
-            return []
+            if not refined:
+                return []
+            what = ", ".join(f"{n} {self.health[n].describe()}" for n in refined)
+            self.message = f"actuator fault re-estimated ({what})" + (f": {why}" if why else "")
+            return [Action("log", message=self.message, level="warn")]
         what = ", ".join(f"{n} {self.health[n].describe()}" for n in changed)
         now = f"the robot is now {self._described()}"
         self.phase = Phase.FAULT
         if self.goal is None:
-            self.message = f"actuator fault ({what}): {now}; holding"
+            self.message = f"actuator fault ({what}): {now}; " + (f"{why}; " if why else "") \
+                + "holding"
             return [Action("command", request=self._request("hold", t)),
                     Action("log", message=self.message, level="error")]
         choice = self.choose(self.goal.kind)
