@@ -482,14 +482,38 @@ def delay_stats(values) -> dict:
             "max": float(values.max())}
 
 
+def rescore(row: dict) -> dict:
+    """Judge each injected fault of ``row`` from what was recorded (idempotent):
+
+    * ``observable``: the joint was, at some time of the run after the onset, asked for an
+      effort it failed to deliver by more than ``DEMAND_LEVEL`` (``demand_time``). A fault
+      that never is (an actuator idled by the law for the remaining robot, commanded 0
+      from before its onset on) cannot be seen from the residual, and need not be: it is
+      counted apart, not as missed;
+    * ``kind_final`` / ``kind_correct``: the kind of the joint's last report (the monitor
+      checks a reported joint again and refines a kind misjudged from the first window);
+      the delays are the first report's.
+    """
+    for fault in row.get("per_fault", []):
+        fault["observable"] = fault.get("demand_time") is not None or fault["isolated"]
+        last = [r for r in row.get("reports", []) if r["joint"] == fault["joint"]]
+        fault["kind_final"] = last[-1]["kind"] if last else None
+        label = KINDS.get(row["kind"], (row["kind"],))[0]
+        fault["kind_correct"] = fault["kind_final"] == label
+    return row
+
+
 def group_summary(rows: list[dict]) -> dict:
     """Scores of the fault cases ``rows`` of one robot, kind and scenario (or any set)."""
-    faults = [f for r in rows for f in r.get("per_fault", [])]
+    rows = [rescore(r) for r in rows]
+    faults = [f for r in rows for f in r.get("per_fault", []) if f["observable"]]
     isolated = [f for f in faults if f["isolated"]]
     right_joints = [r for r in rows if "error" not in r and
-                    {f["joint"] for f in r["per_fault"] if f["isolated"]} == set(r["joints"])
+                    {f["joint"] for f in r["per_fault"] if f["isolated"]} ==
+                    {f["joint"] for f in r["per_fault"] if f["observable"]}
                     and not r["false_alarms"]]
-    right_all = [r for r in right_joints if all(f["kind_correct"] for f in r["per_fault"])]
+    right_all = [r for r in right_joints
+                 if all(f["kind_correct"] for f in r["per_fault"] if f["observable"])]
     outcomes = {k: sum(r.get("outcome") == k for r in rows)
                 for k in ("reached", "no_law", "cut", "failed", "error")}
     switched = [r for r in rows if r.get("reports") and r.get("outcome") != "no_law"]
@@ -500,9 +524,12 @@ def group_summary(rows: list[dict]) -> dict:
         "right_joints_rate": len(right_joints) / len(rows) if rows else math.nan,
         "kind_accuracy": (sum(f["kind_correct"] for f in isolated) / len(isolated)
                           if isolated else math.nan),
-        "kinds_reported": sorted({f["kind_reported"] for f in isolated}),
+        "kinds_reported": sorted({f["kind_final"] for f in isolated}),
         "missed": [{"id": r["id"], "joint": f["joint"], "onset": f["onset"]}
-                   for r in rows for f in r.get("per_fault", []) if not f["isolated"]],
+                   for r in rows for f in r.get("per_fault", [])
+                   if f["observable"] and not f["isolated"]],
+        "unobservable": [{"id": r["id"], "joint": f["joint"], "onset": f["onset"]}
+                         for r in rows for f in r.get("per_fault", []) if not f["observable"]],
         "false_alarm_cases": sum(bool(r.get("false_alarms")) for r in rows),
         "detection_delay": delay_stats(f["detection_delay"] for f in isolated),
         "isolation_delay": delay_stats(f["isolation_delay"] for f in isolated),
@@ -756,7 +783,16 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="seeds noise, nominal goals")
     parser.add_argument("--out", default=str(HERE / "results.json"),
                         help="JSON file whose 'fault_sweep' section is (re)written")
+    parser.add_argument("--rescore", metavar="FILE",
+                        help="score the cases of FILE's 'fault_sweep' section again (no run)")
     args = parser.parse_args(argv)
+    if args.rescore:
+        data = json.loads(Path(args.rescore).read_text())
+        result = data["fault_sweep"]
+        result["summary"] = summarize(result["cases"])
+        write_json(Path(args.rescore), data)
+        print(table(result["summary"]))
+        return 0
     result = run(args.quick, args.robots, args.onsets, args.mismatch, args.kinds,
                  not args.no_nominal, args.max_duration, args.jobs, args.seed)
     path = Path(args.out)

@@ -127,7 +127,7 @@ def row(case_id, robot="pr_full", kind="torque_loss", scenario="single", joints=
         nominal=False, reports=None):
     """A result row as run_case makes it (only what the scoring reads)."""
     kinds = kinds or [fs.KINDS[kind][0]] * len(joints) if not nominal else []
-    per_fault = [{"joint": j, "onset": 1.0, "isolated": d is not None,
+    per_fault = [{"joint": j, "onset": 1.0, "demand_time": 1.0, "isolated": d is not None,
                   "kind_reported": k if d is not None else None,
                   "kind_correct": d is not None and k == fs.KINDS[kind][0],
                   "detection_delay": None if d is None else d / 2,
@@ -135,8 +135,9 @@ def row(case_id, robot="pr_full", kind="torque_loss", scenario="single", joints=
                   "reaction_delay": None if d is None else d + 0.02}
                  for j, d, k in zip(joints, delays, kinds)] if not nominal else []
     if reports is None:
-        reports = [{"joint": f["joint"]} for f in per_fault if f["isolated"]] + \
-            [{"joint": j} for j in false_alarms]
+        reports = [{"joint": f["joint"], "kind": f["kind_reported"]}
+                   for f in per_fault if f["isolated"]] + \
+            [{"joint": j, "kind": "torque_loss"} for j in false_alarms]
     return {"id": case_id, "robot": robot, "kind": "nominal" if nominal else kind,
             "scenario": "nominal" if nominal else scenario,
             "joints": [] if nominal else list(joints), "nominal": nominal,
@@ -224,3 +225,18 @@ def test_two_real_cases_through_the_pool():
     assert n["outcome"] in ("reached", "cut", "failed") and n["sim_time_s"] <= 10.0 + 1.1
     assert n["per_fault"] == [] and out["summary"]["groups"]["pr_full"]["nominal"]["cases"] == 1
     assert f["wall_time_s"] > 0.0
+
+
+def test_a_fault_never_demanded_is_counted_apart_and_a_refined_kind_is_judged():
+    # q3 isolated; q4 idled by the law for the remaining robot before its own loss
+    # (commanded 0 throughout: no effort to fail to deliver) is not "missed".
+    pair = row(0, robot="xyrr_full", scenario="sequence", joints=("q3", "q4"),
+               delays=(0.03, None))
+    pair["per_fault"][1]["demand_time"] = None
+    summary = fs.group_summary([pair])
+    assert summary["missed"] == [] and len(summary["unobservable"]) == 1
+    assert summary["right_joints_rate"] == 1.0
+    # a first report misjudged (partial), refined by a second one (torque_loss)
+    refined = row(1, delays=(0.03,), reports=[{"joint": "q2", "kind": "partial"},
+                                              {"joint": "q2", "kind": "torque_loss"}])
+    assert fs.group_summary([refined])["kind_accuracy"] == 1.0
