@@ -54,7 +54,7 @@ def scaled(spec, mass, inertia):
 
 
 def run(name, duration, faults=(), noise=(0.0, 0.0), plant=None, config=None, seed=0,
-        kp=100.0, kd=20.0):
+        kp=100.0, kd=20.0, belief=None):
     """Computed-torque tracking on the nominal model; the plant may differ.
 
     Returns (reports, monitor, trace) with trace = (t, |r|, thresholds, commands,
@@ -81,6 +81,12 @@ def run(name, duration, faults=(), noise=(0.0, 0.0), plant=None, config=None, se
     monitor.update(engine.time, q, v, np.zeros(n))
     reports, ts, rs, ths, us, aps = [], [], [], [], [], []
     for _ in range(int(round(duration / engine.physics_dt))):
+        if belief is not None and engine.time >= belief[0] - 1e-9:
+            # (as after a report saying so: the monitor now expects that of the joint)
+            _, joint, gain, stuck = belief
+            monitor.delivered_gain[joint], monitor.stuck_effort[joint] = gain, stuck
+            monitor.detector.rearm(joint)
+            belief = None
         qd, vd, ad = reference(spec.structure, engine.time)
         a = ad + kd * (vd - v) + kp * (qd - q)
         u = model.inertia(q) @ a + model.bias(q, v)
@@ -373,5 +379,36 @@ def test_no_experiment_file_tunes_the_detector():
     from conftest import REPO
     for path in sorted((REPO / "config" / "experiments").glob("*.yaml")):
         section = (yaml.safe_load(path.read_text()).get("supervisor_node") or {})
-        tuned = [k for k in section.get("ros__parameters", {}) if k.startswith("fault_detection")]
+        params = section.get("ros__parameters", {}) or {}
+        # flat (fault_detection.x) or nested (fault_detection: {x: ...}) spellings
+        tuned = [k for k in params if k.split(".")[0] == "fault_detection"]
         assert tuned == [], f"{path.name} sets {tuned}"
+
+
+
+# ------------------------------------------- a reported joint is checked again
+@pytest.mark.parametrize("case", ["partial believed 0.3", "stuck believed lost",
+                                  "stuck believed at 0"])
+def test_a_misjudged_report_is_reported_again_with_the_absolute_estimate(case):
+    # From t = 1 s the monitor believes what a (wrong) first report said; the plant's
+    # actuator does something else: the re-check reports what it really does.
+    fault, belief = {
+        "partial believed 0.3": (("q2", "partial", 0.5, 1.0), (1.0, 1, 0.3, math.nan)),
+        "stuck believed lost": (("q2", "stuck", 0.0, 1.0), (1.0, 1, 0.0, math.nan)),
+        "stuck believed at 0": (("q2", "stuck", 0.0, 1.0), (1.0, 1, 0.0, 0.0)),
+    }[case]
+    reports, monitor, trace = run("pr_full", 1.6, faults=[fault], belief=belief)
+    t, applied = trace[0], trace[4]
+    assert reports and {r.joint_name for r in reports} == {"q2"}, reports
+    last = reports[-1]
+    print(f"\n{case}: " + "; ".join(r.message() for r in reports))
+    if fault[1] == "partial":
+        assert last.kind == "partial"
+        assert last.delivered_fraction == pytest.approx(0.5, abs=0.05)
+        assert monitor.delivered_gain[1] == pytest.approx(0.5, abs=0.05)
+    else:
+        stuck_at = applied[np.searchsorted(t, 1.0 + 1e-9), 1]
+        assert last.kind == "stuck"
+        assert last.stuck_effort == pytest.approx(stuck_at, abs=0.1)
+        assert monitor.stuck_effort[1] == pytest.approx(stuck_at, abs=0.1)
+    assert "q2" not in monitor.detector.unchecked    # a reported joint is not "unchecked"

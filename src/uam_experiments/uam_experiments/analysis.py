@@ -268,9 +268,12 @@ def summarize(experiment: Experiment, run: RunData, outcome) -> dict:
     if crit["require_realignment"]:
         checks["re-alignment between contractions"] = summary["realignments"] > 0
     expected = sorted(crit["expected_faults"])
-    detected = sorted(f["joint"] for f in run.faults)
+    # A joint may be reported again with a refined kind (the monitor checks a reported
+    # joint against its report): the joints count once, the delay is the first report's.
+    detected = sorted({f["joint"] for f in run.faults})
     checks[f"faults isolated {expected}"] = detected == expected
-    for d in detections:
+    first_reports = list({d["joint"]: d for d in reversed(detections)}.values())
+    for d in first_reports:
         checks[f"{d['joint']} detected within {crit['fault_detection_delay_max']} s"] = (
             math.isfinite(d["detection_delay_s"]) and
             -1e-9 <= d["detection_delay_s"] <= crit["fault_detection_delay_max"])

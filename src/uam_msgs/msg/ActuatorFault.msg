@@ -1,4 +1,6 @@
-# One detected and isolated actuator fault (topic /faults), published once per fault.
+# One detected and isolated actuator fault (topic /faults), published once per fault; a
+# joint checked again after its report that shows another kind or fraction is published
+# again with the refined estimate (its message says it refines the earlier report).
 # Detection uses only /joint_states positions and velocities and the commanded
 # efforts of /effort_command (generalized-momentum residuals, De Luca and Mattone).
 

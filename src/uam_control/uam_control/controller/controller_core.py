@@ -135,6 +135,7 @@ class ControllerCore:
         """
         effective = validate_request(self.robot, request)
         self._pending = request
+        self._pending_robot = (effective, delivered_gain(self.robot, request))
         self.fallback_note = ""
         return effective
 
@@ -168,10 +169,10 @@ class ControllerCore:
                        compensator_end=(), plan_start=())
         try:
             self._switch(hold, stamp, *state)
-        except Exception as hold_error:  # noqa: BLE001 - the brake of the tick is the last resort
-            self.last_note += f"; hold refused too: {hold_error}"
-            return
-        self.last_note += "; holding the robot as requested"
+            self.last_note += "; holding the robot as requested"
+        except Exception as hold_error:  # noqa: BLE001 - then the brake, which needs no model
+            self._switch(replace(hold, law="brake"), stamp, *state)
+            self.last_note += f"; hold refused too ({hold_error}): braking the robot as requested"
         self.fallback_note = self.last_note
 
     def _start_build(self, request: LawRequest, t: float, q, qdot) -> None:
@@ -274,6 +275,10 @@ class ControllerCore:
             # its derating is the newest estimate of what the actuators deliver.
             limit = np.minimum(limit, self._build[1].effort_limit)
             gain = self._build[5]
+        if self._pending is not None:
+            # ... and so is a newer request still waiting for that build to end.
+            limit = np.minimum(limit, self._pending_robot[0].effort_limit)
+            gain = self._pending_robot[1]
         clipped = np.minimum(np.maximum(effort, -limit), limit)
         saturated = bool((clipped != effort).any())
         if (gain != 1.0).any():

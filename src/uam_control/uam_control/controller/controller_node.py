@@ -297,7 +297,7 @@ class ControllerNode(Node):
         status.compute_time_max = self.core.compute_time_max
         status.ticks = self.core.ticks
         status.missed_deadlines = self.core.missed_deadlines
-        status.note = out.note or self.core.fallback_note
+        status.note = self.core.fallback_note or out.note or ""
         self.status_pub.publish(status)
 
     # ------------------------------------------------------------ health

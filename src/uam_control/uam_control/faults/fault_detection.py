@@ -31,8 +31,12 @@ Kind
     compared with what each kind predicts through the same filter
     (``a = exp(-K dt)``, started at the onset)::
 
-        gain model   delivered = f tau_cmd :  r = a^m r_0 + (f - 1) F[tau_cmd]
-        stuck model  delivered = s         :  r = a^m r_0 + s F[1] - F[tau_cmd]
+        gain model   delivered = f tau_cmd :  r = a^m r_0 + f F[tau_cmd] - F[told]
+        stuck model  delivered = s         :  r = a^m r_0 + s F[1] - F[told]
+
+    (``told``: the effort the observer was told the joint received, the command
+    until a report, what the report said afterwards), so ``f`` and ``s`` are absolute
+    also when a reported joint is checked again.
 
     ``f`` and ``s`` by least squares. The stuck model wins when its squared
     error is below ``stuck_ratio`` times the gain model's and ``|s|`` exceeds
@@ -133,6 +137,7 @@ class FaultReport:
     fit_error: float = math.nan
     model_consistent: bool = True
     demanded_time: float = math.nan
+    refines: bool = False          # a joint reported before, checked again against that
 
     @property
     def waited_for_demand(self) -> bool:
@@ -153,7 +158,8 @@ class FaultReport:
         return (f"actuator of '{self.joint_name}' {what}: onset ~{self.onset_time:.3f} s, "
                 f"residual {self.residual:.3g} > {self.threshold:.3g} at "
                 f"{self.detection_time:.3f} s, isolated at {self.isolation_time:.3f} s"
-                + waited + ("" if self.model_consistent else " (model mismatch flagged)"))
+                + waited + ("" if self.model_consistent else " (model mismatch flagged)")
+                + (" (refines its earlier report)" if self.refines else ""))
 
 
 @dataclass
@@ -209,7 +215,8 @@ class FaultDetector:
         self.settings = (settings or FaultDetectionSettings()).checked(self.joint_names)
         gains = self.settings.per_joint("gain", self.joint_names)
         self.gain = np.array([gains[name] for name in self.joint_names])
-        self._t, self._r, self._u, self._th = (deque(maxlen=HISTORY) for _ in range(4))
+        self._t, self._r, self._u, self._c, self._th = (deque(maxlen=HISTORY)
+                                                        for _ in range(5))
         self.reset()
 
     def reset(self) -> None:
@@ -238,7 +245,7 @@ class FaultDetector:
             st.checkable, st.checkable_since = False, math.nan
             st.since = -1
         self._k = -1
-        for history in (self._t, self._r, self._u, self._th):
+        for history in (self._t, self._r, self._u, self._c, self._th):
             history.clear()
         self.bound = np.zeros(n)      # F[model-error bound]
         self.demand = np.zeros(n)     # F[|tau_cmd|]
@@ -266,8 +273,9 @@ class FaultDetector:
     @property
     def unchecked(self) -> list[str]:
         """Actuated, not yet reported joints asked for too little effort to be checked now."""
+        reported = {r.joint for r in self.reports}
         return [self.joint_names[i] for i in range(self.n)
-                if self.actuated[i] and not self._joints[i].reported
+                if self.actuated[i] and i not in reported
                 and not self.demand[i] > self.thresholds[i]]
 
     def rearm(self, joint: int) -> None:
@@ -286,7 +294,8 @@ class FaultDetector:
         return pos if pos >= 0 else -1
 
     # -------------------------------------------------------------- update
-    def update(self, t: float, residual, tau_cmd, bound=None, noise=None) -> list[FaultReport]:
+    def update(self, t: float, residual, tau_cmd, bound=None, noise=None,
+               told=None) -> list[FaultReport]:
         """Take one residual sample; return the reports made at this sample.
 
         Parameters
@@ -304,12 +313,17 @@ class FaultDetector:
         noise : array_like, shape (n,), optional
             N or N m, std of the residual's noise (:meth:`ResidualBounds.noise_std`);
             default 0.
+        told : array_like, shape (n,), optional
+            The effort the observer was told each joint received, when it differs from
+            ``tau_cmd`` (after a report: what the report said the actuator delivers);
+            default ``tau_cmd``. Kinds and fractions are fitted against ``tau_cmd``.
         """
         n, c = self.n, self.settings
         r = np.asarray(residual, dtype=float)
-        u = np.asarray(tau_cmd, dtype=float)
-        if r.shape != (n,) or u.shape != (n,):
-            raise ValueError(f"residual, tau_cmd: expected shape ({n},)")
+        cmd = np.asarray(tau_cmd, dtype=float)
+        u = cmd if told is None else np.asarray(told, dtype=float)
+        if r.shape != (n,) or u.shape != (n,) or cmd.shape != (n,):
+            raise ValueError(f"residual, tau_cmd, told: expected shape ({n},)")
         b = np.zeros(n) if bound is None else np.asarray(bound, dtype=float)
         if self._k >= 0:
             dt = float(t) - self._t[-1]
@@ -328,6 +342,7 @@ class FaultDetector:
         self._t.append(float(t))
         self._r.append(r.copy())
         self._u.append(u.copy())
+        self._c.append(cmd.copy())
         self._th.append(th.copy())
         k = self._k
         reports = []
@@ -391,36 +406,39 @@ class FaultDetector:
         p_start = max(kb - c.onset_search, self._index(st.since), 0)
         t = np.array([self._t[p] for p in range(p_start, len(self._t))])
         r = np.array([self._r[p][i] for p in range(p_start, len(self._t))])
-        u = np.array([self._u[p][i] for p in range(p_start, len(self._t))])
+        # the effort the observer was told the joint received, and the command
+        b = np.array([self._u[p][i] for p in range(p_start, len(self._t))])
+        u = np.array([self._c[p][i] for p in range(p_start, len(self._t))])
         # Filters started at p_start; index j = sample p_start + j (j = 0 is the start).
         la = np.concatenate(([0.0], np.cumsum(-self.gain[i] * np.diff(t))))  # log of a-products
-        phi_all = np.zeros(len(t))
-        psi_all = np.zeros(len(t))
+        cmd_all, told_all, psi_all = np.zeros(len(t)), np.zeros(len(t)), np.zeros(len(t))
         for j in range(1, len(t)):
             a = math.exp(la[j] - la[j - 1])
-            phi_all[j] = a * phi_all[j - 1] + (1.0 - a) * u[j]
+            cmd_all[j] = a * cmd_all[j - 1] + (1.0 - a) * u[j]
+            told_all[j] = a * told_all[j - 1] + (1.0 - a) * b[j]
             psi_all[j] = a * psi_all[j - 1] + (1.0 - a)
         best = None
         for j0 in range(0, kb - p_start + 1):
-            # Fault from sample j0 on: filters restarted at j0 by superposition.
+            # Fault from sample j0 on: filters restarted at j0 by superposition. The
+            # residual is F[delivered - told]: y + F[told] is F[delivered], fitted as
+            # f F[command] (gain) or s F[1] (stuck), both absolute.
             dec = np.exp(la[j0 + 1:] - la[j0])
-            phi = phi_all[j0 + 1:] - dec * phi_all[j0]
+            phi = cmd_all[j0 + 1:] - dec * cmd_all[j0]
             psi = psi_all[j0 + 1:] - dec * psi_all[j0]
-            y = r[j0 + 1:] - dec * r[j0]
+            delivered = (r[j0 + 1:] - dec * r[j0]) + (told_all[j0 + 1:] - dec * told_all[j0])
             # Before j0: no fault, the residual decays from its value at the start.
             pre = r[1:j0 + 1] - np.exp(la[1:j0 + 1]) * r[0]
             sse_pre = float(pre @ pre)
             pp = float(phi @ phi)
-            alpha = float(phi @ y) / pp if pp > 0.0 else -1.0
-            sse_gain = float(np.sum((y - alpha * phi) ** 2))
+            frac = float(phi @ delivered) / pp if pp > 0.0 else 0.0
+            sse_gain = float(np.sum((delivered - frac * phi) ** 2))
             qq = float(psi @ psi)
-            stuck = float(psi @ (y + phi)) / qq if qq > 0.0 else 0.0
-            sse_stuck = float(np.sum((y + phi - stuck * psi) ** 2))
+            stuck = float(psi @ delivered) / qq if qq > 0.0 else 0.0
+            sse_stuck = float(np.sum((delivered - stuck * psi) ** 2))
             total = sse_pre + min(sse_gain, sse_stuck)
             if best is None or total < best[0]:
-                best = (total, j0, alpha, sse_gain, stuck, sse_stuck, len(y))
-        _, j0, alpha, sse_gain, stuck, sse_stuck, m = best
-        frac = 1.0 + alpha
+                best = (total, j0, frac, sse_gain, stuck, sse_stuck, len(phi))
+        _, j0, frac, sse_gain, stuck, sse_stuck, m = best
         if sse_stuck < c.stuck_ratio * sse_gain and abs(stuck) > self.noise_floor[i]:
             kind, frac_out, stuck_out, sse = "stuck", math.nan, stuck, sse_stuck
         else:

@@ -85,19 +85,22 @@ class FaultMonitor:
                         self.stuck_effort)
 
     def _believe(self, report: FaultReport) -> FaultReport:
-        """Take ``report`` (fitted against the believed effort) as the new belief about
-        its actuator; returns it with the fraction relative to the command."""
+        """Take ``report`` (its fraction and stuck effort are absolute: fitted against the
+        command) as the new belief about its actuator; returns the report to hand on."""
         j = report.joint
+        checked_again = self.delivered_gain[j] < 1.0 or not np.isnan(self.stuck_effort[j])
+        if checked_again:
+            report = dataclasses.replace(report, refines=True)
+        if report.kind == "unknown" and checked_again:
+            # A joint believed failed delivers nearly all of its command: it was misjudged.
+            report = dataclasses.replace(report, kind="partial", delivered_fraction=min(
+                report.delivered_fraction, 1.0))
         if report.kind == "stuck":
             self.stuck_effort[j], self.delivered_gain[j] = report.stuck_effort, 0.0
         else:
-            fraction = self.delivered_gain[j] * report.delivered_fraction
-            kind = report.kind
-            if kind == "partial" and fraction < self.detector.settings.loss_fraction:
-                kind = "torque_loss"
-            self.delivered_gain[j] = fraction if kind == "partial" else 0.0
             self.stuck_effort[j] = np.nan
-            report = dataclasses.replace(report, kind=kind, delivered_fraction=fraction)
+            self.delivered_gain[j] = report.delivered_fraction if report.kind == "partial" \
+                else 0.0
         # The residual answered the old belief: it starts again from the new one.
         self.observer.residual[j] = 0.0
         self.detector.rearm(j)
@@ -125,18 +128,21 @@ class FaultMonitor:
         ``extra_scale`` (shape (n,), N or N m) is added to the model-error bound, e.g.
         for commands whose timing is known only to a step.
         """
-        u = self.expected_effort(tau_cmd)
+        cmd = np.minimum(np.maximum(np.asarray(tau_cmd, dtype=float), -self.effort_limit),
+                         self.effort_limit)
+        u = self.expected_effort(cmd)
         t_prev = self.observer.time
         r = self.observer.update(t, q, qdot, u)
         if t_prev is None:
-            return self.detector.update(t, r, u)
+            self.bounds.reset()            # the state may have jumped: evaluate afresh
+            return self.detector.update(t, r, cmd, told=u)
         bound = self.bounds.model_error(q, qdot, u, self.observer.inertia,
                                         self.observer.coriolis)
         if extra_scale is not None:
             bound = bound + extra_scale
         noise = self.bounds.noise_std(q, qdot, t - t_prev)
         return [self._believe(report)
-                for report in self.detector.update(t, r, u, bound, noise)]
+                for report in self.detector.update(t, r, cmd, bound, noise, told=u)]
 
     @property
     def residual(self) -> np.ndarray:

@@ -116,8 +116,8 @@ class FaultDetectionSettings:
                              f"{self.friction_uncertainty!r}")
         for name in ("mass_uncertainty", "inertia_uncertainty"):
             v = getattr(self, name)
-            if not _is_number(v) or not 0.0 <= v < 1.0:
-                raise ValueError(f"{name}: must be in [0.0, 1.0), got {v!r}")
+            if not _is_number(v) or not 0.0 <= v <= 0.9:
+                raise ValueError(f"{name}: must be in [0.0, 0.9], got {v!r}")
         for name in ("position_noise", "velocity_noise"):
             v = getattr(self, name)
             if not _is_number(v) or not math.isfinite(v) or v < 0.0:

@@ -110,6 +110,10 @@ class ResidualBounds:
         self._dc = np.zeros((len(self._parts), self.n))
         self._noise = np.zeros(self.n)
 
+    def reset(self) -> None:
+        """Evaluate the state-dependent parts afresh at the next call (the state jumped)."""
+        self._calls = {key: 0 for key in self._calls}
+
     def _due(self, what: str) -> bool:
         due = self._calls[what] % self.refresh == 0
         self._calls[what] += 1

@@ -288,6 +288,8 @@ class PhaseMachine:
             why = f": {note}" if note else ""
             actions = self.cancel(t, f"the controller could not run {refused} for the "
                                      f"{self._described()} robot{why}; holding")
+            if self.failed:
+                self.phase = Phase.FAULT
             return actions + [Action("log", message=self.message, level="error")]
         # Until the controller reports the law the supervisor asked for, its phases belong
         # to the previous law (the switch after a fault takes a few ticks to land).
