@@ -30,11 +30,12 @@ from __future__ import annotations
 import enum
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from uam_control.laws.law_request import LawRequest
+from uam_control.laws.registry import MOVING_START_STRETCH
 from uam_control.supervisor.actuator_health import (OK, effective_from_health,
                                                     health_from_report)
 from uam_control.supervisor.goal_settings import GoalSettings, RegulateSettings
@@ -232,6 +233,13 @@ class PhaseMachine:
                 # After a switch, the rest of the motion gets the time that is left
                 # (at least 2 s: a plan needs room).
                 duration = max(g.duration - (t - g.accepted_at), 2.0)
+        if g is not None and law.startswith("dfl") and t > g.accepted_at + 1e-9:
+            # From the moving state of a switch the controller may stretch the motion
+            # (MOVING_START_STRETCH): the goal is given that long, and the settling after.
+            needed = (t - g.accepted_at) + max(MOVING_START_STRETCH) * duration + \
+                self.goal_settings.long_settle_time + 5.0
+            if g.timeout < needed:
+                self.goal = g = replace(g, timeout=needed)
         law = self._goal_law(law)
         # Only the goal's first plan may start from a given configuration; a plan made
         # after a switch starts where the robot is.
