@@ -412,3 +412,21 @@ def test_a_misjudged_report_is_reported_again_with_the_absolute_estimate(case):
         assert last.stuck_effort == pytest.approx(stuck_at, abs=0.1)
         assert monitor.stuck_effort[1] == pytest.approx(stuck_at, abs=0.1)
     assert "q2" not in monitor.detector.unchecked    # a reported joint is not "unchecked"
+
+
+def test_a_joint_driven_into_its_end_stop_is_not_taken_for_a_failed_actuator():
+    # x runs into its +20 m stop: the stop's force is in x's residual, no actuator's.
+    spec = load_robot("xyrr_full")
+    engine = SimEngine(spec)
+    engine.reset([19.5, 0.0, 0.0, 0.0], [2.0, 0.0, 0.0, 0.0])
+    monitor = FaultMonitor(spec)
+    monitor.update(engine.time, engine.q, engine.qdot, np.zeros(4))
+    u = np.array([20.0, 0.0, 0.0, 0.0])
+    reports, peak = [], 0.0
+    for _ in range(1500):
+        engine.set_command(u)
+        engine.step()
+        reports += monitor.update(engine.time, engine.q, engine.qdot, u)
+        peak = max(peak, abs(monitor.residual[0]))
+    assert engine.q[0] > 19.9 and peak > 5.0       # it did hit the stop, hard
+    assert reports == [], [r.message() for r in reports]

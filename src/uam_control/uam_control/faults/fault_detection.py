@@ -295,7 +295,7 @@ class FaultDetector:
 
     # -------------------------------------------------------------- update
     def update(self, t: float, residual, tau_cmd, bound=None, noise=None,
-               told=None) -> list[FaultReport]:
+               told=None, unjudged=None) -> list[FaultReport]:
         """Take one residual sample; return the reports made at this sample.
 
         Parameters
@@ -317,6 +317,9 @@ class FaultDetector:
             The effort the observer was told each joint received, when it differs from
             ``tau_cmd`` (after a report: what the report said the actuator delivers);
             default ``tau_cmd``. Kinds and fractions are fitted against ``tau_cmd``.
+        unjudged : array_like of bool, shape (n,), optional
+            Joints whose residual holds an effort no actuator made (a joint at its end
+            stop, and until that has left the residual): not judged at this sample.
         """
         n, c = self.n, self.settings
         r = np.asarray(residual, dtype=float)
@@ -348,6 +351,9 @@ class FaultDetector:
         reports = []
         for i, st in enumerate(self._joints):
             if st.reported:
+                continue
+            if unjudged is not None and unjudged[i]:
+                st.count, st.checkable = 0, False
                 continue
             checkable = self.demand[i] > th[i]
             if checkable and not st.checkable:

@@ -28,7 +28,12 @@ from uam_control.faults.fault_settings import FaultDetectionSettings
 from uam_control.faults.residual_bounds import ResidualBounds
 from uam_control.models.closed_form import closed_form_model
 
-__all__ = ["FaultMonitor"]
+__all__ = ["FaultMonitor", "END_STOP_MARGIN", "END_STOP_SETTLE"]
+
+#: m or rad: a joint this close to the end of its range is at its end stop.
+END_STOP_MARGIN = 1e-3
+#: Residual time constants (1/K) a joint's residual is not judged after its end stop.
+END_STOP_SETTLE = 5.0
 
 
 class FaultMonitor:
@@ -63,6 +68,9 @@ class FaultMonitor:
                                          friction=spec.viscous_friction)
         self.actuated = self.detector.actuated
         self.effort_limit = np.where(self.actuated, np.asarray(spec.effort_limit, float), 0.0)
+        self.position_min = np.asarray(spec.position_min, dtype=float)
+        self.position_max = np.asarray(spec.position_max, dtype=float)
+        self._stop_until = np.full(spec.n, -np.inf)   # s: end-stop force still in residual
         self.forget_beliefs()
 
     def forget_beliefs(self) -> None:
@@ -132,17 +140,28 @@ class FaultMonitor:
                          self.effort_limit)
         u = self.expected_effort(cmd)
         t_prev = self.observer.time
+        qdot = np.asarray(qdot, dtype=float)
+        qdot_prev, self._qdot_prev = getattr(self, "_qdot_prev", None), qdot
         r = self.observer.update(t, q, qdot, u)
         if t_prev is None:
             self.bounds.reset()            # the state may have jumped: evaluate afresh
             return self.detector.update(t, r, cmd, told=u)
+        qdd = None if qdot_prev is None else (qdot - qdot_prev) / (t - t_prev)
+        # A joint at its end stop takes a force no actuator made; it leaves the residual
+        # after a few of its time constants.
+        q_arr = np.asarray(q, dtype=float)
+        at_stop = (q_arr <= self.position_min + END_STOP_MARGIN) | \
+            (q_arr >= self.position_max - END_STOP_MARGIN)
+        self._stop_until = np.where(at_stop, t + END_STOP_SETTLE / self.detector.gain,
+                                    self._stop_until)
         bound = self.bounds.model_error(q, qdot, u, self.observer.inertia,
-                                        self.observer.coriolis)
+                                        self.observer.coriolis, qdd)
         if extra_scale is not None:
             bound = bound + extra_scale
         noise = self.bounds.noise_std(q, qdot, t - t_prev)
         return [self._believe(report)
-                for report in self.detector.update(t, r, cmd, bound, noise, told=u)]
+                for report in self.detector.update(t, r, cmd, bound, noise, told=u,
+                                                   unjudged=t <= self._stop_until)]
 
     @property
     def residual(self) -> np.ndarray:

@@ -44,6 +44,10 @@ __all__ = ["ResidualBounds"]
 #: Step of the finite differences of M(q), m or rad.
 _DQ = 1e-6
 
+#: The state-dependent parts are evaluated again once q moved by this (m or rad) or
+#: qdot by this share of its size since they were.
+REFRESH_MOVE = (0.005, 0.02)
+
 
 def _solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
     if M.shape == (2, 2):
@@ -74,8 +78,9 @@ class ResidualBounds:
     refresh : int
         Samples between evaluations of what depends on the state only (each
         parameter's share of ``M`` and ``C qdot + g``, the noise std): they change
-        little over a few ms, while the bound follows the command at every sample. 1:
-        every sample.
+        little over a few ms, while the bound follows the command at every sample; they
+        are evaluated sooner when the state has moved by ``REFRESH_MOVE`` (fast motions).
+        1: every sample.
     """
 
     def __init__(self, spec: RobotSpec, model_of: Callable, gain: Sequence[float],
@@ -106,6 +111,7 @@ class ResidualBounds:
                                     model_of(spec.with_changes(link_inertia=doubled))))
         self._uncertainty = np.array([u for u, _ in self._parts])
         self._calls = {"model_error": 0, "noise_std": 0}
+        self._at = {"model_error": None, "noise_std": None}   # (q, qdot) of the last one
         self._dM = np.zeros((len(self._parts), self.n, self.n))
         self._dc = np.zeros((len(self._parts), self.n))
         self._noise = np.zeros(self.n)
@@ -113,13 +119,19 @@ class ResidualBounds:
     def reset(self) -> None:
         """Evaluate the state-dependent parts afresh at the next call (the state jumped)."""
         self._calls = {key: 0 for key in self._calls}
+        self._at = {key: None for key in self._at}
 
-    def _due(self, what: str) -> bool:
-        due = self._calls[what] % self.refresh == 0
-        self._calls[what] += 1
+    def _due(self, what: str, q, qdot) -> bool:
+        at = self._at[what]
+        due = (self._calls[what] % self.refresh == 0 or at is None
+               or np.max(np.abs(q - at[0])) > REFRESH_MOVE[0]
+               or np.max(np.abs(qdot - at[1])) > REFRESH_MOVE[1] * (1.0 + np.max(np.abs(at[1]))))
+        self._calls[what] = 1 if due else self._calls[what] + 1
+        if due:
+            self._at[what] = (np.array(q, dtype=float), np.array(qdot, dtype=float))
         return due
 
-    def model_error(self, q, qdot, tau, M=None, bias=None) -> np.ndarray:
+    def model_error(self, q, qdot, tau, M=None, bias=None, qdd_measured=None) -> np.ndarray:
         """Bound of the inverse-dynamics error for the command ``tau``, shape (n,).
 
         Parameters
@@ -129,16 +141,23 @@ class ResidualBounds:
         M, bias : ndarray, optional
             The model's ``M(q)`` (n, n) and ``C qdot + g`` (n,) at that state, when the
             caller has them (the observer does); evaluated otherwise.
+        qdd_measured : ndarray, shape (n,), optional
+            The mean acceleration over the sample interval (velocity difference / dt):
+            the bound is then the larger of the two, since the model's prediction can be
+            far off when the motion is fast and the passive joints' accelerations come
+            from coupling the model gets wrong.
 
         Returns
         -------
         ndarray, shape (n,)
-            N or N m, at the acceleration the model predicts for ``tau``.
+            N or N m, at the acceleration the model predicts for ``tau`` (and at the
+            measured one).
         """
         if M is None or bias is None:
             M, c, g, _ = self.model.momentum_terms(q, qdot)
             bias = c + g
-        if self._parts and self._due("model_error"):
+        q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
+        if self._parts and self._due("model_error", q, qdot):
             for k, (_, model) in enumerate(self._parts):
                 Mp, cp, gp, _ = model.momentum_terms(q, qdot)
                 self._dM[k] = Mp - M
@@ -146,7 +165,11 @@ class ResidualBounds:
         qdd = _solve(M, np.asarray(tau, dtype=float) - bias)
         bound = self.friction_uncertainty * np.abs(qdot)
         if self._parts:
-            bound = bound + self._uncertainty @ np.abs(self._dM @ qdd + self._dc)
+            share = self._uncertainty @ np.abs(self._dM @ qdd + self._dc)
+            if qdd_measured is not None:
+                share = np.maximum(share, self._uncertainty @ np.abs(
+                    self._dM @ np.asarray(qdd_measured, dtype=float) + self._dc))
+            bound = bound + share
         return bound
 
     def noise_std(self, q, qdot, dt: float) -> np.ndarray:
@@ -154,10 +177,10 @@ class ResidualBounds:
 
         ``dt`` is the sampling period, s.
         """
-        if not self._due("noise_std"):
-            return self._noise
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
+        if not self._due("noise_std", q, qdot):
+            return self._noise
         M = self.model.momentum_terms(q, qdot)[0]
         var = self.velocity_noise ** 2 * np.sum(M * M, axis=1)
         if self.position_noise > 0.0:
