@@ -132,6 +132,7 @@ def row(case_id, robot="pr_full", kind="torque_loss", scenario="single", joints=
                   "kind_correct": d is not None and k == fs.KINDS[kind][0],
                   "detection_delay": None if d is None else d / 2,
                   "isolation_delay": d, "isolation_delay_from_demand": d,
+                  "isolation_delay_from_detectable": d,
                   "reaction_delay": None if d is None else d + 0.02}
                  for j, d, k in zip(joints, delays, kinds)] if not nominal else []
     if reports is None:
@@ -240,3 +241,14 @@ def test_a_fault_never_demanded_is_counted_apart_and_a_refined_kind_is_judged():
     refined = row(1, delays=(0.03,), reports=[{"joint": "q2", "kind": "partial"},
                                               {"joint": "q2", "kind": "torque_loss"}])
     assert fs.group_summary([refined])["kind_accuracy"] == 1.0
+
+
+def test_a_fault_counts_as_detectable_once_the_effort_missed_is_twice_the_threshold():
+    times = [0.0, 0.001, 0.002, 0.003]
+    commanded = [[1.0], [1.0], [1.0], [1.0]]
+    delivered = [[1.0], [0.9], [0.5], [0.0]]          # missing 0, 0.1, 0.5, 1.0
+    thresholds = [[0.2], [0.2], [0.2], [0.2]]
+    assert fs.first_detectable(times, commanded, delivered, times, thresholds, 0, 0.0) == \
+        0.002
+    assert math.isnan(fs.first_detectable(times, commanded, delivered, times,
+                                          [[1.0]] * 4, 0, 0.0))
