@@ -63,7 +63,8 @@ class FaultDetectionSettings:
                                   min=1.0, max=100.0)
     bound_margin: float = setting("float", 1.5, "",
                                   "model-error bound times this (the bound is taken at the "
-                                  "acceleration the model predicts)", min=1.0, max=100.0)
+                                  "predicted and the measured mean acceleration, neither "
+                                  "exactly the true one)", min=1.0, max=100.0)
     threshold_floor: float = setting("float", 0.005, "N or N m",
                                      "smallest threshold (integration error is ~1e-5)",
                                      min=1.0e-9, max=1.0e3)
