@@ -80,6 +80,12 @@ def _arrival(info) -> float | None:
     return stamp * 1e-9 if stamp else None
 
 
+#: s (steady) a goal waits for the states of a reset's new start: after a reset in place
+#: (which need not show in the states), and after one that set the sim time back.
+NEW_START_WAIT = 0.5
+NEW_START_WAIT_TIME_BACK = 10.0
+
+
 class SupervisorNode(Node):
     def __init__(self):
         super().__init__("supervisor_node")
@@ -250,9 +256,15 @@ class SupervisorNode(Node):
         t_reset = to_seconds(msg.stamp)
         if not self.reaction.reset_event(count, t_reset, self.latest.q is not None):
             return
+        # States of the old start may still be queued (a loaded machine): a goal waits
+        # for the new start's. When the sim time went back, the new start shows for sure
+        # (as a time that goes back), so the wait can be long; otherwise it may not show.
+        went_back = self.latest.q is not None and \
+            self.latest.time > t_reset + self.reaction.reset.settle
         self._state_was_set(f"the robot's state was reset (/sim/reset #{count} at t = "
                             f"{t_reset:.3f} s)", since=t_reset)
-        self.goals.hold_until_new_start(self._steady_now() + 0.5)
+        self.goals.hold_until_new_start(
+            self._steady_now() + (NEW_START_WAIT_TIME_BACK if went_back else NEW_START_WAIT))
 
     def on_clear_faults(self, request, response):
         """/supervisor/clear_faults: the user repaired the actuators."""
