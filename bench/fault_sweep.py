@@ -532,16 +532,18 @@ def rescore(row: dict) -> dict:
     """Judge each injected fault of ``row`` from what was recorded (idempotent):
 
     * ``observable``: the joint was, at some time of the run after the onset, asked for an
-      effort it failed to deliver by more than ``DEMAND_LEVEL`` (``demand_time``). A fault
-      that never is (an actuator idled by the law for the remaining robot, commanded 0
-      from before its onset on) cannot be seen from the residual, and need not be: it is
-      counted apart, not as missed;
+      effort it failed to deliver by ``DETECTABLE_FACTOR`` x the detector's threshold
+      (``detectable_time``), or it was isolated. A fault that never is (an actuator idled
+      by the law for the remaining robot, commanded 0 before its effort was detectable)
+      cannot be told from model error, and need not be: it is counted apart, not as
+      missed;
     * ``kind_final`` / ``kind_correct``: the kind of the joint's last report (the monitor
       checks a reported joint again and refines a kind misjudged from the first window);
       the delays are the first report's.
     """
     for fault in row.get("per_fault", []):
-        fault["observable"] = fault.get("demand_time") is not None or fault["isolated"]
+        fault["observable"] = fault.get("detectable_time", fault.get("demand_time")) \
+            is not None or fault["isolated"]
         last = [r for r in row.get("reports", []) if r["joint"] == fault["joint"]]
         fault["kind_final"] = last[-1]["kind"] if last else None
         label = KINDS.get(row["kind"], (row["kind"],))[0]

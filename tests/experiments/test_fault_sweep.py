@@ -233,7 +233,7 @@ def test_a_fault_never_demanded_is_counted_apart_and_a_refined_kind_is_judged():
     # (commanded 0 throughout: no effort to fail to deliver) is not "missed".
     pair = row(0, robot="xyrr_full", scenario="sequence", joints=("q3", "q4"),
                delays=(0.03, None))
-    pair["per_fault"][1]["demand_time"] = None
+    pair["per_fault"][1]["demand_time"] = pair["per_fault"][1]["detectable_time"] = None
     summary = fs.group_summary([pair])
     assert summary["missed"] == [] and len(summary["unobservable"]) == 1
     assert summary["right_joints_rate"] == 1.0
