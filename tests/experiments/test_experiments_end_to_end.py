@@ -51,19 +51,32 @@ def check_bag(out, summary, sim_time):
     return counts
 
 
+def the_one_faulty_joint(detected, joint, kind):
+    """``(first, last)`` report of the one joint reported; the last must be of ``kind``.
+
+    The monitor checks a reported joint again against its report and sends a refined
+    report when the joint shows another kind or fraction: on wall-clock timing an early
+    fit may say ``partial`` before the loss is plain. The first report carries the delay,
+    the last is what the robot is controlled by.
+    """
+    assert detected, "no fault reported"
+    assert {f["joint"] for f in detected} == {joint}, detected
+    assert detected[-1]["kind"] == kind, detected
+    return detected[0], detected[-1]
+
+
 @pytest.mark.timeout(1500)
 def test_pr_fault_through_the_nodes_detects_isolates_switches_and_reaches_the_set_point(
         tmp_path, ros_domain):
     proc, summary = run_experiment("pr_fault", tmp_path / "pr_fault")
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert summary["criteria_met"], summary["criteria"]
-    (fault,) = summary["detected_faults"]
-    assert fault["joint"] == "q2" and fault["kind"] == "torque_loss"
+    fault, last = the_one_faulty_joint(summary["detected_faults"], "q2", "torque_loss")
     assert 0.0 <= fault["detection_delay_s"] <= 0.05
-    assert fault["new_law"] == "iterative_steering"
+    assert last["new_law"] == "iterative_steering"
     assert summary["final"]["max_abs_position_error"] < 1e-3
     counts = check_bag(tmp_path / "pr_fault", summary, summary["final"]["time_s"])
-    assert counts["/faults"] == 1
+    assert counts["/faults"] == len(summary["detected_faults"])
     for figure in ("joint_positions.png", "joint_velocities.png", "acceleration_and_force.png",
                    "residuals.png"):
         assert (tmp_path / "pr_fault" / figure).stat().st_size > 10_000
@@ -96,6 +109,22 @@ def test_a_bad_experiment_file_exits_2_naming_the_field(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_nodes_that_cannot_start_exit_1_with_the_reason_in_the_summary(tmp_path):
+    # An install tree without the nodes: nothing can be recorded, which must be said as
+    # the runner's reason (not as a missing bag's traceback), with the summary kept.
+    import os
+    env = dict(os.environ, UAM_INSTALL_DIR=str(tmp_path / "empty_install"))
+    proc = subprocess.run([str(executable("uam_experiments", "experiment")),
+                           str(CONFIG / "experiments" / "pr_setpoint.yaml"), "--out",
+                           str(tmp_path / "out"), "--quiet"],
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert "nothing was recorded" in proc.stderr and "recorder_node" in proc.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["outcome"] == "not_recorded" and summary["criteria_met"] is False
+
+
 @pytest.mark.timeout(600)
 def test_pr_fault_in_realtime_with_the_controller_in_the_simulators_process(
         tmp_path, ros_domain, processes):
@@ -117,12 +146,12 @@ def test_pr_fault_in_realtime_with_the_controller_in_the_simulators_process(
                     f"missed a criterion: {summary['criteria']}")
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert summary["criteria_met"], summary["criteria"]
-    (fault,) = summary["detected_faults"]
-    assert fault["joint"] == "q2" and fault["kind"] == "torque_loss"
+    fault, last = the_one_faulty_joint(summary["detected_faults"], "q2", "torque_loss")
     assert 0.0 <= fault["detection_delay_s"] <= 0.05
+    assert last["new_law"] == "iterative_steering"
     assert 0.9 <= fault["injected_onset"] - summary["goal_accepted_sim_time_s"] <= 1.1
     assert summary["final"]["max_abs_position_error"] < 1e-3
     assert set(summary["exit_codes"]) == {"control_loop", "supervisor_node", "recorder_node"}
     counts = check_bag(tmp_path / "pr_fault_realtime", summary, 0.0)
-    assert counts["/faults"] == 1
+    assert counts["/faults"] == len(summary["detected_faults"])
     assert counts["/joint_states"] >= 1000 * (summary["final"]["time_s"] - 0.5)

@@ -20,6 +20,7 @@ from pathlib import Path
 from uam_common.parameters import ParameterError
 from uam_experiments import experiment_runner as runner
 from uam_experiments.analysis import load_run, summarize
+from uam_experiments.bags.metadata import BagError
 from uam_experiments.experiment_config import load_experiment
 from uam_experiments.figures import draw_figures
 
@@ -51,7 +52,12 @@ def main(args=None) -> None:
         sys.exit(code)
     if outcome.interrupted:
         _interrupted(experiment, outcome, out)
-    run_data = load_run(out / "bag", experiment.robot)
+    try:
+        run_data = load_run(out / "bag", experiment.robot)
+    except BagError as error:
+        # The nodes did not get as far as recording (e.g. an executable was not found):
+        # the cause is the runner's error, said once, with a summary that keeps it.
+        _not_recorded(experiment, outcome, out, error)
     summary = summarize(experiment, run_data, outcome)
     label, code, message = runner.classify(outcome, bool(summary["criteria_met"]))
     summary["outcome"] = label
@@ -78,6 +84,19 @@ def main(args=None) -> None:
     progress(f"[{experiment.name}] outputs in {out}: bag/, summary.json"
              + (", " + ", ".join(summary["figures"]) if figures else ""))
     sys.exit(code)
+
+
+def _not_recorded(experiment, outcome, out: Path, error: BagError) -> None:
+    """Exit 1 with the reason no bag was recorded, in ``summary.json`` and on stderr."""
+    reason = outcome.error or str(error)
+    summary = {"experiment": experiment.name, "outcome": "not_recorded",
+               "outcome_message": f"nothing was recorded: {reason}",
+               "exit_code": runner.EXIT_CRITERIA_MISSED, "criteria": {}, "criteria_met": False,
+               "exit_codes": outcome.exit_codes, "stopped_with": outcome.stopped_with}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_plain) + "\n")
+    print(f"experiment: [{experiment.name}] {summary['outcome_message']}", file=sys.stderr)
+    sys.exit(runner.EXIT_CRITERIA_MISSED)
 
 
 def _interrupted(experiment, outcome, out: Path) -> None:
