@@ -77,6 +77,59 @@ def test_torque_loss_is_isolated_whatever_the_order_in_which_the_streams_arrive(
     assert sup.ready_group(3.0) == []
 
 
+def feed_in_lockstep_order(sup, states, commands, first=0, round_trip=None):
+    """Each state, then the command that answers it (a lockstep round trip of
+    ``round_trip`` s of steady time, given as the commands' receive times)."""
+    reports = []
+    for k, (state, command) in enumerate(zip(states[first:], commands[first:]), first):
+        reports += sup.on_state(*state)
+        sup.on_command(*command, received=None if round_trip is None else k * round_trip)
+    return reports
+
+
+@pytest.mark.timeout(120)
+def test_a_simulator_reporting_lockstep_is_paired_exactly_whatever_the_realtime_settings_say():
+    # The defaults are for realtime (command_lag 1, a pairing margin): told that the
+    # simulator runs in lockstep, the supervision judges as one configured for lockstep.
+    robot, states, commands = run_pr_full(fault_time=1.0)
+    configured = supervision(robot, lag=0)
+    told = FaultSupervision(FaultMonitor(robot, FaultDetectionSettings()),
+                            FaultSupervisionSettings(grouping_window=0.02))
+    assert told.command_lag == 1 and told.pairing_margin > 0 and not told.exact
+    # (told halfway through the motion, as /diagnostics may come after the first states)
+    early = feed_in_lockstep_order(told, states[:300], commands[:300])
+    assert told.pair_exactly(True) and told.exact
+    assert (told.command_lag, told.pairing_margin, told.pair_by_arrival) == (0, 0.0, False)
+    assert not told.pair_exactly(True)       # told again: nothing changes
+    late = feed_in_lockstep_order(told, states, commands, first=300)
+    expected = feed_in_lockstep_order(configured, states, commands)
+    assert early == [] and [r.joint_name for r in late] == ["q2"]
+    assert late[0].kind == expected[0].kind == "torque_loss"
+    assert late[0].detection_time == pytest.approx(expected[0].detection_time, abs=2e-3)
+    assert told.pair_exactly(False) and told.command_lag == 1   # realtime again
+    off = FaultSupervision(FaultMonitor(robot, FaultDetectionSettings()),
+                           FaultSupervisionSettings(exact_in_lockstep=False))
+    assert not off.pair_exactly(True) and off.command_lag == 1
+
+
+@pytest.mark.timeout(120)
+def test_in_lockstep_a_slow_round_trip_is_the_pace_not_a_controller_stall():
+    # On a slow machine a lockstep round trip can take 60 ms of steady time: the
+    # simulator waits for each command, so nothing braked and every interval is judged.
+    robot, states, commands = run_pr_full(fault_time=1.0)
+    told = FaultSupervision(FaultMonitor(robot, FaultDetectionSettings()),
+                            FaultSupervisionSettings(grouping_window=0.02))
+    told.pair_exactly(True)
+    reports = feed_in_lockstep_order(told, states, commands, round_trip=0.06)
+    assert [r.joint_name for r in reports] == ["q2"]
+    assert 1.0 <= reports[0].detection_time <= 1.05
+    assert told.paused_samples == 0
+    # (the realtime guard reads the same pace as a stall at every command)
+    realtime = FaultSupervision(FaultMonitor(robot, FaultDetectionSettings()),
+                                FaultSupervisionSettings(command_lag=0, pairing_margin=0.0))
+    assert feed_in_lockstep_order(realtime, states, commands, round_trip=0.06) == []
+
+
 @pytest.mark.timeout(120)
 def test_no_fault_no_report_and_missing_commands_pause_instead_of_guessing():
     robot, states, commands = run_pr_full(fault_time=None)

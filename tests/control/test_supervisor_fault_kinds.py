@@ -15,7 +15,9 @@ from ros_helpers import RELIABLE
 from test_supervisor_node import result_of, send_goal, start_stack, \
     wait_until_the_supervisor_sees_the_stack
 
-pytestmark = [pytest.mark.ros, pytest.mark.timeout(300)]
+# (lockstep: a 10 s motion takes ~50 s here and several times that on a slow machine;
+# the results are waited for while the sim time advances)
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(1800)]
 
 SUPERVISOR = "uam_control: supervisor_node"
 #: /controller/command is transient local; every command, not only the last, is wanted.
@@ -43,6 +45,14 @@ def start_goal_and_fault(node, spin_until, seen, kind, fraction=0.0):
     assert reply.result().onset_time == pytest.approx(at_time)
     assert seen["faults"] == []
     return handle, at_time
+
+
+def sim_time(seen) -> float:
+    """The newest controller status's sim time, s (0 before any)."""
+    if not seen["status"]:
+        return 0.0
+    stamp = seen["status"][-1].header.stamp
+    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 def subscribe(node, spin_until):
@@ -78,8 +88,10 @@ def test_a_partial_loss_is_sent_to_the_controller_as_a_derating_and_the_goal_is_
     seen = subscribe(node, spin_until)
     handle, onset = start_goal_and_fault(node, spin_until, seen, InjectFault.Request.PARTIAL,
                                          0.5)
-    result = result_of(spin_until, handle, timeout=200)
+    result = result_of(spin_until, handle, timeout=1500, progress=lambda: sim_time(seen))
     faults = seen["faults"]
+    # (/faults and the action's result are two topics: either may arrive first)
+    spin_until(lambda: bool(faults), 10)
     assert [(f.joint_name, f.kind) for f in faults] == [("q2", ActuatorFault.KIND_PARTIAL)], \
         ([f.message for f in faults], result.message)
     assert math.isnan(faults[0].stuck_effort) and faults[0].detection_time >= onset
@@ -101,12 +113,14 @@ def test_a_stuck_actuator_gives_the_goal_up_and_says_why_everywhere(processes, r
     wait_until_the_supervisor_sees_the_stack(node, spin_until)
     seen = subscribe(node, spin_until)
     handle, onset = start_goal_and_fault(node, spin_until, seen, InjectFault.Request.STUCK)
-    result = result_of(spin_until, handle, timeout=100)
+    result = result_of(spin_until, handle, timeout=1500, progress=lambda: sim_time(seen))
     faults = seen["faults"]
+    # (/faults and the action's result are two topics: either may arrive first)
+    spin_until(lambda: bool(faults), 10)
     # (the first estimate is from a short window: the monitor checks the joint against
     # it and may report it again with a refined effort)
     assert faults and {(f.joint_name, f.kind) for f in faults} == \
-        {("q2", ActuatorFault.KIND_STUCK)}, [f.message for f in faults]
+        {("q2", ActuatorFault.KIND_STUCK)}, ([f.message for f in faults], result.message)
     first = faults[0].stuck_effort
     assert faults[0].detection_time >= onset
     assert math.isfinite(first) and first != 0.0

@@ -82,9 +82,22 @@ def send_goal(node, spin_until, action_type, name, goal, timeout=30.0):
     return client, handle
 
 
-def result_of(spin_until, handle, timeout=30.0):
+def result_of(spin_until, handle, timeout=30.0, progress=None, stall=30.0):
+    """The goal's result, waited for ``timeout`` s; with ``progress`` (a callable giving
+    the sim time seen so far, s), as long as the sim time keeps advancing: a lockstep run
+    goes at the machine's pace, and only a run that stopped advancing for ``stall`` s
+    of wall time has failed."""
     future = handle.get_result_async()
-    assert spin_until(future.done, timeout)
+    if progress is None:
+        assert spin_until(future.done, timeout)
+        return future.result().result
+    deadline = time.monotonic() + timeout
+    seen = progress()
+    while not spin_until(future.done, stall):
+        now = progress()
+        assert now > seen, f"the sim time stopped at {now} s for {stall} s of wall time"
+        assert time.monotonic() < deadline, f"no result after {timeout} s (sim time {now} s)"
+        seen = now
     return future.result().result
 
 

@@ -214,7 +214,10 @@ def test_clear_faults_restores_goal_acceptance_after_an_isolated_fault(processes
     assert spin_until(lambda: status[-1].law == "computed_torque", 20)
     result = result_of(spin_until, handle, timeout=90)
     assert result.success, (result.message, logs(processes))
-    assert [f.joint_name for f in faults] == ["q1"], [f.message for f in faults]
+    # (injected at a wall-clock moment, the loss may strike where q1 carries little
+    # effort: a first report may be refined once it carries more, never another joint)
+    assert {f.joint_name for f in faults} == {"q1"}, [f.message for f in faults]
+    assert faults[-1].kind == ActuatorFault.KIND_TORQUE_LOSS, faults[-1].message
     again = clear_faults(node, spin_until)
     assert again.success and "no actuator fault" in again.message, again.message
 

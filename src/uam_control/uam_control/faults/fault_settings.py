@@ -158,6 +158,13 @@ class FaultSupervisionSettings:
     max_command_gap: float = setting("float", 0.01, "s",
                                      "realtime: a missing command may be stood in for by one "
                                      "at most this older", min=0.0, max=1.0)
+    exact_in_lockstep: bool = setting("bool", True, "",
+                                      "when the simulator reports mode lockstep on "
+                                      "/diagnostics, pair states and commands exactly "
+                                      "(command_lag 0, pairing_margin 0, by stamp) whatever "
+                                      "those say, and count as a controller stall only gaps "
+                                      "of 1 s (the simulator waits for each command); they "
+                                      "apply in realtime")
     command_lag: int = setting("int", 1, "state periods",
                                "the command held over [t_k-1, t_k] answers state k-1-lag: 1 "
                                "in realtime (a command lands during the period after its "

@@ -40,7 +40,9 @@ braked meanwhile: the states from the last command before the stall to
 ``stall_resume`` (0.1 s) after the next one are not fed to the monitor
 (``stall_guard``). The margin is that long because a controller that has just
 come back from a stall may answer with commands the simulator finds stale (it
-keeps braking) for a few more periods. The same holds in realtime from the very
+keeps braking) for a few more periods. In lockstep (the simulator said so) the simulator waits for each command and
+brakes only after its own, much longer, timeout: a stall is then a gap of
+:data:`LOCKSTEP_STALL_GUARD`. The same holds in realtime from the very
 first command to ``stall_resume`` after it: it jumps from nothing to a full
 effort at a time known only to the latency (the simulator may apply it one or
 two periods after the supervisor sees it, and a first command can be a 57 N step).
@@ -74,7 +76,8 @@ from uam_control.faults.fault_detection import FaultReport
 from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_settings import FaultSupervisionSettings
 
-__all__ = ["FaultSupervision", "ARRIVAL_PAIRING_WINDOW", "MAX_WAIT", "STALL_RESUME"]
+__all__ = ["FaultSupervision", "ARRIVAL_PAIRING_WINDOW", "LOCKSTEP_STALL_GUARD", "MAX_WAIT",
+           "STALL_RESUME"]
 
 #: Pairing by arrival: the held commands whose spread widens the thresholds.
 ARRIVAL_PAIRING_WINDOW = 5
@@ -83,6 +86,11 @@ ARRIVAL_PAIRING_WINDOW = 5
 MAX_WAIT = 50
 #: s of sim time after a stalled controller's next command that are not judged.
 STALL_RESUME = 0.1
+#: s of steady time between two commands that count as a stall in lockstep, where the
+#: simulator waits for each command (it brakes only after its lockstep_command_timeout,
+#: 2 s by default): on a slow or loaded machine gaps of tens of ms are the normal pace,
+#: and the realtime stall_guard would leave most of the run unjudged.
+LOCKSTEP_STALL_GUARD = 1.0
 
 
 class FaultSupervision:
@@ -123,11 +131,8 @@ class FaultSupervision:
         self._commands: dict[float, np.ndarray] = {}
         self._states: deque = deque()
         self._prev_time: float | None = None
-        self.command_lag = int(settings.command_lag)
-        self.pairing_margin = float(settings.pairing_margin)
         self.stall_guard = float(settings.stall_guard)
         self.stall_resume = STALL_RESUME
-        self.pair_by_arrival = bool(settings.pair_by_arrival) and self.command_lag > 0
         self.stale_age = float(settings.sim_max_command_age)
         self.command_timeout = float(settings.sim_command_timeout)
         self._arrived: deque = deque(maxlen=4000)   # (arrival, effort) of accepted commands
@@ -137,10 +142,8 @@ class FaultSupervision:
         self._last_receive: float | None = None
         self._last_stamp: float | None = None
         self.stalls: list[tuple[float, float]] = []  # sim-time windows not monitored
-        # realtime: the commands that may be in force (the last pairing_window of them)
-        window = ARRIVAL_PAIRING_WINDOW if self.pair_by_arrival else int(settings.pairing_window)
-        self._recent: deque = deque(maxlen=max(2, window))
-        self._times: deque = deque(maxlen=self.command_lag + 1)  # last processed stamps
+        self.exact = False
+        self._pair(int(settings.command_lag), float(settings.pairing_margin))
         self._running = False
         self.paused_samples = 0
         self.gaps = 0
@@ -154,10 +157,43 @@ class FaultSupervision:
         # After a time reset, which stream went back first (see the module docstring).
         self._commands_restarted = False
         self._awaiting_command_restart = False
+        self.restarts = 0
+
+    def _pair(self, command_lag: int, pairing_margin: float) -> None:
+        self.command_lag = command_lag
+        self.pairing_margin = pairing_margin
+        self.pair_by_arrival = bool(self.settings.pair_by_arrival) and command_lag > 0
+        # realtime: the commands that may be in force (the last pairing_window of them)
+        window = (ARRIVAL_PAIRING_WINDOW if self.pair_by_arrival
+                  else int(self.settings.pairing_window))
+        self._recent: deque = deque(maxlen=max(2, window))
+        self._times: deque = deque(maxlen=command_lag + 1)  # last processed stamps
         # How far back a command's stamp must go to be a new run: in lockstep the stamps
         # only increase; in realtime commands may overtake each other by a few periods.
-        self._command_rewind = 1e-9 if self.command_lag == 0 else 0.1
-        self.restarts = 0
+        self._command_rewind = 1e-9 if command_lag == 0 else 0.1
+
+    def pair_exactly(self, exact: bool) -> bool:
+        """Pair states and commands exactly (lockstep: each command answers the state
+        before it) or as the settings say; returns whether the pairing changed.
+
+        A change drops the states waiting for their commands and starts the observer
+        again at the next state (the reports made stay): what was judged under the
+        other pairing is not carried over.
+        """
+        exact = bool(exact) and bool(self.settings.exact_in_lockstep)
+        if exact == self.exact:
+            return False
+        self.exact = exact
+        if exact:
+            self._pair(0, 0.0)
+            self.stall_guard = max(float(self.settings.stall_guard), LOCKSTEP_STALL_GUARD)
+        else:
+            self._pair(int(self.settings.command_lag), float(self.settings.pairing_margin))
+            self.stall_guard = float(self.settings.stall_guard)
+        self._states.clear()
+        self._running = False
+        self._prev_time = None   # the next state starts the observer, as the first did
+        return True
 
     def on_command(self, stamp: float, effort: np.ndarray, received: float | None = None,
                    arrival: float | None = None) -> None:

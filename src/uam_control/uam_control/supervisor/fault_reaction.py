@@ -167,6 +167,8 @@ class FaultReaction:
                 "fdi_paused_samples": s.paused_samples if s else 0,
                 "fdi_state_gaps": s.gaps if s else 0,
                 "fdi_restarts": s.restarts if s else 0,
+                # exact (lockstep) or as fault_detection.command_lag/pairing_margin say
+                "fdi_pairing": ("exact" if s.exact else f"lag {s.command_lag}") if s else "",
                 # Actuators asked for too little effort to be checked now: a fault on one
                 # of them is isolated once its effort is next demanded.
                 "fdi_unchecked": ",".join(s.monitor.detector.unchecked) if s else "",

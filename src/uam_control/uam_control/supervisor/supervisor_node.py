@@ -290,6 +290,13 @@ class SupervisorNode(Node):
             if watched_node(status.name):
                 self.overrun.on_status(status.name, status.message,
                                        {kv.key: kv.value for kv in status.values}, now)
+        supervision = self.reaction.supervision
+        if supervision is not None and self.overrun.lockstep is not None and \
+                supervision.pair_exactly(self.overrun.lockstep):
+            self.get_logger().info(
+                "the simulator runs in "
+                + ("lockstep: states and commands are paired exactly" if supervision.exact
+                   else "realtime: states and commands are paired as fault_detection.* say"))
         self._check_overrun(now)
 
     def _check_overrun(self, now: float) -> None:
