@@ -463,16 +463,15 @@ def run_case(case: dict, max_duration: float | None = DEFAULT_MAX_DURATION,
                    false_alarms=[])
         return row
     names = list(experiment.robot.joint_names)
-    # getattr: the report's estimates are read if it carries them (the detector is evolving)
     reports = [{"joint": r.joint_name, "kind": r.kind,
-                "delivered_fraction": _nan_to_none(float(getattr(r, "delivered_fraction",
-                                                                 math.nan))),
-                "stuck_effort": _nan_to_none(float(getattr(r, "stuck_effort", math.nan))),
+                "delivered_fraction": _nan_to_none(float(r.delivered_fraction)),
+                "stuck_effort": _nan_to_none(float(r.stuck_effort)),
                 "onset_estimate": float(r.onset_time), "detection_time": float(r.detection_time),
                 "isolation_time": float(r.isolation_time)} for r in result.faults]
     by_joint = {}
     for report in reports:
-        by_joint.setdefault(report["joint"], report)   # a joint is reported once
+        # the first report of a joint gives the delays (a refined one may follow)
+        by_joint.setdefault(report["joint"], report)
     injected = [f["joint"] for f in case["faults"]]
     changes = law_changes(result.phases)
     first_isolation = min((r["isolation_time"] for r in reports), default=math.inf)

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from uam_control.supervisor.law_selection import law_for
+from uam_control.supervisor.law_selection import choose_law
 from uam_control.supervisor.phase_machine import Goal, Phase, PhaseMachine
 from uam_control.supervisor.goal_settings import GoalSettings
 from uam_common.robot_spec import load_robot
@@ -38,11 +38,11 @@ def finishes(actions):
     ("xyrr", "regulate", "dfl_tracking"), ("xyrr_full", "track", "computed_torque"),
 ])
 def test_each_robot_gets_the_law_designed_for_it(robot, kind, expected):
-    assert law_for(kind, load_robot(robot)) == expected
+    assert choose_law(kind, load_robot(robot)).law == expected
 
 
 def test_pr_full_left_with_only_its_revolute_actuator_has_no_designed_law():
-    assert law_for("regulate", load_robot("pr_full").with_passive(["q1"])) is None
+    assert choose_law("regulate", load_robot("pr_full").with_passive(["q1"])).law is None
 
 
 def test_regulation_of_pr_starts_in_alignment_and_mirrors_the_steering_phases():

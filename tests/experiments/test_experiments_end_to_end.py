@@ -4,6 +4,7 @@ import json
 import subprocess
 import types
 
+import numpy as np
 import pytest
 
 from conftest import CONFIG, executable
@@ -154,4 +155,12 @@ def test_pr_fault_in_realtime_with_the_controller_in_the_simulators_process(
     assert set(summary["exit_codes"]) == {"control_loop", "supervisor_node", "recorder_node"}
     counts = check_bag(tmp_path / "pr_fault_realtime", summary, 0.0)
     assert counts["/faults"] == len(summary["detected_faults"])
-    assert counts["/joint_states"] >= 1000 * (summary["final"]["time_s"] - 0.5)
+    # The loop steps from the moment it is up; the recorder records from the moment it has
+    # matched its publisher (seconds later on a loaded machine, before the goal): from
+    # then on, every state of every 1 ms step is in the bag.
+    from uam_experiments.bags import read_bag
+    states = read_bag(tmp_path / "pr_fault_realtime" / "bag", ["/joint_states"])["/joint_states"]
+    stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, m in states])
+    assert stamps[0] <= summary["goal_accepted_sim_time_s"]
+    assert np.max(np.diff(stamps)) <= 1.5e-3, np.max(np.diff(stamps))
+    assert len(stamps) == counts["/joint_states"] >= 1000 * (stamps[-1] - stamps[0])

@@ -94,21 +94,16 @@ class ResidualBounds:
         self.position_noise = float(position_noise)
         self.velocity_noise = float(velocity_noise)
         self.refresh = max(int(refresh), 1)
-        mass, inertia = np.asarray(spec.link_mass), np.asarray(spec.link_inertia)
         # (uncertainty, model with that one parameter doubled) for each parameter > 0
         self._parts = []
-        if mass_uncertainty > 0.0:
-            for link in np.flatnonzero(mass > 0.0):
-                doubled = mass.copy()
+        for field, uncertainty in (("link_mass", mass_uncertainty),
+                                   ("link_inertia", inertia_uncertainty)):
+            values = np.asarray(getattr(spec, field), dtype=float)
+            for link in np.flatnonzero(values > 0.0) if uncertainty > 0.0 else ():
+                doubled = values.copy()
                 doubled[link] *= 2.0
-                self._parts.append((float(mass_uncertainty),
-                                    model_of(spec.with_changes(link_mass=doubled))))
-        if inertia_uncertainty > 0.0:
-            for link in np.flatnonzero(inertia > 0.0):
-                doubled = inertia.copy()
-                doubled[link] *= 2.0
-                self._parts.append((float(inertia_uncertainty),
-                                    model_of(spec.with_changes(link_inertia=doubled))))
+                self._parts.append((float(uncertainty),
+                                    model_of(spec.with_changes(**{field: doubled}))))
         self._uncertainty = np.array([u for u, _ in self._parts])
         self._calls = {"model_error": 0, "noise_std": 0}
         self._at = {"model_error": None, "noise_std": None}   # (q, qdot) of the last one

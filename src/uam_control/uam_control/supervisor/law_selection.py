@@ -36,7 +36,7 @@ import numpy as np
 from uam_common.robot_spec import RobotSpec
 from uam_control.supervisor.actuator_health import rest_balances
 
-__all__ = ["LawChoice", "choose_law", "law_for", "describe", "unbalanced_stuck"]
+__all__ = ["LawChoice", "choose_law", "describe", "unbalanced_stuck"]
 
 #: Underactuated robots a law is designed for: structure -> [(actuated, {goal kind: law})].
 DESIGNED = {
@@ -111,12 +111,6 @@ def unbalanced_stuck(effective: RobotSpec, stuck: Mapping[str, float] | None) ->
                     f"balances a constant effort on an unactuated joint of this robot (no "
                     f"gravity), so no rest configuration exists")
     return ""
-
-
-def law_for(goal_kind: str, effective: RobotSpec,
-            stuck: Mapping[str, float] | None = None) -> str | None:
-    """The name of :func:`choose_law`'s law (None: no controller designed)."""
-    return choose_law(goal_kind, effective, stuck).law
 
 
 def describe(effective: RobotSpec) -> str:
