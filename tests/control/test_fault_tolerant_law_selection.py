@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from uam_common.robot_spec import load_robot
-from uam_control.supervisor.law_selection import choose_law, law_for
+from uam_control.supervisor.law_selection import choose_law
 from uam_control.supervisor.phase_machine import Goal, Phase, PhaseMachine
 
 GOAL_PR = (0.0, math.pi / 4)
@@ -66,7 +66,7 @@ def test_robots_missing_an_actuator_every_designed_pattern_needs_have_no_law(rob
 
 def test_a_track_goal_on_pr_is_refused_even_with_a_spare_actuator_to_idle():
     # P_a R_u has no track law; idling cannot invent one.
-    assert law_for("track", load_robot("pr")) is None
+    assert choose_law("track", load_robot("pr")).law is None
 
 
 def test_a_stuck_joint_on_a_robot_without_gravity_leaves_no_law_naming_joint_and_effort():
@@ -93,7 +93,7 @@ def test_a_stuck_prism_is_named_in_newtons():
 def test_a_derated_actuator_counts_as_actuated():
     spec = load_robot("pr_full")
     derated = spec.with_changes(effort_limit=spec.effort_limit * np.array([1.0, 0.5]))
-    assert law_for("regulate", derated) == "computed_torque"
+    assert choose_law("regulate", derated).law == "computed_torque"
 
 
 # ------------------------------------------------------------------ the phase machine
