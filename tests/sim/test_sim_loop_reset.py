@@ -60,3 +60,36 @@ def test_after_a_time_reset_the_old_runs_supervisor_progress_does_not_hold_the_s
     for _ in range(20):  # then it waits for the supervisor, as before the reset
         loop.on_command(["q1"], [1.0], loop.engine.time)
     assert loop.stats.supervisor_waits >= 1
+
+
+def test_lockstep_states_leave_in_the_order_of_their_times_whatever_thread_publishes():
+    # The loop thread re-publishes the current state while it waits; the command thread
+    # steps and publishes the next one. A publication that takes time (a loaded machine)
+    # must not let a re-published state leave after a newer one: the supervisor would
+    # take the sim time going back for a reset.
+    import threading
+    import time as clock
+    engine = SimEngine(load_robot("pr"))
+    engine.reset([1.0, 0.0])
+    loop = SimLoop(engine, 1, "lockstep", command_timeout=5.0, max_command_age=0.02,
+                   brake_damping=20.0, resend_period=1e-4)
+    published = []
+    guard = threading.Lock()
+
+    def publish(state):
+        clock.sleep(2e-4)                 # a slow publication widens any window
+        with guard:
+            published.append(state.time)
+
+    runner = threading.Thread(target=loop.run, args=(publish,), daemon=True)
+    runner.start()
+    try:
+        for _ in range(300):
+            loop.on_command(["q1"], [0.0], loop.engine.time, publish=publish)
+    finally:
+        loop.stop()
+        runner.join(timeout=10)
+    assert not runner.is_alive()
+    assert len(published) > 300
+    backwards = [(a, b) for a, b in zip(published, published[1:]) if b < a - 1e-12]
+    assert backwards == []

@@ -192,8 +192,10 @@ class SimLoop:
                 else:
                     state = self._advance()
             self._wake.notify_all()
-        if state is not None and publish is not None:
-            self._publish(publish, state)
+            # (with the lock held: the states of every thread leave in the order of their
+            # times, see _run_lockstep)
+            if state is not None and publish is not None:
+                self._publish(publish, state)
         return None
 
     # ------------------------------------------------------------ supervisor sync
@@ -225,8 +227,8 @@ class SimLoop:
             if self._step_pending and not self._supervisor_lags() and not self._stop.is_set():
                 self._step_pending = False
                 state = self._advance()
-        if state is not None and publish is not None:
-            self._publish(publish, state)
+            if state is not None and publish is not None:
+                self._publish(publish, state)
 
     def _release_if_supervisor_gone(self) -> StateSample | None:
         """Lock held: stop waiting for a supervisor that went quiet; returns a new state."""
@@ -357,22 +359,24 @@ class SimLoop:
         receives the command, so that a lockstep period costs one DDS round
         trip and no thread hand-off.
         """
+        # Every lockstep state is published with the lock held: a state sampled by one
+        # thread and published after the lock was let go could leave after a newer one
+        # stepped by another (seen on a slowed machine: a re-published state behind the
+        # newest by a step, which the supervisor took for a reset of the sim time).
         while not self._stop.is_set():
-            state = None
             with self.lock:
                 released = self._release_if_supervisor_gone()
-            if released is not None:
-                self._publish(publish, released)
-                continue
-            with self.lock:
+                if released is not None:
+                    self._publish(publish, released)
+                    continue
                 self._check_watchdog()
                 if self.braking:
-                    state = self._advance()
+                    self._publish(publish, self._advance())
                     delay = self.period
                 else:
                     now = self.steady()
                     if now - self._last_publish_steady >= self.resend_period:
-                        state = self.sample()
+                        self._publish(publish, self.sample())
                         delay = 0.0
                     else:
                         delay = self.resend_period - (now - self._last_publish_steady)
@@ -381,7 +385,6 @@ class SimLoop:
                                         (now - self._last_valid_steady) + 1e-4)
                         self._wake.wait(timeout=max(delay, 1e-4))
                         continue
-            self._publish(publish, state)
             if delay > 0.0:
                 time.sleep(delay)
 
