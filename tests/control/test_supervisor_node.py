@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 
 from conftest import executable, wait_for
 from realtime_machine import RealtimeWatch, require_realtime_machine
-from ros_helpers import RELIABLE, StateLog, diagnostic_values
+from ros_helpers import RELIABLE, StateLog, diagnostic_values, wait_progressing
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 
@@ -83,21 +83,17 @@ def send_goal(node, spin_until, action_type, name, goal, timeout=30.0):
 
 
 def result_of(spin_until, handle, timeout=30.0, progress=None, stall=30.0):
-    """The goal's result, waited for ``timeout`` s; with ``progress`` (a callable giving
-    the sim time seen so far, s), as long as the sim time keeps advancing: a lockstep run
-    goes at the machine's pace, and only a run that stopped advancing for ``stall`` s
-    of wall time has failed."""
+    """The goal's result, waited for ``timeout`` s; with ``progress`` (a callable that
+    grows while the run advances: the sim time seen so far, s, or a
+    :class:`ros_helpers.SimProgress`), as long as it keeps growing: a lockstep run goes
+    at the machine's pace, and only a run that stopped advancing for ``stall`` s of wall
+    time has failed (``timeout`` is then only a guard against a run that never ends)."""
     future = handle.get_result_async()
     if progress is None:
         assert spin_until(future.done, timeout)
         return future.result().result
-    deadline = time.monotonic() + timeout
-    seen = progress()
-    while not spin_until(future.done, stall):
-        now = progress()
-        assert now > seen, f"the sim time stopped at {now} s for {stall} s of wall time"
-        assert time.monotonic() < deadline, f"no result after {timeout} s (sim time {now} s)"
-        seen = now
+    wait_progressing(spin_until, future.done, progress, "the goal's result", stall=stall,
+                     timeout=timeout)
     return future.result().result
 
 

@@ -2,7 +2,10 @@
 cleared, and a node that cannot keep its realtime period stops goals.
 
 The reset tests run the stack in lockstep (the supervisor pairs states and commands
-exactly, so a false alarm there is a bug, not load). The overrun test feeds the
+exactly, so a false alarm there is a bug, not load). A lockstep run goes at the machine's
+pace (on a slowed or loaded machine a 1 s motion takes from seconds to a minute of wall
+time), so what needs the simulation to advance is waited for while the sim time advances
+(``wait_progressing``), never for a fixed wall time. The overrun test feeds the
 supervisor alone from this test node, with a fake /diagnostics publisher.
 """
 
@@ -17,11 +20,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from conftest import executable, wait_for
-from ros_helpers import LATCHED, RELIABLE, diagnostic_values, seconds
+from ros_helpers import LATCHED, RELIABLE, SimProgress, diagnostic_values, seconds, \
+    wait_progressing
 from test_supervisor_node import result_of, send_goal, start_stack, \
     wait_until_the_supervisor_sees_the_stack
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(300)]
+#: The lockstep tests: a guard against a hang only (each wait fails on its own once the
+#: run stops advancing), as long as the slowest machine needs.
+LOCKSTEP_HANG_GUARD = pytest.mark.timeout(1800)
+#: s of wall time in which a lockstep run must advance, or a wait for it fails.
+STALL = 30.0
 
 SUPERVISOR = "uam_control: supervisor_node"
 
@@ -53,6 +62,7 @@ def logs(processes):
                      for log in sorted(Path(processes.log_dir).glob("*.log")))
 
 
+@LOCKSTEP_HANG_GUARD
 def test_goals_resets_and_new_goals_in_lockstep_raise_no_fault(processes, ros_node):
     from uam_msgs.action import Regulate, TrackTrajectory
     from uam_msgs.msg import ActuatorFault, SupervisorState
@@ -60,6 +70,7 @@ def test_goals_resets_and_new_goals_in_lockstep_raise_no_fault(processes, ros_no
     start_stack(processes, robot="pr_full", mode="lockstep",
                 supervisor_params=("regulate_duration:=1.0",))
     wait_until_the_supervisor_sees_the_stack(node, spin_until)
+    progress = SimProgress(node)
     faults, supervisor, events, diagnostics = [], [], [], []
     node.create_subscription(ActuatorFault, "/faults", faults.append, RELIABLE)
     node.create_subscription(SupervisorState, "/supervisor/state", supervisor.append, RELIABLE)
@@ -78,12 +89,13 @@ def test_goals_resets_and_new_goals_in_lockstep_raise_no_fault(processes, ros_no
         # A goal sent before the supervisor has the new start would start from the old
         # state and end as soon as the reset shows (README, known limits): a user, like
         # this test, waits until /supervisor/state says the state was reset.
-        assert spin_until(lambda: any("reset" in m.message for m in supervisor[since:]), 10), \
-            supervisor[-1].message
+        wait_progressing(spin_until, lambda: any("reset" in m.message
+                                                 for m in supervisor[since:]),
+                         progress, "the supervisor saying the state was reset", STALL)
 
     def goal_succeeds(action_type, name, goal):
         _, handle = send_goal(node, spin_until, action_type, name, goal)
-        result = result_of(spin_until, handle, timeout=90)
+        result = result_of(spin_until, handle, timeout=1500, progress=progress, stall=STALL)
         assert result.success, (result.message, [f.message for f in faults], logs(processes))
 
     # The user's report: a time reset, then a goal whose motion passes the sim time of
@@ -100,10 +112,11 @@ def test_goals_resets_and_new_goals_in_lockstep_raise_no_fault(processes, ros_no
     # A goal running when the state is reset ends, saying so; the next one runs.
     _, handle = send_goal(node, spin_until, TrackTrajectory, "/track",
                           TrackTrajectory.Goal(positions=[0.0, 0.0], duration=3.0))
-    assert spin_until(lambda: supervisor and supervisor[-1].phase == "tracking", 20)
+    wait_progressing(spin_until, lambda: supervisor and supervisor[-1].phase == "tracking",
+                     progress, "the tracking phase", STALL)
     spin_until(lambda: False, 0.5)
     reset_and_check((1.0, 1.0), velocities=[0.2, -0.3])
-    result = result_of(spin_until, handle, timeout=30)
+    result = result_of(spin_until, handle, timeout=1500, progress=progress, stall=STALL)
     assert not result.success and "reset" in result.message, result.message
     goal_succeeds(Regulate, "/regulate", Regulate.Goal(positions=[0.2, 0.2]))
     assert faults == [], [f.message for f in faults]
@@ -118,6 +131,7 @@ def test_goals_resets_and_new_goals_in_lockstep_raise_no_fault(processes, ros_no
     assert spin_until(lambda: sim_count() == str(resets), 10), sim_count()
 
 
+@LOCKSTEP_HANG_GUARD
 def test_a_torque_loss_after_a_reset_is_still_isolated_within_50_ms(processes, ros_node):
     from uam_msgs.action import Regulate
     from uam_msgs.msg import ActuatorFault, ControllerStatus
@@ -126,6 +140,7 @@ def test_a_torque_loss_after_a_reset_is_still_isolated_within_50_ms(processes, r
     start_stack(processes, robot="pr_full", mode="lockstep",
                 supervisor_params=("regulate_duration:=2.0",))
     wait_until_the_supervisor_sees_the_stack(node, spin_until)
+    progress = SimProgress(node)
     status, faults = [], []
     node.create_subscription(ControllerStatus, "/controller/status", status.append, RELIABLE)
     node.create_subscription(ActuatorFault, "/faults", faults.append, RELIABLE)
@@ -133,14 +148,17 @@ def test_a_torque_loss_after_a_reset_is_still_isolated_within_50_ms(processes, r
     assert spin_until(injector.service_is_ready, 20)
     _, first = send_goal(node, spin_until, Regulate, "/regulate",
                          Regulate.Goal(positions=[0.0, math.pi / 4]))
-    assert spin_until(lambda: status and status[-1].law == "computed_torque", 20)
+    wait_progressing(spin_until, lambda: status and status[-1].law == "computed_torque",
+                     progress, "computed torque for the first goal", STALL)
     spin_until(lambda: False, 0.5)
     reset(node, spin_until, (0.5, 0.5), velocities=[0.3, 0.0], reset_time=True)
-    assert not result_of(spin_until, first).success
+    assert not result_of(spin_until, first, timeout=1500, progress=progress,
+                         stall=STALL).success
     since = len(status)
     # The new goal's law by its command sequence: on a slow machine the old goal's law
     # still answers the first states of the new start before the supervisor aborts it.
-    assert spin_until(lambda: status[-1].law != "computed_torque", 20), status[-1].law
+    wait_progressing(spin_until, lambda: status[-1].law != "computed_torque", progress,
+                     "the end of the first goal's law", STALL)
     old_sequence = status[-1].command_sequence
     send_goal(node, spin_until, Regulate, "/regulate", Regulate.Goal(positions=[-1.5, 3.0]))
 
@@ -149,7 +167,8 @@ def test_a_torque_loss_after_a_reset_is_still_isolated_within_50_ms(processes, r
                 if m.law == "computed_torque" and m.command_sequence > old_sequence
                 and seconds(m.header.stamp) < 0.5]
 
-    assert spin_until(lambda: bool(new_motion()), 20)
+    wait_progressing(spin_until, lambda: bool(new_motion()), progress,
+                     "computed torque for the second goal", STALL)
     # Into the motion, far past the reset's settle time, where q2 carries its largest
     # torque (near the peak acceleration of the 2 s quintic): lost, it shows at once.
     started = new_motion()[0]
@@ -159,15 +178,21 @@ def test_a_torque_loss_after_a_reset_is_still_isolated_within_50_ms(processes, r
     onset = reply.result().onset_time
     assert onset == pytest.approx(started + 0.5, abs=2e-3), "the fault came too late"
     assert faults == [], [f.message for f in faults]
-    assert spin_until(lambda: bool(faults), 20), "the torque loss was not reported"
+    # Reported within 50 ms of sim time (below), so it is due once the controller is a
+    # good way past that; how long that takes in wall time is the machine's business.
+    wait_progressing(spin_until, lambda: bool(faults), progress,
+                     "the torque loss report", STALL,
+                     past=lambda: seconds(status[-1].header.stamp) > onset + 1.0)
     assert [f.joint_name for f in faults] == ["q2"], [f.message for f in faults]
     assert faults[0].kind == ActuatorFault.KIND_TORQUE_LOSS, faults[0].message
     isolated = faults[0].header.stamp.sec + faults[0].header.stamp.nanosec * 1e-9
     assert onset <= faults[0].detection_time and isolated <= onset + 0.05, \
         (onset, faults[0].message)
-    assert spin_until(lambda: status[-1].law == "iterative_steering", 10)
+    wait_progressing(spin_until, lambda: status[-1].law == "iterative_steering", progress,
+                     "iterative steering after the loss", STALL)
 
 
+@LOCKSTEP_HANG_GUARD
 def test_clear_faults_restores_goal_acceptance_after_an_isolated_fault(processes, ros_node):
     from uam_msgs.action import Regulate
     from uam_msgs.msg import ActuatorFault, ControllerStatus, SupervisorState
@@ -176,6 +201,7 @@ def test_clear_faults_restores_goal_acceptance_after_an_isolated_fault(processes
     start_stack(processes, robot="pr_full", mode="lockstep",
                 supervisor_params=("regulate_duration:=3.0",))
     wait_until_the_supervisor_sees_the_stack(node, spin_until)
+    progress = SimProgress(node)
     status, faults, supervisor = [], [], []
     node.create_subscription(ControllerStatus, "/controller/status", status.append, RELIABLE)
     node.create_subscription(ActuatorFault, "/faults", faults.append, RELIABLE)
@@ -189,7 +215,7 @@ def test_clear_faults_restores_goal_acceptance_after_an_isolated_fault(processes
     reply = call(node, spin_until, InjectFault, "/sim/inject_fault", InjectFault.Request(
         joint_name="q1", kind=InjectFault.Request.TORQUE_LOSS, at_once=True))
     assert reply.success, reply.message
-    result = result_of(spin_until, running, timeout=30)
+    result = result_of(spin_until, running, timeout=1500, progress=progress, stall=STALL)
     assert not result.success and "no regulate controller" in result.message, result.message
     # (/faults and the action's result are two topics: either may arrive first)
     assert spin_until(lambda: [f.joint_name for f in faults] == ["q1"], 10), \
@@ -211,8 +237,9 @@ def test_clear_faults_restores_goal_acceptance_after_an_isolated_fault(processes
     assert spin_until(lambda: supervisor and supervisor[-1].failed_joints == [], 10)
     _, handle = send_goal(node, spin_until, Regulate, "/regulate",
                           Regulate.Goal(positions=[0.5, 0.0]))
-    assert spin_until(lambda: status[-1].law == "computed_torque", 20)
-    result = result_of(spin_until, handle, timeout=90)
+    wait_progressing(spin_until, lambda: status[-1].law == "computed_torque", progress,
+                     "computed torque after the faults were cleared", STALL)
+    result = result_of(spin_until, handle, timeout=1500, progress=progress, stall=STALL)
     assert result.success, (result.message, logs(processes))
     # (injected at a wall-clock moment, the loss may strike where q1 carries little
     # effort: a first report may be refined once it carries more, never another joint)

@@ -93,3 +93,26 @@ def test_lockstep_states_leave_in_the_order_of_their_times_whatever_thread_publi
     assert len(published) > 300
     backwards = [(a, b) for a, b in zip(published, published[1:]) if b < a - 1e-12]
     assert backwards == []
+
+
+def test_the_step_hook_runs_with_the_lock_held_in_both_modes_so_a_viewer_needs_no_lock():
+    # sim_node syncs its viewer from on_step. It once took the lock itself from the publish
+    # callback, which lockstep calls with the lock held: the first command deadlocked.
+    for mode in ("lockstep", "realtime"):
+        engine = SimEngine(load_robot("pr"))
+        engine.reset([1.0, 0.0])
+        loop = SimLoop(engine, 1, mode, command_timeout=5.0, max_command_age=0.02,
+                       brake_damping=20.0)
+        held = []
+        loop.on_step = lambda: held.append(loop.lock.locked())
+        published = []
+        for _ in range(3):
+            assert loop.on_command(["q1"], [0.5], loop.engine.time,
+                                   publish=lambda s: published.append(loop.lock.locked())) \
+                is None
+            if mode == "realtime":
+                with loop.lock:
+                    loop._advance()
+        assert held == [True] * 3, (mode, held)
+        if mode == "lockstep":
+            assert published == [True] * 3   # (the contract a publish callback must keep)

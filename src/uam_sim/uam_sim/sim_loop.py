@@ -143,6 +143,11 @@ class SimLoop:
         self.on_realtime_note: Callable[[str, bool], None] = lambda message, warning: None
         #: Realtime: periods done against the target, over a window of wall time.
         self.rate = RateMonitor(1.0 / self.period)
+        #: Called after every advance, with the lock held, on the thread that stepped (the
+        #: node syncs its viewer there). Not from ``publish``: lockstep states are
+        #: published with the lock held, so a publish callback that took the lock would
+        #: deadlock.
+        self.on_step: Callable[[], None] | None = None
 
     # ------------------------------------------------------------ commands
     def on_command(self, names, efforts, stamp: float,
@@ -292,6 +297,8 @@ class SimLoop:
         self.stats.periods += 1
         self.engine.step(self.steps)
         self.stats.steps += self.steps
+        if self.on_step is not None:
+            self.on_step()
         return self.sample()
 
     # ------------------------------------------------------------ running
@@ -305,7 +312,8 @@ class SimLoop:
         return self._stop.is_set()
 
     def run(self, publish: Callable[[StateSample], None]) -> None:
-        """Loop until :meth:`stop`; ``publish`` is called outside the lock."""
+        """Loop until :meth:`stop`; ``publish`` is called outside the lock in realtime and
+        with it held in lockstep (see :meth:`_run_lockstep`): it must not take the lock."""
         with self.lock:
             first = self.sample()
         self._publish(publish, first)

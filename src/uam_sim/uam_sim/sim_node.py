@@ -120,6 +120,8 @@ class SimNode(Node):
         self.viewer = None
         if p["viewer"]:
             self.viewer = self._open_viewer(engine)
+            if self.viewer is not None:
+                self.loop.on_step = self._sync_viewer
         # On SIGINT rclpy shuts the context down first; stop the loop before it publishes
         # into a dead context.
         self.context.on_shutdown(self.loop.stop)
@@ -152,7 +154,8 @@ class SimNode(Node):
             self.loop.stop()
 
     def publish_state(self, state: StateSample) -> None:
-        # Called from the loop thread and (lockstep) from the command callback.
+        # Called from the loop thread and (lockstep) from the command callback; in
+        # lockstep with the loop's lock held (so nothing here may take it).
         with self._publish_lock:
             self._publish_state(state)
 
@@ -169,9 +172,12 @@ class SimNode(Node):
         msg.velocity = state.velocity.tolist()
         msg.effort = state.effort.tolist()
         self.state_pub.publish(msg)
-        if self.viewer is not None and self.loop.stats.published % 20 == 0:
-            with self.loop.lock:
-                self.viewer.sync()
+
+    def _sync_viewer(self) -> None:
+        """Every 20th period, show the engine's state (``SimLoop.on_step``: the loop's lock
+        is held, so the data do not change under the viewer)."""
+        if self.loop.stats.periods % 20 == 0:
+            self.viewer.sync()
 
     def _answer_in_process(self, state: StateSample) -> None:
         # The loop thread, right after publishing `state`.
