@@ -132,3 +132,30 @@ class ContractionPlanner:
                          f"excursion budget: less velocity contraction")
             A_abs = cap
         return CommandPlan(T, sc.amplitude_sign(q2) * A_abs, s2, notes), ""
+
+    def brake(self, phi: float, v: float, q2: float, k2: float, period_max: float):
+        """A command (20) that stops the passive joint (``dv = -v``) within the position
+        tolerance: the last maneuver when the sensors' noise leaves ``(phi, v)`` near the
+        goal with ``v > 0`` too small for one more iteration (``T_k`` below
+        ``period_min``, or past the goal).
+
+        The period is ``tolerance / v`` within ``[period_min, period_max]`` (s), so that
+        q2 advances by about ``T v / 2 <= tolerance / 2`` while it stops.
+
+        Returns
+        -------
+        (CommandPlan or None, str)
+            The plan, or None and why not.
+        """
+        if not v > 0.0:
+            return None, "the passive joint moves away from q2d: no brake"
+        T = min(max(self.tolerance / v, self.period_min), period_max)
+        s2 = sc.path_weighted_sin2(phi, v, T) if self.path_sine else math.sin(2.0 * phi)
+        if not s2 > 1e-6:
+            return None, f"sin 2q2 = {s2:.2e}: on a region boundary (ERRATA 4)"
+        A_abs = k2 * math.sqrt(T * v / (sc.BETA * s2))               # ERRATA 2, dv = -v
+        if A_abs > self.amplitude_cap(T):
+            return None, f"|A| = {A_abs:.3g} to brake exceeds the budget"
+        return CommandPlan(T, sc.amplitude_sign(q2) * A_abs, s2,
+                           [f"braking the residual q2' = {v:.1e} rad/s over {T:.3g} s"]), ""
+

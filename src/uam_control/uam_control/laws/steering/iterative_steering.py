@@ -42,15 +42,27 @@ is clipped to ``effort_limit``.
     The law leaves hold, and re-plans, if q2 drifts beyond ``hold_tolerance`` /
     ``hold_velocity_tolerance``.
 
+Noisy sensors (``velocity_noise`` > 0, the std the law is told; default 1e-4)
+    Near the goal the passive velocity is of the order of a velocity sensor's noise, and
+    decisions from one raw sample flip its sign (a new approach for nothing). So the law
+    sees velocities through a Kalman filter driven by the accelerations it commands
+    (:mod:`uam_control.estimation.velocity_filter`); before each contraction decision
+    within ``measure_below`` tolerances of the goal it coasts (PD on q1) for up to
+    ``measure_time`` and decides on the averaged projected passive state (constant
+    velocity while coasting); and a contraction that ends within the position tolerance
+    with a residual q2' it cannot contract (``T_k`` below ``period_min``, or just past the
+    goal) brakes that velocity with one command (20) instead of starting over
+    (:meth:`.contraction.ContractionPlanner.brake`). A noise-free run is changed only by
+    the short coasts (the paper's example: goal at 20.4 s instead of 22.0 s).
+
 Planning is done in the goal frame ``(phi, v)`` of :mod:`.goal`, where the contraction
 region is ``0 < phi < phi_d, v > 0``; contraction starts at ``phi >= entry_margin phi_d``.
 
-Modules: :mod:`.settings` (``steering.*`` parameters) and :mod:`.tuning` (planner
-constants), :mod:`.goal` (goal frame, projected state), :mod:`.alignment` (PD 19),
-:mod:`.contraction` (sizing of eqs. 20-22), :mod:`.transition` (coasts, pulses,
-spin-down), :mod:`.command` (the command (20) in force), :mod:`.k2_estimator`
-(``adapt_k2``), :mod:`.records` (phases, maneuvers, records); this module holds the phase
-machine.
+Modules: :mod:`.settings` (``steering.*``), :mod:`.tuning` (planner constants),
+:mod:`.goal` (goal frame, projected state), :mod:`.alignment` (PD 19), :mod:`.contraction`
+(eqs. 20-22, brake), :mod:`.transition` (coasts, pulses, spin-down), :mod:`.command` (the
+command (20) in force), :mod:`.k2_estimator` (``adapt_k2``), :mod:`.measurement` (the
+coast), :mod:`.records`; this module holds the phase machine.
 
 Degenerate states (reported in ``note``; :meth:`update` never raises and never outputs a
 NaN effort):
@@ -86,6 +98,7 @@ from typing import Optional
 import numpy as np
 
 from uam_common.angles import wrap_angle
+from uam_control.estimation.velocity_filter import VelocityFilter
 from uam_control.laws.control_law import ControlOutput
 from uam_control.laws.steering import steering_command as sc
 from uam_control.laws.steering.alignment import AlignmentPD
@@ -93,6 +106,7 @@ from uam_control.laws.steering.command import ActiveCommand
 from uam_control.laws.steering.contraction import ContractionPlanner
 from uam_control.laws.steering.goal import SteeringGoal
 from uam_control.laws.steering.k2_estimator import K2Estimator
+from uam_control.laws.steering.measurement import PassiveMeasurement
 from uam_control.laws.steering.records import IterationRecord, Maneuver, Phase, PhaseRecord
 from uam_control.laws.steering.settings import SteeringSettings
 from uam_control.laws.steering.transition import Transition, TransitionPlanner
@@ -105,6 +119,7 @@ ALIGNMENT, TRANSITION, CONTRACTION = Phase.ALIGNMENT, Phase.TRANSITION, Phase.CO
 REALIGNMENT, HOLD = Phase.REALIGNMENT, Phase.HOLD
 PD, COAST_REGION, COAST_WINDOW = Maneuver.PD, Maneuver.COAST_REGION, Maneuver.COAST_WINDOW
 PULSE, STEER, WAIT, SPIN = Maneuver.PULSE, Maneuver.STEER, Maneuver.WAIT, Maneuver.SPIN
+MEASURE = Maneuver.MEASURE
 
 _NAN = float("nan")
 
@@ -190,6 +205,13 @@ class IterativeSteering:
         self._estimator = K2Estimator(model.k2, self.adapt_k2)
         self.k2 = self._estimator.k2
         self._transition.plan_speeds(self.k2)
+        noise = float(settings.velocity_noise)
+        if not (math.isfinite(noise) and noise >= 0.0):
+            raise ValueError(f"velocity_noise must be finite and >= 0, got "
+                             f"{settings.velocity_noise!r}")
+        # Decisions divide by and test the sign of velocities near zero: they see them
+        # through a Kalman filter driven by the accelerations commanded (see velocity_filter).
+        self._v1_filter, self._w_filter = VelocityFilter(noise), VelocityFilter(noise)
         self.reset()
 
     def reset(self):
@@ -212,8 +234,12 @@ class IterativeSteering:
         self.saturated_ticks = 0
         self._cmd: Optional[ActiveCommand] = None
         self._tr: Optional[Transition] = None          # the transition maneuver running
+        self._meas = None                              # the measurement coast running
         self._gamma = 1.0
         self._pd_deadline, self._pd_t0 = math.inf, 0.0
+        self._v1_filter.reset()
+        self._w_filter.reset()
+        self._a_last = self._w_accel_last = 0.0   # accelerations predicted for the next tick
         self._estimator.reset()
         if self.k2 != self._estimator.k2:
             self.k2 = self._estimator.k2
@@ -268,16 +294,34 @@ class IterativeSteering:
             # both measured on the projected state; corrects the next T_k.
             phi1, v1p = self.goal.frame(*self.goal.projected(q1, q2, v1, w, self.k2))
             predicted = cmd.T * 0.5 * (cmd.v0 + v1p)
-            if predicted > 0.0:
+            # With noisy sensors a short advance measures the noise, not k2's error:
+            # such iterations keep the last ratio (positions are known to about tol/5).
+            shortest = 10.0 * self.tolerance if self._w_filter.enabled else 0.0
+            if predicted > shortest:
                 g = wrap_angle(phi1 - cmd.phi0) / predicted
                 self._gamma = min(max(g, 0.6), 1.4)
 
     # ------------------------------------------------------------------ decisions
-    def _decide(self, t, q1, q2, v1, w, why="", skip_align=False):
+    def _decide(self, t, q1, q2, v1, w, why="", skip_align=False, measured=False):
         """Choose the next phase and maneuver at a decision point: start, end of a
         command, of a coast, of a (re)alignment, drift out of hold. Works on the
-        projected passive state (:meth:`SteeringGoal.projected`)."""
+        projected passive state (:meth:`SteeringGoal.projected`). With noisy sensors a
+        contraction decision near the goal first averages that state (:meth:`_measure`)
+        unless ``measured``."""
         self._done_flag = False
+        if self._contracting and not measured and not self._holding and self._w_filter.enabled:
+            p2, pw = self.goal.projected(q1, q2, v1, w, self.k2)
+            e2 = abs(wrap_angle(p2 - self.q2d))
+            # The coast uses up q2' x its time of the error: at most a fifth of it, so the
+            # iterations keep their geometric contraction, and never so much that the next
+            # T_k (eq. 21) could not be stretched to period_min (1.5x margin).
+            ratio = e2 / max(abs(pw), 1e-12)
+            shortest = (1.5 * self.tuning.period_min
+                        / (0.9 * (1.0 + self.eta2) * (1.0 - self.eta1)))
+            coast = min(self.tuning.measure_time, 0.2 * ratio, ratio - shortest)
+            if e2 < self.tuning.measure_below * self.tolerance and coast >= 0.02:
+                self._measure(t, why, coast)
+                return
         notes = [why] if why else []
         k2_note = self._estimator.close_interval(w)
         if k2_note:
@@ -299,6 +343,13 @@ class IterativeSteering:
             # long hold (nothing brakes it on a friction-free robot).
             settled = (e2 < 0.01 * self.tolerance
                        and abs(pw) < 0.01 * self.velocity_tolerance)
+            if self._w_filter.enabled and not settled:
+                # With noisy sensors 1 % of the tolerances is below what the law can
+                # resolve, and iterations there steer by the noise (overshoots): settled
+                # once well inside the position tolerance and within 3 std of the filtered
+                # velocity (a residual of that size drifts less than hold_tolerance).
+                settled = (e2 < 0.25 * self.tolerance and abs(pw) < max(
+                    0.01 * self.velocity_tolerance, 3.0 * self._w_filter.std))
             if settled or not self._contraction.contractible(phi, v):
                 self._holding = True
                 notes.append("goal reached")
@@ -339,6 +390,22 @@ class IterativeSteering:
         elif self._contracting and not self._holding:
             why = (why + "; " if why else "") + "left the contraction region" + (
                 " (passive joint reversed)" if v <= 0.0 else " (overshoot)")
+        if (self._contracting and not self._holding and self._w_filter.enabled
+                and e2 < self.tolerance and abs(pw) < self.hold_velocity_tolerance):
+            # With noisy sensors the last iterations near the goal steer by the noise:
+            # contraction ends (overshoot, T_k below period_min) with q2 within its
+            # tolerance and q2' within the hold band. A new approach from there would throw
+            # the link away: brake the residual q2' if it moves on (v > 0), else hold (it
+            # re-plans if q2 drifts out of the hold band).
+            if v > 0.0 and abs(pw) > self.velocity_tolerance:
+                msg = self._start_iteration(t, q1, q2, v1, w, phi, v, why, brake=True)
+                if not msg:
+                    return
+                why = (why + "; " if why else "") + msg
+            self._holding = True
+            why = (why + "; " if why else "") + (
+                f"goal reached within what the sensors resolve (q2 error {e2:.1e} rad, "
+                f"q2' {pw:.1e} rad/s)")
         self._contracting = False
         if self._holding:
             self._set_phase(t, HOLD, why)
@@ -357,12 +424,37 @@ class IterativeSteering:
             self.pulses.append(rec)
             self._cmd = ActiveCommand(rec, self.k2)
 
-    def _start_iteration(self, t, q1, q2, v1, w, phi, v, why):
-        """One iteration of eqs. (20)-(22) from the sampled state: "" if started, else
-        why not."""
-        plan, why_not = self._contraction.size(phi, v, q2, self.k2,
-                                               self._gamma if self._contracting else 1.0,
-                                               not self._contracting)
+    def _measure(self, t, why, duration):
+        """Coast (PD on q1) for ``duration`` s averaging the projected passive state
+        (:mod:`.measurement`), then decide on the averages."""
+        self._set_phase(t, CONTRACTION, why)
+        self._meas = PassiveMeasurement(t, duration, self.q2d, why)
+        self._run(MEASURE, (why + "; " if why else "") + (
+            f"averaging the passive state over {duration:.3g} s (noisy sensors)"))
+
+    def _measured(self, t, q1, q2, v1, w):
+        """One sample of the measurement coast; at its end, the decision."""
+        m = self._meas
+        averaged = m.add(t, *self.goal.projected(q1, q2, v1, w, self.k2))
+        if averaged is None:
+            return
+        p2, pw = averaged
+        # The state whose projection is the averaged one, with q1 as it is now.
+        s = math.sin(p2) / self.k2
+        self._decide(t, q1, p2 - s * (self.q1d - q1), v1, pw + s * v1,
+                     (m.why + "; " if m.why else "") +
+                     f"passive state averaged over {m.samples} samples", measured=True)
+
+    def _start_iteration(self, t, q1, q2, v1, w, phi, v, why, brake=False):
+        """One iteration of eqs. (20)-(22) from the sampled state (``brake``: one that
+        stops q2, :meth:`ContractionPlanner.brake`): "" if started, else why not."""
+        if brake:
+            plan, why_not = self._contraction.brake(phi, v, q2, self.k2,
+                                                    self.tuning.pulse_period)
+        else:
+            plan, why_not = self._contraction.size(phi, v, q2, self.k2,
+                                                   self._gamma if self._contracting else 1.0,
+                                                   not self._contracting)
         if plan is None:
             return why_not
         # Merged re-alignment: the iteration also brings q1 from (q1k, q1k') to (q1d, 0)
@@ -403,6 +495,9 @@ class IterativeSteering:
             self.reset()
             start = "time went backwards: restarted"
         self._t_last = t
+        if self._w_filter.enabled:
+            v1 = self._v1_filter(t, v1, self._a_last)
+            w = self._w_filter(t, w, self._w_accel_last)
         if not self._started:
             self._started = True
             self._set_phase(t, ALIGNMENT)
@@ -439,6 +534,8 @@ class IterativeSteering:
             why = self._transition.over(self._tr, t, q1, q2, v1, w, self.k2)
             if why:
                 self._decide(t, q1, q2, v1, w, why)
+        elif man is MEASURE:
+            self._measured(t, q1, q2, v1, w)
         elif man is WAIT:
             if abs(math.sin(q2)) >= 1e-6 or abs(w) >= 1e-6 or self._align.misaligned(q1, v1):
                 self._decide(t, q1, q2, v1, w, "state changed")
@@ -470,6 +567,10 @@ class IterativeSteering:
         else:
             f = self.model.pfl_force(q2, v1, w, a)
         est = self._estimator
+        # Held over the next tick: q1'' = a through the PFL and the reduced passive dynamics
+        # (k2_estimator) for q2'' — the velocity filters' predictions.
+        self._a_last = a
+        self._w_accel_last = math.sin(q2 + h * w) * a / self.k2 + est.passive_friction * w
         if self.adapt_k2:
             dt = self.control_period
             sm = math.sin(q2 + h * w)

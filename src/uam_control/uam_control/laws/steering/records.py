@@ -35,6 +35,7 @@ class Maneuver(StrEnum):
     STEER = "steer"                     # one contraction iteration (20)-(22)
     WAIT = "wait"                       # uncontrollable equilibrium: q1 held
     SPIN = "spin_down"                  # q1' = kappa cos q2 brakes a spinning q2
+    MEASURE = "measure"                 # a = 0 (PD on q1): the passive state averaged
 
 
 @dataclass

@@ -31,3 +31,8 @@ class SteeringSettings:
                              "steering: estimate k2 online from the passive joint's response "
                              "(robust to a model off by 10 %); false: the model's k2, as in "
                              "the paper")
+    velocity_noise: float = setting("float", 1e-4, "m/s or rad/s",
+                                    "steering: std of the measured velocities' noise; its "
+                                    "decisions see velocities through a Kalman filter with "
+                                    "the accelerations it commands (0: raw velocities)",
+                                    min=0.0, max=1.0)

@@ -87,6 +87,11 @@ class SteeringTuning:
         ~0.15 (tests/control/test_steering_errata.py, ERRATA 4).
     boundary_margin : float
         How far a goal on a quadrant boundary is moved inside (rad), < pi/8.
+    measure_time : float
+        With noisy sensors (``velocity_noise > 0``): s of coasting over which the passive
+        state is averaged before each contraction decision near the goal.
+    measure_below : float
+        Near the goal means a projected q2 error below this many goal tolerances.
     """
 
     align_tolerance: Optional[float] = None
@@ -112,12 +117,15 @@ class SteeringTuning:
     hold_velocity_tolerance: Optional[float] = None
     amplitude_sine: str = "path"
     boundary_margin: float = 0.02
+    measure_time: float = 0.15
+    measure_below: float = 30.0
 
     def __post_init__(self):
         for name in ("realign_tolerance", "realign_velocity_tolerance", "realign_time_fraction",
                      "realign_kp", "realign_kd", "align_speed_limit", "excursion_limit",
                      "period_nominal", "period_min", "period_max", "pulse_period",
-                     "coast_time_max", "spin_speed", "travel_speed", "boundary_margin"):
+                     "coast_time_max", "spin_speed", "travel_speed", "boundary_margin",
+                     "measure_time", "measure_below"):
             object.__setattr__(self, name, positive(name, getattr(self, name)))
         for name in ("align_tolerance", "align_velocity_tolerance", "acceleration_limit",
                      "hold_tolerance", "hold_velocity_tolerance"):
