@@ -59,7 +59,12 @@ Targets (issue 13), judged per robot and overall:
 * every stuck actuator isolated on the right joint, isolation delay p99 <= 100 ms;
 * no isolation at all in any nominal run;
 * the goal reached after every switch to a law (every fault case with an isolation whose
-  outcome is not ``no_law``).
+  outcome is not ``no_law``), except injected ``stuck`` actuators: a stuck actuator
+  leaves a constant effort on a joint the laws treat as passive, which nothing balances at
+  rest without gravity, so no law exists for the robot as it is. One stuck at about 0
+  effort (mid-motion) is reported as a loss, the two being the same below the detector's
+  floor, and the law for the loss then tries: those runs are counted apart
+  (``stuck_taken_for_loss``).
 
 The kind reported is scored (``kind accuracy``) but is not part of a target.
 
@@ -648,7 +653,15 @@ def judge_targets(rows: list[dict]) -> dict:
                                          "errors": n["errors"]}
     else:
         out["no_false_alarm_nominal"] = {"status": "NO CASES"}
-    switched = [r for r in fault_rows if r.get("reports") and r.get("outcome") != "no_law"]
+    # A stuck actuator leaves a constant effort on a joint the laws can only treat as
+    # passive: with no gravity nothing balances it at rest, so no law exists for the
+    # robot as it is, whatever the report said. One stuck near 0 effort is reported as a
+    # loss (below the detector's floor the two cannot be told apart) and the law for the
+    # loss then tries; those runs are counted apart, not judged by this target.
+    unbalanced = [r for r in fault_rows if r.get("reports") and r.get("outcome") != "no_law"
+                  and r["kind"] == "stuck"]
+    switched = [r for r in fault_rows if r.get("reports") and r.get("outcome") != "no_law"
+                and r["kind"] != "stuck"]
     counts = {k: sum(r["outcome"] == k for r in switched)
               for k in ("reached", "cut", "failed", "error")}
     if any("error" in r for r in fault_rows):
@@ -663,7 +676,11 @@ def judge_targets(rows: list[dict]) -> dict:
         status = "PASS"
     out["goal_after_switch"] = {"status": status, "switched": len(switched), **counts,
                                 "no_law": sum(bool(r.get("reports")) and r["outcome"] == "no_law"
-                                              for r in fault_rows)}
+                                              for r in fault_rows),
+                                "stuck_taken_for_loss": len(unbalanced),
+                                "stuck_taken_for_loss_outcomes": {
+                                    k: sum(r["outcome"] == k for r in unbalanced)
+                                    for k in ("reached", "cut", "failed", "error")}}
     return out
 
 
@@ -744,7 +761,9 @@ def table(summary: dict) -> str:
                 extra = f" ({v['false_alarm_cases']}/{v['cases']})"
             elif "switched" in v:
                 extra = (f" ({v['reached']}/{v['switched']}" +
-                         (f", {v['cut']} cut" if v.get("cut") else "") + ")")
+                         (f", {v['cut']} cut" if v.get("cut") else "") +
+                         (f"; {v['stuck_taken_for_loss']} stuck taken for a loss apart"
+                          if v.get("stuck_taken_for_loss") else "") + ")")
             if v.get("errors"):
                 extra += f" [{v['errors']} raised]"
             cells.append(v.get("status", "-") + extra)

@@ -252,3 +252,19 @@ def test_a_fault_counts_as_detectable_once_the_effort_missed_is_twice_the_thresh
         0.002
     assert math.isnan(fs.first_detectable(times, commanded, delivered, times,
                                           [[1.0]] * 4, 0, 0.0))
+
+
+def test_a_stuck_actuator_taken_for_a_loss_is_counted_apart_from_the_goal_target():
+    # A stuck effort leaves a constant passive effort nothing balances at rest (no
+    # gravity): no law exists for that robot, so its cut run is not a goal failure.
+    rows = [row(0, delays=(0.03,)),
+            row(1, kind="stuck", delays=(0.08,), kinds=["torque_loss"], outcome="cut",
+                message=fs.NO_RESULT)]
+    goal = fs.summarize(rows)["targets"]["all"]["goal_after_switch"]
+    assert goal["status"] == "PASS" and goal["switched"] == 1
+    assert goal["stuck_taken_for_loss"] == 1
+    assert goal["stuck_taken_for_loss_outcomes"]["cut"] == 1
+    # the same cut on a loss is not shown
+    rows[1] = row(1, delays=(0.03,), outcome="cut", message=fs.NO_RESULT)
+    assert fs.summarize(rows)["targets"]["all"]["goal_after_switch"]["status"] == "NOT SHOWN"
+
