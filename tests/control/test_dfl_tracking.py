@@ -241,16 +241,17 @@ def test_small_velocity_kick_is_absorbed(plan):
 
 
 def test_large_velocity_kick_is_handled_in_a_defined_way(plan):
-    """+0.2 rad/s on link 4 at 5 s drives xi1 and c34 toward 0: the law resets xi1, then
-    enters the singular hold, says so, and never outputs NaN."""
+    """+0.2 rad/s on link 4 at 5 s throws the flat outputs off the plan (and would drive
+    xi1 and c34 toward 0): the law gives up (tracking lost) or resets xi1 or enters the
+    singular hold, says so, and never outputs NaN."""
     law = DFLTracking(MODEL, plan)
     s, log = run(law, Q0, disturb=kick_at(5.0, 7, 0.2))
     notes = [o.note for _, _, o in log if o.note]
     print(f"\nkick 0.2 rad/s on q4 at 5 s: final phase {log[-1][2].phase}, "
           f"{len(notes)} notes, first: {notes[:1]}, stats {law.stats}")
     assert notes
-    assert any("xi1 reset" in n or "singular" in n for n in notes)
-    assert log[-1][2].phase in ("singular_hold", "hold")
+    assert any("xi1 reset" in n or "singular" in n or "tracking lost" in n for n in notes)
+    assert log[-1][2].phase in ("singular_hold", "tracking_lost", "hold")
     assert all(np.all(np.abs(o.effort[:2]) <= SPEC.effort_limit[:2]) for _, _, o in log)
 
 
@@ -335,3 +336,30 @@ def test_from_spec_builds_a_working_law():
 
 
 # Per-tick compute time is measured by bench/bench_laws.py, not asserted in a unit test.
+
+
+def test_a_model_2_percent_off_loses_the_plan_and_the_law_gives_up_braking_the_base():
+    # The controller believes masses and inertias 2 % higher than the plant's (MODEL):
+    # its flat outputs are not the plant's, and the tracking error grows to 0.14 m.
+    believed = XYRRModel.from_spec(
+        SPEC.with_changes(link_mass=SPEC.link_mass * 1.02, link_inertia=SPEC.link_inertia * 1.02))
+    plan_b = plan_rest_to_rest(believed, Q0, QD, T)
+    law = DFLTracking(believed, plan_b, tracking_error_limit=0.05)
+    _, log = run(law, Q0, t_end=5.0)
+    phases = [o.phase for _, _, o in log]
+    assert "tracking_lost" in phases, max(
+        np.abs(o.extras["z_error"][0]).max() for _, _, o in log if "z_error" in o.extras)
+    first = phases.index("tracking_lost")
+    assert set(phases[:first]) == {"tracking"} and set(phases[first:]) == {"tracking_lost"}
+    t_lost, _, out = log[first]
+    assert 1.0 < t_lost < 5.0
+    assert "tracking lost" in out.note and "dfl.tracking_error_limit" in out.note
+    # the error the law saw just before was within the limit, the one it gave up at not
+    before = log[first - 1][2].extras["z_error"][0]
+    assert np.abs(before).max() <= 0.05
+    for _, s, o in log[first + 1:]:                      # brakes the base where it is
+        assert np.all(o.acceleration * s[4:6] <= 1e-12) and not o.done
+    # with the limit off the same law keeps chasing the plan
+    never = DFLTracking(believed, plan_b, tracking_error_limit=0.0)
+    _, log = run(never, Q0, t_end=5.0)
+    assert {o.phase for _, _, o in log} == {"tracking"}

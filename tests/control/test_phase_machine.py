@@ -201,3 +201,20 @@ def test_clearing_faults_recaptures_a_hold_with_every_actuator_from_a_fault_tole
     (hold,) = commands(actions)
     assert hold.law == "hold" and hold.passive_joints == ()
     assert m.phase == Phase.HOLD and m.failed == []
+
+
+@pytest.mark.parametrize("phase", ["tracking_lost", "singular_hold"])
+def test_a_law_that_gave_up_ends_the_goal_at_once_with_its_reason_and_holds(phase):
+    m = PhaseMachine(load_robot("xyrr"))
+    m.start_goal(goal("track", (1.0, 2.0, 0.0, math.pi / 4), duration=10.0), 0.0)
+    assert not m.on_controller_status("dfl_tracking", "tracking", 0, False, 1.0)
+    actions = m.on_controller_status("dfl_tracking", phase, 0, False, 2.5,
+                                     note="tracking lost at plan time 2.5 s: ...")
+    (finish,) = finishes(actions)
+    assert not finish.success
+    assert f"dfl_tracking gave up ({phase})" in finish.message
+    assert "tracking lost at plan time 2.5 s" in finish.message
+    assert [r.law for r in commands(actions)] == ["hold"]
+    assert m.goal is None and m.phase == Phase.HOLD
+    # a stale status of the law that gave up changes nothing more
+    assert not m.on_controller_status("dfl_tracking", phase, 0, False, 2.6)

@@ -189,7 +189,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
         status = tick.output
         apply(machine.on_controller_status(core.law_name, status.phase, status.iteration,
                                            status.done, t, core.request.sequence,
-                                           core.fallback_note), t)
+                                           core.fallback_note or status.note), t)
         apply(machine.on_state(t, q, v), t)
         phase = (core.law_name, status.phase)
         if phase != last_phase:

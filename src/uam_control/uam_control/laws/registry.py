@@ -124,6 +124,7 @@ def _dfl(c: LawContext):
                 mode=Mode.OPEN_LOOP if request.law == "dfl_open_loop" else Mode.TRACKING,
                 period=c.control_period, start_time=c.time,
                 open_loop_input=s.open_loop_input, name=request.law,
+                tracking_error_limit=s.tracking_error_limit,
                 qdot_start=np.array(c.qdot, dtype=float) if moving else None)
         except PlanError as error:
             first = first or error

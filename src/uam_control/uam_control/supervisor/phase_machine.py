@@ -61,6 +61,9 @@ class Phase(enum.StrEnum):
     FAULT = "fault"
 
 
+#: Phases in which a law has stopped for good (it brakes until it is replaced).
+GAVE_UP = frozenset({"singular_hold", "tracking_lost"})
+
 #: ``ControllerStatus.phase`` values that map one to one onto supervisor phases.
 _MIRRORED = {"alignment": Phase.ALIGNMENT, "transition": Phase.TRANSITION,
              "contraction": Phase.CONTRACTION, "realignment": Phase.REALIGNMENT,
@@ -305,6 +308,13 @@ class PhaseMachine:
             return []
         self.iteration = int(iteration)
         self._law_done = bool(goal_reached)
+        if phase in GAVE_UP:
+            # The law stopped for good (DFL singular, or lost its plan) and brakes: waiting
+            # for the goal's timeout would only hide why.
+            gave_up = self.active_law
+            actions = self.cancel(t, f"{gave_up} gave up ({phase})"
+                                     f"{': ' + note if note else ''}; holding")
+            return actions + [Action("log", message=self.message, level="error")]
         mirrored = _MIRRORED.get(phase)
         if mirrored is not None:
             self.phase = mirrored

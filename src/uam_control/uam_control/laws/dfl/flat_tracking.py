@@ -56,6 +56,10 @@ Run-time regularity (17)
 * ``|cos q4| < c34_min`` (link 4 nearly orthogonal to link 3): the DFL is singular;
   the law enters phase ``"singular_hold"`` for good (until :meth:`FlatTracking.reset`),
   braking the base with PFL ``a = -kd xdot`` (note says why).
+* A flat output farther than ``tracking_error_limit`` (m) from the plan (a model off by a
+  few %: the flat outputs computed with it are not the plant's, and no gain recovers the
+  plan): phase ``"tracking_lost"`` for good, braking the base like the singular hold,
+  note with the error. The supervisor then gives the goal up with that note.
 * Non-finite measurements: zero effort, phase unchanged, note ``"invalid measurement"``.
 No NaN leaves :meth:`FlatTracking.update`.
 """
@@ -73,7 +77,7 @@ from .flat_outputs import XYRRFlatness
 from .modes import Phase
 from .plan import RestToRestPlan
 from .plan_checks import C34_MIN
-from .settings import DEFAULT_POLE
+from .settings import DEFAULT_POLE, DEFAULT_TRACKING_ERROR_LIMIT
 from .tracking import TrackingGains
 
 __all__ = ["FlatTracking"]
@@ -81,7 +85,7 @@ __all__ = ["FlatTracking"]
 # The tick reads the phases from module globals and publishes ``_value_``: on Python 3.11
 # an Enum class attribute costs ~0.4 us and ``.value`` ~0.7 us, a few % of a tick.
 _WAITING, _TRACKING = Phase.WAITING, Phase.TRACKING
-_HOLD, _SINGULAR_HOLD = Phase.HOLD, Phase.SINGULAR_HOLD
+_HOLD, _SINGULAR_HOLD, _LOST = Phase.HOLD, Phase.SINGULAR_HOLD, Phase.TRACKING_LOST
 
 
 class FlatTracking:
@@ -106,6 +110,8 @@ class FlatTracking:
         Reset threshold of ``|xi1|`` (m/s^2); default 0.25 x the plan's minimum |xi1|.
     c34_min : float
         Singular-hold threshold of ``|cos q4|``.
+    tracking_error_limit : float
+        Flat-output error (m) beyond which the law gives up (``"tracking_lost"``); 0: never.
     effort_limit : array_like, shape (4,), optional
         Clip bounds (N); default ``model.effort_limit``.
     name : str
@@ -122,7 +128,8 @@ class FlatTracking:
     def __init__(self, model, plan: RestToRestPlan, gains: TrackingGains | None = None, *,
                  period: float = 1e-3, start_time: float | None = None,
                  hold_gains=(1.0, 2.0), xi1_floor: float | None = None,
-                 c34_min: float = C34_MIN, effort_limit=None, name: str = "dfl_tracking"):
+                 c34_min: float = C34_MIN, effort_limit=None, name: str = "dfl_tracking",
+                 tracking_error_limit: float = DEFAULT_TRACKING_ERROR_LIMIT):
         period = float(period)
         if not math.isfinite(period) or period <= 0.0:
             raise ValueError(f"{type(self).__name__}.period must be > 0, got {period!r}")
@@ -134,6 +141,10 @@ class FlatTracking:
         self.start_time = None if start_time is None else float(start_time)
         self.kp, self.kd = (float(g) for g in hold_gains)
         self.c34_min = float(c34_min)
+        self.tracking_error_limit = float(tracking_error_limit)
+        if not (math.isfinite(self.tracking_error_limit) and self.tracking_error_limit >= 0.0):
+            raise ValueError(f"tracking_error_limit must be finite and >= 0, got "
+                             f"{tracking_error_limit!r}")
         if xi1_floor is None:
             min_xi1 = (plan.report.min_xi1 if plan.report is not None
                        else min(abs(plan.xi_start[0]), abs(plan.xi_goal[0])))
@@ -170,6 +181,7 @@ class FlatTracking:
         self._xi_pred = None
         self._phase = _TRACKING
         self._hold_target = None
+        self._stop_note = ""      # why the law stopped tracking (singular hold, lost)
         self.stats = dict(xi1_resets=0, clipped=0, repropagations=0)
 
     # ------------------------------------------------------------------ helpers
@@ -212,9 +224,10 @@ class FlatTracking:
         ref = self._goal if at_goal else [gx, gy, q[2], q[3]]
         return self._output(tx, ty, (ax, ay), ref, [0.0] * 4, phase, done, note)
 
-    def _singular_hold(self, q, qd, note):
-        self._phase = _SINGULAR_HOLD
-        return self._hold(q, qd, _SINGULAR_HOLD, False, note)
+    def _singular_hold(self, q, qd, note, phase: Phase = _SINGULAR_HOLD):
+        self._phase = phase
+        self._stop_note = note
+        return self._hold(q, qd, phase, False, note)
 
     # ------------------------------------------------------------------ the tick
     def update(self, time: float, q, qdot) -> ControlOutput:
@@ -245,9 +258,9 @@ class FlatTracking:
         if self._t0 is None:
             self._t0 = time
         s = time - self._t0
-        if self._phase is _SINGULAR_HOLD:
-            return self._hold(qv, qdv, _SINGULAR_HOLD, False,
-                              "DFL singular earlier (c34 ~ 0); holding")
+        if self._phase is _SINGULAR_HOLD or self._phase is _LOST:
+            return self._hold(qv, qdv, self._phase, False,
+                              f"{self._stop_note} (earlier); holding")
         if s < 0.0:
             tx, ty = self._pfl(qv, qdv, 0.0, 0.0)
             return self._output(tx, ty, (0.0, 0.0), list(self.plan.q_start),
@@ -328,6 +341,13 @@ class FlatTracking:
         D = self.plan.flat_rows((s, s + 0.5 * h, s + h))
         Z = np.array(f.forward_abs(q[0], q[1], th3, th4, qd[0], qd[1], w3, w4, *xi))
         E = D[0, :12] - Z
+        lim = self.tracking_error_limit
+        if lim > 0.0 and (abs(E[0]) > lim or abs(E[1]) > lim):
+            return self._singular_hold(
+                q, qd, f"tracking lost at plan time {s:.3f} s: flat output "
+                       f"{max(abs(E[0]), abs(E[1])):.3g} m from the plan (limit {lim:g} m, "
+                       f"dfl.tracking_error_limit; the model is likely off); braking the base",
+                _LOST)
         EE = self._M @ E
         # Mid-period state of the continuous closed loop -> held effort.
         Zm = (D[1, :12] - EE[:12]).tolist()

@@ -22,6 +22,7 @@ class Phase(StrEnum):
     OPEN_LOOP = "open_loop"
     HOLD = "hold"                    # after T: PD on the base at the goal
     SINGULAR_HOLD = "singular_hold"  # c34 ~ 0 or a non-finite effort: braking the base
+    TRACKING_LOST = "tracking_lost"  # a flat output too far from the plan: braking the base
 
 
 class OpenLoopInput(StrEnum):

@@ -9,7 +9,7 @@ from uam_common.settings import setting
 from .modes import OpenLoopInput
 
 __all__ = ["DflSettings", "DEFAULT_POLE", "DEFAULT_XI_START", "DEFAULT_XI_GOAL",
-           "DEFAULT_OPEN_LOOP_INPUT"]
+           "DEFAULT_OPEN_LOOP_INPUT", "DEFAULT_TRACKING_ERROR_LIMIT"]
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,13 @@ class DflSettings:
     compensator_end: tuple = setting("float_list", [0.2, 0.0, 0.0, 0.0],
                                      "m/s^2, m/s^3, m/s^4, m/s^5",
                                      "default (xi1, ...) at t = T", length=4)
+    # A model off by 0.5 % already leaves 3 cm of flat-output error on the paper's example
+    # (2 %: 14 cm, 10 %: 0.7-1.1 m, and the motion never reaches its goal); the exact
+    # model leaves 1e-5 m. Beyond this the law stops chasing a plan it cannot follow.
+    tracking_error_limit: float = setting("float", 0.05, "m",
+                                          "tracking law: give up (phase tracking_lost, "
+                                          "base braked) when a flat output is this far "
+                                          "from the plan; 0: never", min=0.0)
     open_loop_input: str = setting("str", OpenLoopInput.ZOH.value, "",
                                    "open loop: hold-consistent (zoh) or sampled plan effort",
                                    choices=tuple(m.value for m in OpenLoopInput))
@@ -42,3 +49,4 @@ DEFAULT_POLE: float = _DECLARED.pole
 DEFAULT_XI_START: tuple = _DECLARED.compensator_start
 DEFAULT_XI_GOAL: tuple = _DECLARED.compensator_end
 DEFAULT_OPEN_LOOP_INPUT: OpenLoopInput = OpenLoopInput(_DECLARED.open_loop_input)
+DEFAULT_TRACKING_ERROR_LIMIT: float = _DECLARED.tracking_error_limit
