@@ -56,9 +56,9 @@ Run-time regularity (17)
 * ``|cos q4| < c34_min`` (link 4 nearly orthogonal to link 3): the DFL is singular;
   the law enters phase ``"singular_hold"`` for good (until :meth:`FlatTracking.reset`),
   braking the base with PFL ``a = -kd xdot`` (note says why).
-* A flat output farther than ``tracking_error_limit`` (m) from the plan (a model off by a
-  few %: the flat outputs computed with it are not the plant's, and no gain recovers the
-  plan): phase ``"tracking_lost"`` for good, braking the base like the singular hold,
+* A flat output farther than ``tracking_error_limit`` (m) from the plan, beyond the error
+  it started with (a model off by a few %: the flat outputs computed with it are not the
+  plant's, and no gain recovers the plan): phase ``"tracking_lost"`` for good, braking the base like the singular hold,
   note with the error. The supervisor then gives the goal up with that note.
 * Non-finite measurements: zero effort, phase unchanged, note ``"invalid measurement"``.
 No NaN leaves :meth:`FlatTracking.update`.
@@ -111,7 +111,8 @@ class FlatTracking:
     c34_min : float
         Singular-hold threshold of ``|cos q4|``.
     tracking_error_limit : float
-        Flat-output error (m) beyond which the law gives up (``"tracking_lost"``); 0: never.
+        Flat-output error (m), beyond the one at the first tick, at which the law gives up
+        (``"tracking_lost"``); 0: never.
     effort_limit : array_like, shape (4,), optional
         Clip bounds (N); default ``model.effort_limit``.
     name : str
@@ -182,6 +183,7 @@ class FlatTracking:
         self._phase = _TRACKING
         self._hold_target = None
         self._stop_note = ""      # why the law stopped tracking (singular hold, lost)
+        self._first_error = None  # flat-output error at the first tracking tick, m
         self.stats = dict(xi1_resets=0, clipped=0, repropagations=0)
 
     # ------------------------------------------------------------------ helpers
@@ -342,12 +344,16 @@ class FlatTracking:
         Z = np.array(f.forward_abs(q[0], q[1], th3, th4, qd[0], qd[1], w3, w4, *xi))
         E = D[0, :12] - Z
         lim = self.tracking_error_limit
-        if lim > 0.0 and (abs(E[0]) > lim or abs(E[1]) > lim):
+        err = max(abs(E[0]), abs(E[1]))
+        if self._first_error is None:
+            # A start off the plan is the feedback's to remove: the limit counts from it.
+            self._first_error = err
+        if lim > 0.0 and err > self._first_error + lim:
             return self._singular_hold(
-                q, qd, f"tracking lost at plan time {s:.3f} s: flat output "
-                       f"{max(abs(E[0]), abs(E[1])):.3g} m from the plan (limit {lim:g} m, "
-                       f"dfl.tracking_error_limit; the model is likely off); braking the base",
-                _LOST)
+                q, qd, f"tracking lost at plan time {s:.3f} s: flat output {err:.3g} m from "
+                       f"the plan ({self._first_error:.3g} m at the start; limit {lim:g} m "
+                       f"more, dfl.tracking_error_limit; the model is likely off); braking "
+                       f"the base", _LOST)
         EE = self._M @ E
         # Mid-period state of the continuous closed loop -> held effort.
         Zm = (D[1, :12] - EE[:12]).tolist()

@@ -36,8 +36,9 @@ class DflSettings:
     # model leaves 1e-5 m. Beyond this the law stops chasing a plan it cannot follow.
     tracking_error_limit: float = setting("float", 0.05, "m",
                                           "tracking law: give up (phase tracking_lost, "
-                                          "base braked) when a flat output is this far "
-                                          "from the plan; 0: never", min=0.0)
+                                          "base braked) when a flat output is this much "
+                                          "farther from the plan than at the start; 0: "
+                                          "never", min=0.0)
     open_loop_input: str = setting("str", OpenLoopInput.ZOH.value, "",
                                    "open loop: hold-consistent (zoh) or sampled plan effort",
                                    choices=tuple(m.value for m in OpenLoopInput))
