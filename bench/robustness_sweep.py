@@ -39,7 +39,9 @@ CASES = {
 def judge(name: str, result) -> tuple[bool, str]:
     if not result.goal_success:
         return False, result.goal_message
-    isolated = [f.joint_name for f in result.faults]
+    # A reported joint is checked again and a misjudged kind reported again, refined
+    # (issue 13): the joints isolated are the set of the reports' joints.
+    isolated = sorted({f.joint_name for f in result.faults})
     if name == "pr_fault":
         if isolated != ["q2"]:
             return False, f"isolated {isolated}"
