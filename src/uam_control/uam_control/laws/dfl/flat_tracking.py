@@ -58,8 +58,9 @@ Run-time regularity (17)
   braking the base with PFL ``a = -kd xdot`` (note says why).
 * A flat output farther than ``tracking_error_limit`` (m) from the plan, beyond the error
   it started with (a model off by a few %: the flat outputs computed with it are not the
-  plant's, and no gain recovers the plan): phase ``"tracking_lost"`` for good, braking the base like the singular hold,
-  note with the error. The supervisor then gives the goal up with that note.
+  plant's, and no gain recovers the plan): phase ``"tracking_lost"`` for good, braking
+  the base like the singular hold, note with the error. The supervisor then gives the
+  goal up with that note.
 * Non-finite measurements: zero effort, phase unchanged, note ``"invalid measurement"``.
 No NaN leaves :meth:`FlatTracking.update`.
 """

@@ -158,4 +158,3 @@ class ContractionPlanner:
             return None, f"|A| = {A_abs:.3g} to brake exceeds the budget"
         return CommandPlan(T, sc.amplitude_sign(q2) * A_abs, s2,
                            [f"braking the residual q2' = {v:.1e} rad/s over {T:.3g} s"]), ""
-
