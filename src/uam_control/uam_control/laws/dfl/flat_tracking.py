@@ -227,7 +227,8 @@ class FlatTracking:
         ref = self._goal if at_goal else [gx, gy, q[2], q[3]]
         return self._output(tx, ty, (ax, ay), ref, [0.0] * 4, phase, done, note)
 
-    def _singular_hold(self, q, qd, note, phase: Phase = _SINGULAR_HOLD):
+    def _stop(self, q, qd, note, phase: Phase = _SINGULAR_HOLD):
+        """Stop tracking for good (singular hold, or lost the plan): brake the base."""
         self._phase = phase
         self._stop_note = note
         return self._hold(q, qd, phase, False, note)
@@ -282,7 +283,7 @@ class FlatTracking:
         try:
             return self._track(time, s, q, qd)
         except (ZeroDivisionError, OverflowError, ValueError) as exc:
-            return self._singular_hold(q, qd, f"DFL computation failed ({exc}); singular hold")
+            return self._stop(q, qd, f"DFL computation failed ({exc}); singular hold")
 
     def _compensator_state(self, time, s):
         """xi at this tick: the stored prediction, a re-propagation, or the plan's start."""
@@ -330,7 +331,7 @@ class FlatTracking:
         w3, w4 = qd[2], qd[2] + qd[3]
         c34 = math.cos(q[3])
         if self._csign * c34 < self.c34_min:
-            return self._singular_hold(q, qd, f"|c34| = |cos q4| = {abs(c34):.3g} < "
+            return self._stop(q, qd, f"|c34| = |cos q4| = {abs(c34):.3g} < "
                                               f"{self.c34_min:g}: DFL singular (eq. 17); "
                                               "braking the base")
         if not (sig * xi[0] >= self.xi1_floor):
@@ -350,7 +351,7 @@ class FlatTracking:
             # A start off the plan is the feedback's to remove: the limit counts from it.
             self._first_error = err
         if lim > 0.0 and err > self._first_error + lim:
-            return self._singular_hold(
+            return self._stop(
                 q, qd, f"tracking lost at plan time {s:.3f} s: flat output {err:.3g} m from "
                        f"the plan ({self._first_error:.3g} m at the start; limit {lim:g} m "
                        f"more, dfl.tracking_error_limit; the model is likely off); braking "
@@ -371,7 +372,7 @@ class FlatTracking:
         self._xi, self._t_last, self._E_last = xi, time, E
         self._EE_end = EE[12:24]
         if not all(math.isfinite(v) for v in (tx, ty, *self._xi_pred)):
-            return self._singular_hold(q, qd, "non-finite DFL effort (near-singular state); "
+            return self._stop(q, qd, "non-finite DFL effort (near-singular state); "
                                               "singular hold")
         q_ref, qd_ref = self.plan.reference_scalar(s, D[0, :12].tolist())
         extras = {"xi": xi, "z_error": E.reshape(6, 2), "v": (v1, v2), "c34": c34, "psi": psi}

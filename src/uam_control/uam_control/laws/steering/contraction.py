@@ -119,10 +119,9 @@ class ContractionPlanner:
             dv = 2.0 * ((1.0 - self.rho1) * e / Tn - v)
             notes.append(f"T_k = {T:.3g} s stretched to {Tn:.3g} s")
             T = Tn
-        s2 = sc.path_weighted_sin2(phi, v, T) if self.path_sine else math.sin(2.0 * phi)
-        if not s2 > 1e-6:
-            return None, f"sin 2q2k = {s2:.2e}: on a region boundary (ERRATA 4)"
-        A_abs = k2 * math.sqrt(T * (-dv) / (sc.BETA * s2))          # ERRATA 2
+        s2, A_abs, why_not = self._amplitude(phi, v, T, dv, k2)
+        if why_not:
+            return None, why_not
         cap = self.amplitude_cap(T)
         if A_abs > cap:
             if first and cap < 0.7 * A_abs:
@@ -132,6 +131,15 @@ class ContractionPlanner:
                          f"excursion budget: less velocity contraction")
             A_abs = cap
         return CommandPlan(T, sc.amplitude_sign(q2) * A_abs, s2, notes), ""
+
+    def _amplitude(self, phi: float, v: float, T: float, dv: float, k2: float):
+        """``(sin 2phi, |A|, why_not)`` of a command (20) of period ``T`` (s) that changes
+        the goal-frame speed ``v`` by ``dv < 0`` (rad/s), ERRATA 2; ``why_not`` is "" unless
+        the state is on a region boundary (ERRATA 4)."""
+        s2 = sc.path_weighted_sin2(phi, v, T) if self.path_sine else math.sin(2.0 * phi)
+        if not s2 > 1e-6:
+            return s2, math.nan, f"sin 2q2k = {s2:.2e}: on a region boundary (ERRATA 4)"
+        return s2, k2 * math.sqrt(T * (-dv) / (sc.BETA * s2)), ""
 
     def brake(self, phi: float, v: float, q2: float, k2: float, period_max: float):
         """A command (20) that stops the passive joint (``dv = -v``) within the position
@@ -150,10 +158,9 @@ class ContractionPlanner:
         if not v > 0.0:
             return None, "the passive joint moves away from q2d: no brake"
         T = min(max(self.tolerance / v, self.period_min), period_max)
-        s2 = sc.path_weighted_sin2(phi, v, T) if self.path_sine else math.sin(2.0 * phi)
-        if not s2 > 1e-6:
-            return None, f"sin 2q2 = {s2:.2e}: on a region boundary (ERRATA 4)"
-        A_abs = k2 * math.sqrt(T * v / (sc.BETA * s2))               # ERRATA 2, dv = -v
+        s2, A_abs, why_not = self._amplitude(phi, v, T, -v, k2)
+        if why_not:
+            return None, why_not
         if A_abs > self.amplitude_cap(T):
             return None, f"|A| = {A_abs:.3g} to brake exceeds the budget"
         return CommandPlan(T, sc.amplitude_sign(q2) * A_abs, s2,
