@@ -430,3 +430,21 @@ def test_a_joint_driven_into_its_end_stop_is_not_taken_for_a_failed_actuator():
         peak = max(peak, abs(monitor.residual[0]))
     assert engine.q[0] > 19.9 and peak > 5.0       # it did hit the stop, hard
     assert reports == [], [r.message() for r in reports]
+
+
+def test_the_first_sample_after_a_start_is_judged_against_its_filtered_bound():
+    # The first residual sample after the observer starts already covers an interval: a
+    # bound given for it (e.g. a command step the plant may apply one period late) must
+    # count as it does for every later sample, filtered with the residual's gain.
+    det = FaultDetector(["a", "b"], [True, True])
+    dt, bound = 1e-3, np.array([38.0, 0.0])
+    a = math.exp(-det.gain[0] * dt)
+    det.update(dt, [(1.0 - a) * 57.0, 0.0], [-57.0, 0.0], bound, interval=dt)
+    margin = det.settings.bound_margin
+    assert det.thresholds[0] == pytest.approx(det.settings.threshold_floor +
+                                              margin * (1.0 - a) * 38.0)
+    assert det.thresholds[0] > (1.0 - a) * 57.0
+    # without the interval there is nothing to filter over: the floor alone
+    det.restart()
+    det.update(dt, [(1.0 - a) * 57.0, 0.0], [-57.0, 0.0], bound)
+    assert det.thresholds[0] == pytest.approx(det.settings.threshold_floor)

@@ -99,7 +99,10 @@ def test_a_simulator_reporting_lockstep_is_paired_exactly_whatever_the_realtime_
     # (told halfway through the motion, as /diagnostics may come after the first states)
     early = feed_in_lockstep_order(told, states[:300], commands[:300])
     assert told.pair_exactly(True) and told.exact
-    assert (told.command_lag, told.pairing_margin, told.pair_by_arrival) == (0, 0.0, False)
+    # (exact, with a margin of the spread of the last two commands: a plant that applies
+    # a command one period late, lockstep_delay_cover = 1, is not taken for a fault)
+    assert (told.command_lag, told.pairing_margin, told.pair_by_arrival) == (0, 1.0, False)
+    assert told._recent.maxlen == 2
     assert not told.pair_exactly(True)       # told again: nothing changes
     late = feed_in_lockstep_order(told, states, commands, first=300)
     expected = feed_in_lockstep_order(configured, states, commands)

@@ -218,3 +218,50 @@ def test_a_law_that_gave_up_ends_the_goal_at_once_with_its_reason_and_holds(phas
     assert m.goal is None and m.phase == Phase.HOLD
     # a stale status of the law that gave up changes nothing more
     assert not m.on_controller_status("dfl_tracking", phase, 0, False, 2.6)
+
+
+def test_a_dfl_regulation_that_ends_off_its_goal_is_corrected_from_where_the_robot_is():
+    from uam_control.supervisor.goal_settings import RegulateSettings
+    m = PhaseMachine(load_robot("xyrr"), GoalSettings(settle_time=0.2),
+                     RegulateSettings(regulate_dfl_corrections=2,
+                                      regulate_dfl_correction_wait=0.5))
+    target = (2.0, 2.0, 1.0, 0.5)
+    (first,) = commands(m.start_goal(goal("regulate", target), 0.0))
+    off = np.array(target) + np.array([0.0, 0.0, 3e-3, -2e-3])   # the links drifted off
+    drift = np.array([0.0, 0.0, 4e-4, -6e-4])
+    sent = []
+    for k in range(3):
+        # the motion ends (the law holds the base, done) with the links off the goal
+        m.on_controller_status("dfl_tracking", "hold", 0, True, 10.0 + 20 * k, m.sequence)
+        for t in np.arange(10.0 + 20 * k, 11.0 + 20 * k, 0.01):
+            sent += commands(m.on_state(t, off, drift))
+            # statuses of the motion that ended do not count for the correction
+            m.on_controller_status("dfl_tracking", "hold", 0, True, t, first.sequence)
+    assert [r.law for r in sent] == ["dfl_tracking"] * 2       # two corrections, no more
+    assert [r.sequence for r in sent] == [first.sequence + 1, first.sequence + 2]
+    assert all(r.goal == target and r.plan_start == () for r in sent)
+    assert "correction 2 of 2" in m.message
+    assert m.goal is not None                                  # the goal still runs
+
+
+def test_a_dfl_regulation_within_its_tolerance_is_not_corrected():
+    m = PhaseMachine(load_robot("xyrr"), GoalSettings(settle_time=5.0))
+    target = (2.0, 2.0, 1.0, 0.5)
+    m.start_goal(goal("regulate", target), 0.0)
+    m.on_controller_status("dfl_tracking", "hold", 0, True, 10.0, m.sequence)
+    for t in np.arange(10.0, 12.0, 0.01):
+        assert commands(m.on_state(t, np.array(target) + 5e-4, np.zeros(4))) == []
+
+
+def test_the_correction_of_xyrr_full_without_q4_idles_q3_like_the_switch():
+    m = PhaseMachine(load_robot("xyrr_full"))
+    target = (2.0, 2.0, 1.0, 0.5)
+    m.start_goal(goal("regulate", target), 0.0)
+    (switch,) = commands(m.on_fault(lost("q4"), 1.0))
+    assert switch.law == "dfl_tracking" and set(switch.passive_joints) == {"q3", "q4"}
+    m.on_controller_status("dfl_tracking", "hold", 0, True, 12.0, m.sequence)
+    sent = []
+    for t in np.arange(12.0, 13.0, 0.01):
+        sent += commands(m.on_state(t, np.array(target) + 3e-3, np.zeros(4)))
+    (correction,) = sent
+    assert correction.law == "dfl_tracking" and set(correction.passive_joints) == {"q3", "q4"}

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 
 from uam_control.supervisor.phase_machine import position_error
 from uam_experiments.experiment_config import experiment_from_document
@@ -90,3 +91,17 @@ def test_pr_full_with_q2_stuck_gives_the_goal_up_naming_the_joint_and_its_effort
         result.goal_message
     assert f"{fault.stuck_effort:+.3g} N m" in result.goal_message
     assert laws_after(result, fault.isolation_time)[-1] == "hold"
+
+
+@pytest.mark.parametrize("cover,alarm", [(1, False), (0, True)])
+def test_a_plant_that_applies_commands_one_period_late_is_not_taken_for_a_fault(cover, alarm):
+    """A one-period transport delay in lockstep: the residual sees each command step one
+    period late; ``fault_detection.lockstep_delay_cover`` (default 1) covers it."""
+    with open("config/experiments/pr_setpoint.yaml", encoding="utf-8") as f:
+        document = yaml.safe_load(f)
+    document["experiment"]["duration"] = 3.0
+    exp = experiment_from_document(document, path="pr_setpoint, 3 s")
+    result = run_offline(exp, delay_steps=1, record_every=100, overrides={
+        "supervisor_node": {"fault_detection.lockstep_delay_cover": cover}})
+    assert bool(result.faults) == alarm, [(f.joint_name, f.detection_time)
+                                          for f in result.faults]

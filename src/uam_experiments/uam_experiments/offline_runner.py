@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from uam_control.controller.controller_core import ControllerCore
-from uam_control.controller.controller_parameters import CONTROLLER_PARAMETERS
+from uam_control.controller.controller_parameters import CONTROLLER_PARAMETERS, model_calibration_from
 from uam_experiments.experiment_config import Experiment
 from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_settings import fault_settings_from
@@ -121,7 +121,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
 
     core = ControllerCore(robot, ctl_p["control_rate"], factory,
                           brake_damping=ctl_p["brake.damping"],
-                          position_filter_bandwidth=ctl_p["position_filter_bandwidth"])
+                          position_filter_bandwidth=ctl_p["position_filter_bandwidth"],
+                          calibration=model_calibration_from(ctl_p, robot))
     machine = PhaseMachine(robot, settings_from(GoalSettings, sup_p, "goal."),
                            settings_from(RegulateSettings, sup_p))
     faults = None
@@ -130,7 +131,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
         monitor = FaultMonitor(settings_from(ModelSettings, sup_p, "model.").believed(robot),
                                detection)
         # Lockstep: every command answers the state before it, exactly.
-        faults = FaultSupervision(monitor, replace(pairing, command_lag=0, pairing_margin=0.0))
+        faults = FaultSupervision(monitor, replace(pairing, exact_in_lockstep=True))
+        faults.pair_exactly(True)
 
     result = OfflineResult(np.zeros(0), np.zeros((0, robot.n)), np.zeros((0, robot.n)),
                            np.zeros((0, robot.n)))

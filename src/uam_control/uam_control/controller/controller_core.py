@@ -39,8 +39,14 @@ import numpy as np
 from uam_control.laws.safe.safe_laws import BrakeLaw
 from uam_control.laws.control_law import ControlLaw, ControlOutput
 from uam_control.laws.law_request import LawRequest, delivered_gain, validate_request
+from uam_control.estimation.model_calibration import ModelCalibration
 from uam_control.estimation.position_filter import PositionFilter
 from uam_common.robot_spec import RobotSpec
+
+#: Laws rebuilt (re-planned from the moving state) when the model calibration has moved
+#: since they were built: a DFL plan is the model's, and one made with masses 10 % off
+#: leaves the plant within a second (docs/laws.md).
+REBUILT_ON_CALIBRATION = ("dfl_tracking",)
 
 LawFactory = Callable[[RobotSpec, RobotSpec, LawRequest, float, np.ndarray, np.ndarray],
                       ControlLaw]
@@ -95,11 +101,15 @@ class ControllerCore:
         (:mod:`uam_control.estimation.position_filter`); 0: raw measurements.
     build_in_background : bool
         Build requested laws on a worker thread (see the module docstring).
+    calibration : ModelCalibration or None
+        Fed with every state and the effort held before it; every law is built with
+        the robot's masses and inertias as it estimates them (None: as believed).
     """
 
     def __init__(self, robot: RobotSpec, control_rate: float, factory: LawFactory,
                  brake_damping: float = 20.0, clock: Callable[[], float] = _time.perf_counter,
-                 position_filter_bandwidth: float = 0.0, build_in_background: bool = False):
+                 position_filter_bandwidth: float = 0.0, build_in_background: bool = False,
+                 calibration: ModelCalibration | None = None):
         self.robot = robot
         self.period = 1.0 / float(control_rate)
         self.factory = factory
@@ -123,6 +133,12 @@ class ControllerCore:
         self.switch_log: list[tuple[float, str, str]] = []  # (time, law, note)
         #: Why the hold in force replaced a request that could not be built ("" if none).
         self.fallback_note = ""
+        self.calibration = calibration
+        #: Joints whose delivered effort equals what is sent (not failed, not derated).
+        self._known = np.ones(robot.n, dtype=bool)
+        self._law_scales = (1.0, 1.0)   # (mass, inertia) factors the law in force was built with
+        self._build_scales = (1.0, 1.0)
+        self._rows_checked = 0
 
     # ------------------------------------------------------------ requests
     def request_law(self, request: LawRequest) -> RobotSpec:
@@ -134,10 +150,49 @@ class ControllerCore:
             Naming the field; the running law is unchanged.
         """
         effective = validate_request(self.robot, request)
+        known = self._known_joints(request)
+        failed = np.flatnonzero(self._known & ~known)
+        if self.calibration is not None and failed.size:
+            # An actuator was found failed: its rows of the last moments may hold the fault.
+            self.calibration.discard_recent(failed)
+        self._known &= known
         self._pending = request
         self._pending_robot = (effective, delivered_gain(self.robot, request))
         self.fallback_note = ""
         return effective
+
+    def _known_joints(self, request: LawRequest) -> np.ndarray:
+        names = set(request.passive_joints) | set(request.derated_joints)
+        return np.array([n not in names for n in self.robot.joint_names])
+
+    def _law_robot(self) -> tuple[RobotSpec, str, tuple]:
+        """The robot the laws are built for (calibrated masses and inertias), a note, and
+        the (mass, inertia) factors applied."""
+        if self.calibration is None:
+            return self.robot, "", (1.0, 1.0)
+        estimate = self.calibration.estimate()
+        if estimate is None or not estimate.applied:
+            return self.robot, "", (1.0, 1.0)
+        return (self.calibration.calibrated(self.robot), estimate.describe(),
+                (estimate.mass, estimate.inertia))
+
+    def _rebuild_if_calibration_moved(self, output: ControlOutput) -> None:
+        """Ask for the law in force again (planned from the state then) when the model
+        calibration has moved by more than its errors since the law was built."""
+        if (self.calibration is None or self.request.law not in REBUILT_ON_CALIBRATION
+                or output.phase != "tracking" or self._pending is not None
+                or self._build is not None or self.calibration.rows == self._rows_checked):
+            return
+        self._rows_checked = self.calibration.rows
+        estimate = self.calibration.estimate()
+        if estimate is None or not estimate.applied:
+            return
+        moved = max(abs(estimate.mass - self._law_scales[0]),
+                    abs(estimate.inertia - self._law_scales[1]))
+        if moved > max(self.calibration.settings.deadband,
+                       3.0 * max(estimate.mass_std, estimate.inertia_std)):
+            self._pending = self.request
+            self._pending_robot = (self.effective, self.gain)
 
     @property
     def law_name(self) -> str:
@@ -145,11 +200,14 @@ class ControllerCore:
 
     def _switch(self, request: LawRequest, t: float, q, qdot) -> None:
         effective = validate_request(self.robot, request)
-        law = self.factory(self.robot, effective, request, t, q, qdot)
+        robot, calibration_note, scales = self._law_robot()
+        law = self.factory(robot, validate_request(robot, request), request, t, q, qdot)
         self.request, self.effective, self.law = request, effective, law
+        self._law_scales = scales
+        self._known = self._known_joints(request)
         self.gain = delivered_gain(self.robot, request)
         self._next_tick = -np.inf  # evaluate the new law at once
-        self.switch_log.append((t, request.law, ""))
+        self.switch_log.append((t, request.law, calibration_note))
 
     def _refused(self, request: LawRequest, error, stamp: float, state) -> None:
         """A request could not be built. If it was for another robot than the law in
@@ -177,12 +235,14 @@ class ControllerCore:
 
     def _start_build(self, request: LawRequest, t: float, q, qdot) -> None:
         effective = validate_request(self.robot, request)
+        robot, _note, self._build_scales = self._law_robot()
+        law_effective = validate_request(robot, request)
         box: dict = {}
         q, qdot = np.array(q, dtype=float), np.array(qdot, dtype=float)
 
         def work():
             try:
-                box["law"] = self.factory(self.robot, effective, request, t, q, qdot)
+                box["law"] = self.factory(robot, law_effective, request, t, q, qdot)
             except Exception as error:  # noqa: BLE001 - reported by the loop
                 box["error"] = error
 
@@ -198,6 +258,8 @@ class ControllerCore:
         if "law" in box:
             self.request, self.effective, self.law = request, effective, box["law"]
             self.gain = gain
+            self._law_scales = self._build_scales
+            self._known = self._known_joints(request)
             self._next_tick = -np.inf
             self.switch_log.append((stamp, request.law, ""))
             self.last_note = (f"switched to {request.law} (built in the background over "
@@ -222,6 +284,9 @@ class ControllerCore:
         """
         if self._last is not None and stamp == self._last.stamp:
             return self._last
+        if self.calibration is not None:
+            held = self._last.effort if self._last is not None else np.zeros(self.robot.n)
+            self.calibration.update(stamp, q, qdot, held, self._known)
         q = self.position_filter(stamp, q, qdot)
         self._state = (q, qdot)
         if self._build is not None:
@@ -239,7 +304,8 @@ class ControllerCore:
             request, self._pending = self._pending, None
             try:
                 self._switch(request, stamp, q, qdot)
-                self.last_note = f"switched to {request.law}"
+                note = self.switch_log[-1][2]
+                self.last_note = f"switched to {request.law}" + (f"; {note}" if note else "")
             except Exception as error:  # noqa: BLE001 - a bad request must not stop the loop
                 self._refused(request, error, stamp, (q, qdot))
         if self.law is None:
@@ -291,4 +357,5 @@ class ControllerCore:
             self.missed_deadlines += 1
         tick = Tick(stamp, clipped, output, True, compute, saturated)
         self._last = tick
+        self._rebuild_if_calibration_moved(output)
         return tick

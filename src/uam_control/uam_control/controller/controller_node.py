@@ -30,7 +30,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from uam_control.controller.controller_core import ControllerCore
-from uam_control.controller.controller_parameters import CONTROLLER_PARAMETERS
+from uam_control.controller.controller_parameters import CONTROLLER_PARAMETERS, model_calibration_from
 from uam_control.laws.registry import make_law
 from uam_control.laws.settings import law_settings_from
 from uam_control.laws.law_request import LawError, LawRequest, goal_in_robot_order
@@ -76,7 +76,8 @@ class ControllerNode(Node):
                                    # in one process with the simulator a build on its
                                    # loop thread would stop the simulation meanwhile
                                    build_in_background=p["build_laws_in_background"]
-                                   or in_process)
+                                   or in_process,
+                                   calibration=model_calibration_from(p, robot))
         if p["build_laws_in_background"] or in_process:
             # The builder thread and the executor share the GIL: switch often so that a
             # state is answered within a fraction of a period while a plan is searched.

@@ -9,11 +9,14 @@ supervisor, ``/controller/command`` overrides them.
 
 from __future__ import annotations
 
+from uam_control.estimation.model_calibration import CalibrationSettings, ModelCalibration
 from uam_control.laws.law_request import LAWS
 from uam_control.laws.settings import LAW_PARAMETERS
+from uam_control.models.model_settings import ModelSettings
 from uam_common.parameters import ParameterSpec
 from uam_common.realtime_priority import REALTIME_BUDGET_PARAMETER, REALTIME_PRIORITY_PARAMETER
 from uam_common.realtime_rate import RATE_MONITOR_PARAMETERS
+from uam_common.settings import parameter_specs, settings_from
 
 CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("robot", "str", "pr", "", "robot name in config/robots or a path"),
@@ -52,4 +55,18 @@ CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("plan_sample_period", "float", 0.02, "s",
                   "spacing of the points of /planned_trajectory", min=0.001, max=1.0),
     *LAW_PARAMETERS,
+    *parameter_specs(CalibrationSettings, "calibration."),
 )
+
+
+def model_calibration_from(values, robot):
+    """The controller's :class:`ModelCalibration` of flat parameters, or None if disabled.
+
+    ``robot`` is the robot as built; the calibration starts from it as the laws believe
+    it (``model.*`` applied).
+    """
+    settings = settings_from(CalibrationSettings, values, "calibration.")
+    if not settings.enabled:
+        return None
+    return ModelCalibration(settings_from(ModelSettings, values, "model.").believed(robot),
+                            settings)

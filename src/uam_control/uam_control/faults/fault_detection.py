@@ -295,7 +295,7 @@ class FaultDetector:
 
     # -------------------------------------------------------------- update
     def update(self, t: float, residual, tau_cmd, bound=None, noise=None,
-               told=None, unjudged=None) -> list[FaultReport]:
+               told=None, unjudged=None, interval=None) -> list[FaultReport]:
         """Take one residual sample; return the reports made at this sample.
 
         Parameters
@@ -320,6 +320,10 @@ class FaultDetector:
         unjudged : array_like of bool, shape (n,), optional
             Joints whose residual holds an effort no actuator made (a joint at its end
             stop, and until that has left the residual): not judged at this sample.
+        interval : float, optional
+            s, the interval the residual sample covers, for the first sample after a
+            (re)start: its bound is then filtered over it like the residual (without
+            it the first sample is judged against the floor alone).
         """
         n, c = self.n, self.settings
         r = np.asarray(residual, dtype=float)
@@ -328,8 +332,8 @@ class FaultDetector:
         if r.shape != (n,) or u.shape != (n,) or cmd.shape != (n,):
             raise ValueError(f"residual, tau_cmd, told: expected shape ({n},)")
         b = np.zeros(n) if bound is None else np.asarray(bound, dtype=float)
-        if self._k >= 0:
-            dt = float(t) - self._t[-1]
+        if self._k >= 0 or (interval is not None and interval > 0.0):
+            dt = float(t) - self._t[-1] if self._k >= 0 else float(interval)
             if not dt > 0.0:
                 raise ValueError(f"t: must increase, got {t} after {self._t[-1]}")
             a = np.exp(-self.gain * dt)

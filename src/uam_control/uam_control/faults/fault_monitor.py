@@ -161,7 +161,8 @@ class FaultMonitor:
         noise = self.bounds.noise_std(q, qdot, t - t_prev)
         return [self._believe(report)
                 for report in self.detector.update(t, r, cmd, bound, noise, told=u,
-                                                   unjudged=t <= self._stop_until)]
+                                                   unjudged=t <= self._stop_until,
+                                                   interval=t - t_prev)]
 
     @property
     def residual(self) -> np.ndarray:

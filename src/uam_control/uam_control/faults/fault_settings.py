@@ -165,6 +165,12 @@ class FaultSupervisionSettings:
                                       "those say, and count as a controller stall only gaps "
                                       "of 1 s (the simulator waits for each command); they "
                                       "apply in realtime")
+    lockstep_delay_cover: int = setting("int", 1, "state periods",
+                                        "lockstep (exact pairing): thresholds grow by the "
+                                        "spread of the last 1 + N commands, so that a plant "
+                                        "that applies a command up to N periods late (a "
+                                        "transport delay) is not taken for a fault; 0: none",
+                                        min=0, max=10)
     command_lag: int = setting("int", 1, "state periods",
                                "the command held over [t_k-1, t_k] answers state k-1-lag: 1 "
                                "in realtime (a command lands during the period after its "

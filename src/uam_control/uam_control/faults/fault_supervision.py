@@ -159,13 +159,14 @@ class FaultSupervision:
         self._awaiting_command_restart = False
         self.restarts = 0
 
-    def _pair(self, command_lag: int, pairing_margin: float) -> None:
+    def _pair(self, command_lag: int, pairing_margin: float, window: int | None = None) -> None:
         self.command_lag = command_lag
         self.pairing_margin = pairing_margin
         self.pair_by_arrival = bool(self.settings.pair_by_arrival) and command_lag > 0
         # realtime: the commands that may be in force (the last pairing_window of them)
-        window = (ARRIVAL_PAIRING_WINDOW if self.pair_by_arrival
-                  else int(self.settings.pairing_window))
+        if window is None:
+            window = (ARRIVAL_PAIRING_WINDOW if self.pair_by_arrival
+                      else int(self.settings.pairing_window))
         self._recent: deque = deque(maxlen=max(2, window))
         self._times: deque = deque(maxlen=command_lag + 1)  # last processed stamps
         # How far back a command's stamp must go to be a new run: in lockstep the stamps
@@ -185,7 +186,10 @@ class FaultSupervision:
             return False
         self.exact = exact
         if exact:
-            self._pair(0, 0.0)
+            # Each command answers the state before it; the plant may still apply it up to
+            # lockstep_delay_cover periods late: any of the last 1 + N may be the one held.
+            cover = int(self.settings.lockstep_delay_cover)
+            self._pair(0, 1.0 if cover > 0 else 0.0, window=cover + 1)
             self.stall_guard = max(float(self.settings.stall_guard), LOCKSTEP_STALL_GUARD)
         else:
             self._pair(int(self.settings.command_lag), float(self.settings.pairing_margin))
@@ -404,6 +408,9 @@ class FaultSupervision:
         if not self._running:
             self._start(*self._pending_restart)
         extra = None
+        if self.exact and self.pairing_margin > 0.0 and not self._recent:
+            # A plant that applies commands late holds none (zero) before the first.
+            self._recent.append(np.zeros_like(np.asarray(command, dtype=float)))
         self._recent.append(command)
         if self.pairing_margin > 0.0 and len(self._recent) > 1:
             # Any of the last few commands may be the one the simulator held: the

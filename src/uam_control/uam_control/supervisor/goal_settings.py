@@ -40,3 +40,10 @@ class RegulateSettings:
     regulate_dfl_duration: float = setting("float", 10.0, "s",
                                            "/regulate by DFL ((XY)_a(RR)_u robot): motion time "
                                            "of the planned motion", min=0.0, exclusive_min=True)
+    regulate_dfl_corrections: int = setting(
+        "int", 3, "", "/regulate by DFL: when a motion ends off the goal (the passive links "
+        "keep a residual drift that no base motion at rest removes), plan up to this many "
+        "more from the state then", min=0, max=100)
+    regulate_dfl_correction_wait: float = setting(
+        "float", 0.5, "s", "/regulate by DFL: time out of tolerance after a motion ended "
+        "before the next correction is planned", min=0.0, max=60.0)

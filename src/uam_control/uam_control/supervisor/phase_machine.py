@@ -177,6 +177,8 @@ class PhaseMachine:
     errors: Errors | None = None
     _within_since: float | None = None
     _law_done: bool = False
+    _corrections: int = 0               # DFL correction motions of the goal so far
+    _off_since: float | None = None     # the law done, the robot out of tolerance since
     _law_started: float = 0.0
     _last_time: float = 0.0
     _in_force: LawRequest | None = None
@@ -265,6 +267,8 @@ class PhaseMachine:
         self.goal = goal
         self.iteration = 0
         self._within_since = None
+        self._corrections = 0
+        self._off_since = None
         self.phase = Phase.ALIGNMENT if law == "iterative_steering" else Phase.TRACKING
         self._law_done = False
         self.message = f"{goal.kind} goal accepted: {law}" + (
@@ -306,6 +310,8 @@ class PhaseMachine:
         # to the previous law (the switch after a fault takes a few ticks to land).
         if self.goal is None or law != self.active_law or self.phase == Phase.DONE:
             return []
+        if sequence is not None and sequence != self.sequence:
+            return []   # ... and so do those of a request of the same law it replaced
         self.iteration = int(iteration)
         self._law_done = bool(goal_reached)
         if phase in GAVE_UP:
@@ -350,11 +356,44 @@ class PhaseMachine:
                 return [Action("finish", success=True, message=self.message)]
         else:
             self._within_since = None
+        correction = self._correction(t, within)
+        if correction:
+            return correction
         if t - g.accepted_at > g.timeout:
             why = (f"timeout: goal not reached within {g.timeout:.1f} s (max |e| "
                    f"{np.max(np.abs(e)):.2e})")
             return self.cancel(t, why)
         return []
+
+    def _correction(self, t: float, within: bool) -> list[Action]:
+        """A DFL motion ended off the goal: plan the next one from the state now.
+
+        At rest the passive links keep whatever velocity the motion left them (no
+        friction, and the linearisation at rest conserves ``qdot_u - B qdot_a``), so the
+        base cannot remove a residual drift by holding: only another motion can.
+        """
+        r = self.regulate
+        if (self.goal.kind != "regulate" or self.active_law != "dfl_tracking"
+                or not self._law_done or within):
+            self._off_since = None
+            return []
+        if self._off_since is None:
+            self._off_since = t
+        if (t - self._off_since < r.regulate_dfl_correction_wait - 1e-9
+                or self._corrections >= r.regulate_dfl_corrections):
+            return []
+        choice = self.choose("regulate")
+        if choice.law != "dfl_tracking":
+            return []
+        self._corrections += 1
+        self._off_since = None
+        self._law_done = False
+        e = self.errors
+        self.message = (f"DFL motion ended off the goal (max |e| {np.max(np.abs(e.position)):.2e}, "
+                        f"|v| {np.max(np.abs(e.velocity)):.2e}): correction "
+                        f"{self._corrections} of {r.regulate_dfl_corrections}, planned from here")
+        return [Action("command", request=self._request("dfl_tracking", t, choice.idled)),
+                Action("log", message=self.message)]
 
     def after_done(self) -> None:
         """The node calls this once it has reported ``done``: the robot holds the goal."""

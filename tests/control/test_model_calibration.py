@@ -1,0 +1,158 @@
+"""Identification of the model's mass and inertia scales (estimation.model_calibration).
+
+Truth: the closed-form dynamics of the robot file's true numbers integrated by
+``scipy.integrate.solve_ivp`` under known efforts; the calibration is given the model
+with every mass and inertia off (as ``model.mass_scale`` / ``model.inertia_scale`` make
+it) and must find the factors back. A failing actuator (delivering less than it is sent)
+must not bias the estimate once it is reported.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from uam_common.robot_spec import load_robot
+from uam_control.estimation.model_calibration import CalibrationSettings, ModelCalibration
+from uam_control.models.closed_form import closed_form_model
+
+DT = 1e-3
+
+
+def effort(t):
+    """Smooth, rich efforts for xyrr_full (N, N, N m, N m)."""
+    return np.array([30 * np.sin(2.1 * t), 25 * np.cos(1.7 * t + 0.3),
+                     2.0 * np.sin(3.1 * t + 1.0), 0.8 * np.cos(2.9 * t)])
+
+
+def simulate(robot, duration, delivered=lambda t, u: u, q0=(1.0, 1.0, 0.2, 0.4)):
+    """``(t_k, q_k, qdot_k, u_k)`` every DT, ``u_k = effort(t_k)`` sent over [t_k, t_k+1]
+    (zero-order hold) and delivered as ``delivered(t_k, u_k)``."""
+    model = closed_form_model(robot)
+    n = robot.n
+    x = np.concatenate([q0, np.zeros(n)])
+    out = []
+    for k in range(int(round(duration / DT)) + 1):
+        t0 = k * DT
+        u = effort(t0)
+        out.append((t0, x[:n].copy(), x[n:].copy(), u))
+        applied = delivered(t0, u)
+
+        def rhs(_t, s):
+            return np.concatenate([s[n:], model.acceleration(s[:n], s[n:], applied)])
+
+        x = solve_ivp(rhs, (t0, t0 + DT), x, rtol=1e-11, atol=1e-12).y[:, -1]
+    return out
+
+
+@pytest.fixture(scope="module")
+def truth():
+    return load_robot("xyrr_full")
+
+
+@pytest.fixture(scope="module")
+def motion(truth):
+    return simulate(truth, 1.5)
+
+
+def believed(robot, mass_scale, inertia_scale):
+    return robot.with_changes(link_mass=robot.link_mass * mass_scale,
+                              link_inertia=robot.link_inertia * inertia_scale)
+
+
+def feed(calibration, states, known=None, after=None):
+    """``states[k] = (t, q, qdot, u)``: u is what was sent over [t_k, t_k+1]."""
+    sent = np.zeros(len(states[0][1]))
+    for k, (t, q, qd, u) in enumerate(states):
+        mask = np.ones(q.shape, dtype=bool) if known is None else known(t)
+        calibration.update(t, q, qd, sent, mask)
+        if after is not None:
+            after(t)
+        sent = u
+
+
+def test_masses_and_inertias_10_percent_low_are_found_back_as_one_factor(truth, motion):
+    calibration = ModelCalibration(believed(truth, 0.9, 0.9))
+    feed(calibration, motion)
+    estimate = calibration.estimate()
+    assert estimate.common and estimate.applied
+    assert estimate.mass == pytest.approx(1 / 0.9, rel=1e-6)
+    scaled = calibration.calibrated(believed(truth, 0.9, 0.9))
+    np.testing.assert_allclose(scaled.link_mass, truth.link_mass, rtol=1e-6)
+    np.testing.assert_allclose(scaled.link_inertia, truth.link_inertia, rtol=1e-6)
+
+
+def test_masses_and_inertias_off_in_opposite_directions_get_a_factor_each(truth, motion):
+    calibration = ModelCalibration(believed(truth, 0.9, 1.1))
+    feed(calibration, motion)
+    estimate = calibration.estimate()
+    assert not estimate.common
+    assert estimate.mass == pytest.approx(1 / 0.9, rel=1e-5)
+    assert estimate.inertia == pytest.approx(1 / 1.1, rel=1e-4)
+
+
+def test_the_true_model_is_kept(truth, motion):
+    calibration = ModelCalibration(truth)
+    feed(calibration, motion)
+    estimate = calibration.estimate()
+    assert abs(estimate.mass - 1.0) < 1e-6 and not estimate.applied
+    assert calibration.calibrated(truth) is truth
+
+
+def test_at_rest_nothing_is_estimated(truth):
+    calibration = ModelCalibration(believed(truth, 0.9, 0.9))
+    q = np.array([1.0, 1.0, 0.2, 0.4])
+    for k in range(2000):
+        calibration.update(k * DT, q, np.zeros(4), np.zeros(4), np.ones(4, dtype=bool))
+    assert calibration.estimate() is None
+
+
+def test_rows_wait_for_the_lag_before_they_count(truth, motion):
+    lag = CalibrationSettings().lag
+    calibration = ModelCalibration(believed(truth, 0.9, 0.9))
+    feed(calibration, [s for s in motion if s[0] <= lag + 1e-9])
+    assert calibration.rows == 0
+
+
+def test_a_failed_actuator_reported_within_the_lag_leaves_no_trace(truth):
+    """q3 delivers nothing from 0.8 s on while it is sent its effort; the controller learns
+    of it 0.1 s later (the supervisor's isolation and reaction)."""
+    onset, told = 0.8, 0.9
+    lost = simulate(truth, 1.5, delivered=lambda t, u: u * np.array(
+        [1.0, 1.0, 0.0 if t >= onset - 1e-12 else 1.0, 1.0]))
+
+    def run(report: bool):
+        calibration = ModelCalibration(believed(truth, 0.9, 0.9))
+        state = {"done": False}
+
+        def after(t):
+            if report and not state["done"] and t >= told - 1e-12:
+                calibration.discard_recent([2])
+                state["done"] = True
+
+        feed(calibration, lost, known=lambda t: np.array(
+            [True, True, not (report and t >= told - 1e-12), True]), after=after)
+        return calibration.estimate()
+
+    reported = run(True)
+    assert reported.mass == pytest.approx(1 / 0.9, rel=1e-6)
+    # Unreported, the rows of q3 after the onset (sent effort, none delivered) bias it.
+    unreported = run(False)
+    assert unreported is None or abs(unreported.mass - 1 / 0.9) > 1e-3
+
+
+def test_time_going_back_starts_a_new_window_without_error(truth, motion):
+    calibration = ModelCalibration(believed(truth, 0.9, 0.9))
+    feed(calibration, motion[:600])
+    rows = calibration.rows
+    feed(calibration, motion[:600])   # the same times again: a reset of sim time
+    assert calibration.rows >= rows
+    assert calibration.estimate().mass == pytest.approx(1 / 0.9, rel=1e-6)
+
+
+def test_settings_refuse_out_of_range_values():
+    from uam_common.parameters import ParameterError
+    from uam_common.settings import settings_from
+    with pytest.raises(ParameterError, match="calibration.window"):
+        settings_from(CalibrationSettings, {"calibration.window": 0.0}, "calibration.")
