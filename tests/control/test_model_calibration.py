@@ -156,3 +156,13 @@ def test_settings_refuse_out_of_range_values():
     from uam_common.settings import settings_from
     with pytest.raises(ParameterError, match="calibration.window"):
         settings_from(CalibrationSettings, {"calibration.window": 0.0}, "calibration.")
+
+
+def test_unmodelled_friction_is_not_taken_for_a_mass_error(truth):
+    # The plant has viscous friction on every joint, the model none: the rows carry
+    # -b Dq, which the calibration fits beside the scales instead of into them.
+    rough = truth.with_changes(viscous_friction=np.array([2.0, 2.0, 0.05, 0.05]))
+    calibration = ModelCalibration(truth)
+    feed(calibration, simulate(rough, 1.5))
+    estimate = calibration.estimate()
+    assert abs(estimate.mass - 1.0) < 1e-5 and not estimate.applied

@@ -26,7 +26,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from uam_control.controller.controller_core import ControllerCore
-from uam_control.controller.controller_parameters import CONTROLLER_PARAMETERS, model_calibration_from
+from uam_control.controller.controller_parameters import (CONTROLLER_PARAMETERS,
+                                                         model_calibration_from)
 from uam_experiments.experiment_config import Experiment
 from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_settings import fault_settings_from

@@ -139,6 +139,9 @@ class ControllerCore:
         self._law_scales = (1.0, 1.0)   # (mass, inertia) factors the law in force was built with
         self._build_scales = (1.0, 1.0)
         self._rows_checked = 0
+        #: Efforts of a law that is not re-planned are multiplied by this: the calibrated
+        #: common factor over the one the law was built with (1: none).
+        self.effort_scale = 1.0
 
     # ------------------------------------------------------------ requests
     def request_law(self, request: LawRequest) -> RobotSpec:
@@ -176,19 +179,30 @@ class ControllerCore:
         return (self.calibration.calibrated(self.robot), estimate.describe(),
                 (estimate.mass, estimate.inertia))
 
-    def _rebuild_if_calibration_moved(self, output: ControlOutput) -> None:
-        """Ask for the law in force again (planned from the state then) when the model
-        calibration has moved by more than its errors since the law was built."""
-        if (self.calibration is None or self.request.law not in REBUILT_ON_CALIBRATION
-                or output.phase != "tracking" or self._pending is not None
-                or self._build is not None or self.calibration.rows == self._rows_checked):
+    def _follow_calibration(self, output: ControlOutput) -> None:
+        """Bring the law in force up to a model calibration that moved since it was built.
+
+        A DFL law (:data:`REBUILT_ON_CALIBRATION`, its plan is the model's) is asked for
+        again, planned from the state then, when the estimate moved by more than its
+        errors. Any other law keeps running, its efforts multiplied by the ratio of the
+        common factors: every closed form is homogeneous of degree one in the masses and
+        inertias, so the effort a law computes with a model off by a common factor is off
+        by that factor (exact but for the friction compensation, which does not scale).
+        """
+        if self.calibration is None or self.calibration.rows == self._rows_checked:
             return
         self._rows_checked = self.calibration.rows
         estimate = self.calibration.estimate()
         if estimate is None or not estimate.applied:
             return
-        moved = max(abs(estimate.mass - self._law_scales[0]),
-                    abs(estimate.inertia - self._law_scales[1]))
+        built_mass, built_inertia = self._law_scales
+        if self.request.law not in REBUILT_ON_CALIBRATION:
+            if estimate.common and built_mass == built_inertia:
+                self.effort_scale = estimate.mass / built_mass
+            return
+        if output.phase != "tracking" or self._pending is not None or self._build is not None:
+            return
+        moved = max(abs(estimate.mass - built_mass), abs(estimate.inertia - built_inertia))
         if moved > max(self.calibration.settings.deadband,
                        3.0 * max(estimate.mass_std, estimate.inertia_std)):
             self._pending = self.request
@@ -204,6 +218,7 @@ class ControllerCore:
         law = self.factory(robot, validate_request(robot, request), request, t, q, qdot)
         self.request, self.effective, self.law = request, effective, law
         self._law_scales = scales
+        self.effort_scale = 1.0
         self._known = self._known_joints(request)
         self.gain = delivered_gain(self.robot, request)
         self._next_tick = -np.inf  # evaluate the new law at once
@@ -259,6 +274,7 @@ class ControllerCore:
             self.request, self.effective, self.law = request, effective, box["law"]
             self.gain = gain
             self._law_scales = self._build_scales
+            self.effort_scale = 1.0
             self._known = self._known_joints(request)
             self._next_tick = -np.inf
             self.switch_log.append((stamp, request.law, ""))
@@ -329,6 +345,8 @@ class ControllerCore:
             effort = np.asarray(output.effort, dtype=float)
             if effort.shape != (self.robot.n,) or not math.isfinite(effort.sum()):
                 raise ValueError(f"law {self.request.law} returned a bad effort {effort!r}")
+            if self.effort_scale != 1.0:
+                effort = effort * self.effort_scale
         except Exception as error:  # noqa: BLE001 - the robot must get a safe command
             output = BrakeLaw(self.effective.actuated, self.brake_damping,
                               self.effective.effort_limit).update(stamp, q, qdot)
@@ -357,5 +375,5 @@ class ControllerCore:
             self.missed_deadlines += 1
         tick = Tick(stamp, clipped, output, True, compute, saturated)
         self._last = tick
-        self._rebuild_if_calibration_moved(output)
+        self._follow_calibration(output)
         return tick

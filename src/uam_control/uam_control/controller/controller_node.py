@@ -30,7 +30,9 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from uam_control.controller.controller_core import ControllerCore
-from uam_control.controller.controller_parameters import CONTROLLER_PARAMETERS, model_calibration_from
+from uam_control.estimation.model_calibration import calibration_summary
+from uam_control.controller.controller_parameters import (CONTROLLER_PARAMETERS,
+                                                         model_calibration_from)
 from uam_control.laws.registry import make_law
 from uam_control.laws.settings import law_settings_from
 from uam_control.laws.law_request import LawError, LawRequest, goal_in_robot_order
@@ -348,6 +350,7 @@ class ControllerNode(Node):
                   "derated_joints": ",".join(f"{n}:{f:g}" for n, f in
                                              zip(core.request.derated_joints,
                                                  core.request.delivered_fractions)),
+                  "model_calibration": calibration_summary(core.calibration),
                   **rate.values(), "realtime_scheduler": self._realtime.state,
                   "realtime_cpu_share": self._realtime.measured_share}
         stamp = self.get_clock().now().to_msg()

@@ -11,7 +11,9 @@ momentum equation along any motion reads, per joint ``i`` and time window ``[t_a
 with ``p = M qdot``, ``beta = C^T qdot - g`` split into their mass part ``_m`` and inertia
 part ``_I`` (evaluated with the masses, then the inertias, doubled: ``f(2, 1) - f(1, 1)``),
 ``f_i`` the model's viscous friction and ``(a, b)`` the factors by which the believed
-masses and inertias must be multiplied to be the plant's. It is the fault observer's
+masses and inertias must be multiplied to be the plant's. A friction the model lacks,
+``df_i``, adds ``- df_i Dq_i`` to the left side; it is estimated beside ``(a, b)`` (and not
+used) so that unmodelled friction is not taken for a mass error. It is the fault observer's
 equation (:mod:`uam_control.estimation.momentum_observer`) read the other way round: no
 acceleration is measured, and ``int f qdot dt = f Dq`` exactly.
 
@@ -45,7 +47,7 @@ from uam_common.robot_spec import RobotSpec
 from uam_common.settings import setting
 from uam_control.models.closed_form import closed_form_model
 
-__all__ = ["CalibrationSettings", "ModelCalibration", "ScaleEstimate"]
+__all__ = ["CalibrationSettings", "ModelCalibration", "ScaleEstimate", "calibration_summary"]
 
 
 @dataclass(frozen=True)
@@ -129,8 +131,11 @@ class ModelCalibration:
         # Rows are scaled by 1/(limit x window): every joint's row in units of its limit.
         limits = np.asarray(believed.effort_limit, dtype=float)
         self._scale = 1.0 / np.where(limits > 0, limits, max(float(limits.max()), 1.0))
-        self._normal = np.zeros((2, 2))
-        self._rhs = np.zeros(2)
+        n = believed.n
+        # Unknowns: (a, b, df_1 .. df_n), df_i viscous friction of joint i that the model
+        # lacks (a nuisance: estimated so that unmodelled friction is not taken for mass).
+        self._normal = np.zeros((2 + n, 2 + n))
+        self._rhs = np.zeros(2 + n)
         self._yy = 0.0
         self._rows = 0
         self._recent: deque = deque()  # (end time, joint indices, A rows, y): not yet counted
@@ -196,9 +201,13 @@ class ModelCalibration:
         # C^T qdot is smooth along the motion: Simpson's rule over the samples.
         integral = simpson(np.array(w["beta"]), x=np.array(w["times"]), axis=0)
         n = q.size
-        A = np.column_stack([(pm - w["pm_a"] - integral[:n])[rows],
-                             (pi - w["pi_a"] - integral[n:])[rows]]) * scale[:, None]
-        y = (w["int_tau"] - self._friction * (q - w["q_a"]))[rows] * scale
+        dq = q - w["q_a"]
+        A = np.zeros((rows.size, 2 + n))
+        A[:, 0] = (pm - w["pm_a"] - integral[:n])[rows]
+        A[:, 1] = (pi - w["pi_a"] - integral[n:])[rows]
+        A[np.arange(rows.size), 2 + rows] = -dq[rows]      # int df qdot dt = df Dq
+        A *= scale[:, None]
+        y = (w["int_tau"] - self._friction * dq)[rows] * scale
         if not (np.isfinite(A).all() and np.isfinite(y).all()):
             return
         self._recent.append((t, rows, A, y))
@@ -233,18 +242,23 @@ class ModelCalibration:
         if n < 8:
             return None
         N, r = self._normal, self._rhs
-        full = self._solve(N, r, n, 2)
-        if full is not None and max(full[1]) <= s.max_std and \
-                abs(full[0][0] - full[0][1]) > max(s.deadband, 3.0 * math.hypot(*full[1])):
+        # Friction of joints that never moved cannot be told: left out.
+        scale = max(N[0, 0], N[1, 1], 1e-300)
+        moved = [2 + i for i in range(N.shape[0] - 2) if N[2 + i, 2 + i] > 1e-10 * scale]
+        full = self._solve(N, r, n, [0, 1] + moved)
+        if full is not None and max(full[1][:2]) <= s.max_std and \
+                abs(full[0][0] - full[0][1]) > max(s.deadband, 3.0 * math.hypot(*full[1][:2])):
             # The data tell masses from inertias, and they are scaled differently.
-            (a, b), (sa, sb) = full
+            (a, b), (sa, sb) = full[0][:2], full[1][:2]
             common = False
         else:
             # One factor for both (the sum of the two columns): the simpler model, unless
             # the data say otherwise; it also keeps ratios the laws rely on (XYRR: link 4
             # hinged at link 3's centre of percussion).
-            ones = np.ones(2)
-            one = self._solve(np.array([[ones @ N @ ones]]), np.array([ones @ r]), n, 1)
+            T = np.zeros((N.shape[0], N.shape[0] - 1))
+            T[0, 0] = T[1, 0] = 1.0
+            T[2:, 1:] = np.eye(N.shape[0] - 2)
+            one = self._solve(T.T @ N @ T, T.T @ r, n, [0] + [k - 1 for k in moved])
             if one is None or one[1][0] > s.max_std:
                 return None
             a = b = float(one[0][0])
@@ -255,20 +269,20 @@ class ModelCalibration:
         applied = max(abs(a - 1.0), abs(b - 1.0)) > max(s.deadband, 3.0 * max(sa, sb))
         return ScaleEstimate(float(a), float(b), float(sa), float(sb), n, common, applied)
 
-    def _solve(self, N, r, n, k):
-        """Least squares from normal equations: (theta, standard errors) or None."""
-        if not np.isfinite(N).all() or np.linalg.cond(N) > 1e12:
+    def _solve(self, N, r, n, columns):
+        """Least squares of the normal equations ``N theta = r`` over ``columns`` (the
+        others held at 0): (theta, standard errors) of those columns, or None."""
+        idx = np.asarray(columns, dtype=int)
+        Ns, rs = N[np.ix_(idx, idx)], r[idx]
+        if not np.isfinite(Ns).all() or np.linalg.cond(Ns) > 1e12:
             return None
-        theta = np.linalg.solve(N, r)
-        rss = max(self._yy_for(N, r, theta), 0.0)
-        sigma2 = rss / max(n - k, 1)
-        std = np.sqrt(np.maximum(np.diag(np.linalg.inv(N)) * sigma2, 0.0))
+        theta = np.linalg.solve(Ns, rs)
+        rss = max(float(self._yy - 2.0 * theta @ rs + theta @ Ns @ theta), 0.0)
+        sigma2 = rss / max(n - idx.size, 1)
+        std = np.sqrt(np.maximum(np.diag(np.linalg.inv(Ns)) * sigma2, 0.0))
         if not (np.isfinite(theta).all() and np.isfinite(std).all()):
             return None
         return theta, std
-
-    def _yy_for(self, N, r, theta) -> float:
-        return float(self._yy - 2.0 * theta @ r + theta @ N @ theta)
 
     def calibrated(self, robot: RobotSpec) -> RobotSpec:
         """``robot`` with its masses and inertias multiplied by the applied estimate."""
@@ -286,3 +300,13 @@ class ModelCalibration:
     def __repr__(self) -> str:  # pragma: no cover - debugging aid
         est = self.estimate()
         return f"ModelCalibration({est.describe() if est else 'no estimate'})"
+
+
+def calibration_summary(calibration: ModelCalibration | None) -> str:
+    """One line for ``/diagnostics``: off, waiting for data, or the estimate."""
+    if calibration is None:
+        return "off"
+    estimate = calibration.estimate()
+    if estimate is None:
+        return f"no estimate yet ({calibration.rows} momentum rows)"
+    return estimate.describe()
