@@ -195,3 +195,54 @@ def test_in_the_background_a_refused_build_leaves_the_running_law():
     tick = core.on_state(0.002, np.zeros(2), np.zeros(2))
     assert core.law is old and list(tick.effort) == [1.0, 0.0]
     assert "refused" in core.last_note and "unreachable" in core.last_note
+
+
+class FixedCalibration:
+    """A calibration that has found a common factor from ``rows_at`` s of states on."""
+
+    def __init__(self, factor, rows_at):
+        from uam_control.estimation.model_calibration import CalibrationSettings
+        self.settings = CalibrationSettings()
+        self.factor, self.rows_at, self.t, self.discarded = factor, rows_at, 0.0, []
+
+    def update(self, t, q, qdot, effort, known):
+        self.t = t
+
+    @property
+    def rows(self):
+        return 100 if self.t >= self.rows_at else 0
+
+    def estimate(self):
+        from uam_control.estimation.model_calibration import ScaleEstimate
+        if self.rows == 0:
+            return None
+        return ScaleEstimate(self.factor, self.factor, 1e-6, 1e-6, 100, True, True)
+
+    def calibrated(self, robot):
+        return robot.with_changes(link_mass=robot.link_mass * self.factor,
+                                  link_inertia=robot.link_inertia * self.factor)
+
+    def discard_recent(self, joints):
+        self.discarded.append(list(joints))
+
+
+def test_a_running_law_gets_its_efforts_scaled_by_the_calibrated_factor_and_a_new_one_its_model():
+    built = []
+    law = CountingLaw([10.0, 0.0])
+
+    def build(robot, effective, request, t, q, qdot):
+        built.append(float(robot.link_mass[0]))
+        return law
+    spec = load_robot("pr_full")
+    calibration = FixedCalibration(1.2, rows_at=0.05)
+    core = ControllerCore(spec, 1000.0, build, calibration=calibration)
+    core.request_law(LawRequest("hold"))
+    efforts = [core.on_state(k * 1e-3, np.zeros(2), np.zeros(2)).effort[0] for k in range(100)]
+    assert efforts[10] == pytest.approx(10.0) and efforts[-1] == pytest.approx(12.0)
+    assert built == [pytest.approx(spec.link_mass[0])]
+    core.request_law(LawRequest("hold", sequence=2))
+    assert core.on_state(0.2, np.zeros(2), np.zeros(2)).effort[0] == pytest.approx(10.0)
+    assert built[-1] == pytest.approx(1.2 * spec.link_mass[0])    # built with the estimate
+    # a request that fails q2 drops that joint's recent rows
+    core.request_law(LawRequest("hold", passive_joints=("q2",), sequence=3))
+    assert calibration.discarded == [[1]]

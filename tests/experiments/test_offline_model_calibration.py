@@ -65,3 +65,24 @@ def test_a_dfl_motion_that_ends_off_the_goal_is_followed_by_a_correction():
                           record_every=50, stop_after_goal=0.5)
     assert not without.goal_success
     assert len(dfl_starts(without)) == 1
+
+
+def test_steering_after_a_fault_runs_with_its_efforts_scaled_by_the_calibrated_factor():
+    """pr_full loses q2 at 0.4 s with the model 10 % heavy and 1e-4 of sensor noise: too
+    early for an estimate when steering is built, so the steering law runs with the
+    model as believed and the controller scales its efforts once the calibration has one
+    (without it this run was still re-aligning q1 after 120 s: fault sweep, 2026-12-23)."""
+    with open("config/experiments/pr_fault.yaml", encoding="utf-8") as f:
+        document = yaml.safe_load(f)
+    document["experiment"]["duration"] = 60.0
+    document["experiment"]["faults"] = {"joints": ["q2"], "kinds": ["torque_loss"],
+                                        "at_times": [0.4], "fractions": [0.0]}
+    document["supervisor_node"]["ros__parameters"] = {"regulate_duration": 4.0}
+    heavy = {"model.mass_scale": 1.1, "model.inertia_scale": 1.1}
+    result = run_offline(experiment_from_document(document, path="pr_fault, q2 at 0.4 s"),
+                         overrides={"controller_node": heavy, "supervisor_node": heavy,
+                                    "sim_node": {"position_noise": 1e-4, "velocity_noise": 1e-4,
+                                                 "noise_seed": 5880883}},
+                         record_every=100, stop_after_goal=0.5)
+    assert result.goal_success, result.goal_message
+    assert [f.joint_name for f in result.faults][:1] == ["q2"]

@@ -391,12 +391,13 @@ class IterativeSteering:
             why = (why + "; " if why else "") + "left the contraction region" + (
                 " (passive joint reversed)" if v <= 0.0 else " (overshoot)")
         if (self._contracting and not self._holding and self._w_filter.enabled
-                and e2 < self.tolerance and abs(pw) < self.hold_velocity_tolerance):
+                and e2 < self.tolerance and (abs(pw) < self.hold_velocity_tolerance or (
+                    v > 0.0 and abs(pw) < self.tolerance / self.tuning.period_min))):
             # With noisy sensors the last iterations near the goal steer by the noise:
             # contraction ends (overshoot, T_k below period_min) with q2 within its
-            # tolerance and q2' within the hold band. A new approach from there would throw
-            # the link away: brake the residual q2' if it moves on (v > 0), else hold (it
-            # re-plans if q2 drifts out of the hold band).
+            # tolerance and q2' in the hold band, or moving on (v > 0) slowly enough for one
+            # brake to stop it within (over T = tol/q2' >= period_min it moves tol/2). A new
+            # approach would throw the link away: brake, or hold (re-plans out of the band).
             if v > 0.0 and abs(pw) > self.velocity_tolerance:
                 msg = self._start_iteration(t, q1, q2, v1, w, phi, v, why, brake=True)
                 if not msg:
