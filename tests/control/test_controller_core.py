@@ -209,8 +209,8 @@ class FixedCalibration:
         self.t = t
 
     @property
-    def rows(self):
-        return 100 if self.t >= self.rows_at else 0
+    def rows(self):   # one more row every state from rows_at on
+        return int(round(1000 * self.t)) if self.t >= self.rows_at else 0
 
     def estimate(self):
         from uam_control.estimation.model_calibration import ScaleEstimate
@@ -246,3 +246,34 @@ def test_a_running_law_gets_its_efforts_scaled_by_the_calibrated_factor_and_a_ne
     # a request that fails q2 drops that joint's recent rows
     core.request_law(LawRequest("hold", passive_joints=("q2",), sequence=3))
     assert calibration.discarded == [[1]]
+
+
+def test_a_dfl_law_is_re_planned_once_when_the_calibration_moves_and_not_again_if_refused():
+    calls = []
+    law = CountingLaw([1.0, 1.0, 0.0, 0.0])
+
+    class Tracking(CountingLaw):
+        def update(self, time, q, qdot):
+            out = super().update(time, q, qdot)
+            out.phase = "tracking"
+            return out
+
+    tracking = Tracking([1.0, 1.0, 0.0, 0.0])
+
+    def build(robot, effective, request, t, q, qdot):
+        calls.append((t, float(robot.link_mass[0])))
+        if len(calls) > 1:
+            raise LawError("duration", "no plan from this state")
+        return tracking
+    spec = load_robot("xyrr")
+    calibration = FixedCalibration(0.9, rows_at=0.05)
+    core = ControllerCore(spec, 1000.0, build, calibration=calibration)
+    core.request_law(LawRequest("dfl_tracking", goal=(1.0, 2.0, 0.0, 0.7), duration=10.0))
+    for k in range(200):
+        core.on_state(k * 1e-3, np.array([1.0, 1.0, 0.0, 0.4]), np.zeros(4))
+    assert [round(t, 3) for t, _ in calls] == [0.0, 0.051]   # re-planned once, refused
+    assert calls[1][1] == pytest.approx(0.9 * spec.link_mass[0])
+    assert core.law is tracking and "refused" in core.last_note
+    assert law.calls == 0
+    # the effort of the running law is left as it is (DFL is re-planned, not scaled)
+    assert core.effort_scale == 1.0

@@ -138,6 +138,7 @@ class ControllerCore:
         self._known = np.ones(robot.n, dtype=bool)
         self._law_scales = (1.0, 1.0)   # (mass, inertia) factors the law in force was built with
         self._build_scales = (1.0, 1.0)
+        self._replan_scales = None      # the factors a re-plan of the law in force was asked with
         self._rows_checked = 0
         #: Efforts of a law that is not re-planned are multiplied by this: the calibrated
         #: common factor over the one the law was built with (1: none).
@@ -202,11 +203,14 @@ class ControllerCore:
             return
         if output.phase != "tracking" or self._pending is not None or self._build is not None:
             return
-        moved = max(abs(estimate.mass - built_mass), abs(estimate.inertia - built_inertia))
+        # (against the last re-plan asked for, if it was refused: not again for nothing)
+        ref_mass, ref_inertia = self._replan_scales or self._law_scales
+        moved = max(abs(estimate.mass - ref_mass), abs(estimate.inertia - ref_inertia))
         if moved > max(self.calibration.settings.deadband,
                        3.0 * max(estimate.mass_std, estimate.inertia_std)):
             self._pending = self.request
             self._pending_robot = (self.effective, self.gain)
+            self._replan_scales = (estimate.mass, estimate.inertia)
 
     @property
     def law_name(self) -> str:
@@ -217,7 +221,7 @@ class ControllerCore:
         robot, calibration_note, scales = self._law_robot()
         law = self.factory(robot, validate_request(robot, request), request, t, q, qdot)
         self.request, self.effective, self.law = request, effective, law
-        self._law_scales = scales
+        self._law_scales, self._replan_scales = scales, None
         self.effort_scale = 1.0
         self._known = self._known_joints(request)
         self.gain = delivered_gain(self.robot, request)
@@ -273,7 +277,7 @@ class ControllerCore:
         if "law" in box:
             self.request, self.effective, self.law = request, effective, box["law"]
             self.gain = gain
-            self._law_scales = self._build_scales
+            self._law_scales, self._replan_scales = self._build_scales, None
             self.effort_scale = 1.0
             self._known = self._known_joints(request)
             self._next_tick = -np.inf
