@@ -83,3 +83,29 @@ def test_good_goals_are_completed_with_defaults():
                       defaults=DEFAULTS, now=0.0, duration=10.0, q_now=XYRR_START)
     assert t.position == (1.0, 2.0, 0.0, math.pi / 4)  # reordered to robot order
     assert t.timeout == 20.0
+
+
+@pytest.mark.parametrize("q2", [0.0, math.pi, -math.pi])
+def test_a_pr_goal_that_moves_q2_from_rest_on_its_invariant_set_is_refused_naming_why(q2):
+    robot = load_robot("pr")
+    with pytest.raises(LawError, match="positions.*sin\\(q2\\) = 0") as error:
+        validate_goal(robot, robot, "regulate", [], [0.0, 0.785], position_tolerance=0.0,
+                      velocity_tolerance=0.0, timeout=0.0, defaults=DEFAULTS, now=0.0,
+                      q_now=np.array([0.0, q2]), qdot_now=np.zeros(2))
+    assert error.value.field == "positions"
+    assert "initial_position" in str(error.value)
+
+
+def test_from_the_invariant_set_a_goal_for_q1_only_or_a_moving_start_is_accepted():
+    robot = load_robot("pr")
+    common = dict(position_tolerance=0.0, velocity_tolerance=0.0, timeout=0.0,
+                  defaults=DEFAULTS, now=0.0)
+    # q2 stays where it is: only q1 moves (sin q2 = 0 keeps q2 still, which is the goal)
+    validate_goal(robot, robot, "regulate", [], [0.5, 0.0], q_now=np.zeros(2),
+                  qdot_now=np.zeros(2), **common)
+    # q2 moving: it leaves the invariant set by itself
+    validate_goal(robot, robot, "regulate", [], [0.0, 0.785], q_now=np.zeros(2),
+                  qdot_now=np.array([0.0, 0.1]), **common)
+    # q2 just off 0 (a noisy measurement): accepted, the law can move it
+    validate_goal(robot, robot, "regulate", [], [0.0, 0.785], q_now=np.array([0.0, 1e-4]),
+                  qdot_now=np.zeros(2), **common)

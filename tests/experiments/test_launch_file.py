@@ -93,7 +93,8 @@ def test_every_parameter_the_launch_file_sets_is_one_its_node_declares(launch_fi
 
     specs = {"sim_node": SIM_PARAMETERS, "controller_node": CONTROLLER_PARAMETERS,
              "supervisor_node": SUPERVISOR_PARAMETERS, "recorder_node": RECORDER_PARAMETERS}
-    for process in launch_file.stack(robot="pr", layout=layout, record=True, bag="b"):
+    for process in launch_file.stack(robot="pr", layout=layout, record=True, bag="b",
+                                     initial_position=[1.0, -0.785]):
         for node, parameters in process["nodes"].items():
             # use_sim_time is rclpy's own parameter
             ours = {k: v for k, v in parameters.items() if k != "use_sim_time"}
@@ -128,3 +129,21 @@ def test_the_launch_description_builds_a_node_action_per_process(launch_file, la
     opaque = next(e for e in description.entities if isinstance(e, OpaqueFunction))
     nodes = opaque.execute(context)
     assert [n.node_executable for n in nodes] == expected
+
+
+@pytest.mark.parametrize("layout", ["composed", "separate"])
+def test_initial_position_is_the_simulators_start(launch_file, layout):
+    start = launch_file.parse_position("[1.0, -0.785]")
+    assert start == [1.0, -0.785] and launch_file.parse_position("1.0,-0.785") == start
+    (sim,) = [p["nodes"]["sim_node"] for p in launch_file.stack(layout=layout,
+                                                                 initial_position=start)
+              if "sim_node" in p["nodes"]]
+    assert sim["initial_position"] == start
+    assert "initial_position" not in launch_file.stack()[0]["nodes"]["sim_node"]
+    assert launch_file.parse_position("") == []
+
+
+@pytest.mark.parametrize("text", ["[1.0, x]", "[nan, 0]", "1;2"])
+def test_a_bad_initial_position_is_refused_naming_the_argument(launch_file, text):
+    with pytest.raises(ValueError, match="initial_position"):
+        launch_file.parse_position(text)

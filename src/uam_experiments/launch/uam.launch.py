@@ -18,6 +18,8 @@ what is started can be checked without a ROS 2 install; ``generate_launch_descri
 turns that into launch_ros ``Node`` actions once the arguments are known.
 """
 
+import math
+
 MODES = ("realtime", "lockstep")
 LAYOUTS = ("auto", "composed", "separate")
 ARGUMENTS = (
@@ -29,6 +31,9 @@ ARGUMENTS = (
                        "auto: composed in realtime, separate in lockstep"),
     ("realtime_priority", "50", "SCHED_FIFO priority of the simulator and the controller "
                                 "(0: normal scheduler)"),
+    ("initial_position", "", "the simulator's start, robot order, e.g. '[1.0, -0.785]' "
+                             "(empty: zeros; a pr robot at rest with q2 = 0 cannot be "
+                             "steered, and a goal from there is refused saying so)"),
     ("record", "false", "also start recorder_node"),
     ("bag", "", "recorder output directory (empty: ./bag_<time>)"),
 )
@@ -49,7 +54,8 @@ def resolve_layout(mode: str, layout: str) -> str:
 
 
 def stack(robot: str = "pr", mode: str = "realtime", layout: str = "auto",
-          realtime_priority: int = 50, record: bool = False, bag: str = "") -> list[dict]:
+          realtime_priority: int = 50, record: bool = False, bag: str = "",
+          initial_position=()) -> list[dict]:
     """The processes to start, as data.
 
     Returns
@@ -61,6 +67,8 @@ def stack(robot: str = "pr", mode: str = "realtime", layout: str = "auto",
     layout = resolve_layout(mode, layout)
     realtime = mode == "realtime"
     sim = {"robot": robot, "mode": mode, "realtime_priority": int(realtime_priority)}
+    if initial_position:
+        sim["initial_position"] = [float(v) for v in initial_position]
     # realtime: a new law is built while the old one keeps answering
     controller = {"robot": robot, "realtime_priority": int(realtime_priority),
                   "build_laws_in_background": realtime, "use_sim_time": True}
@@ -99,6 +107,21 @@ def ros_arguments(process: dict) -> list[str]:
     return args
 
 
+def parse_position(text: str) -> list[float]:
+    """``'[1.0, -0.785]'`` or ``'1.0,-0.785'`` -> floats; ``''`` -> []."""
+    body = text.strip().removeprefix("[").removesuffix("]").strip()
+    if not body:
+        return []
+    try:
+        values = [float(v) for v in body.split(",")]
+    except ValueError:
+        raise ValueError(f"launch argument 'initial_position': {text!r} is not a list of "
+                         f"numbers such as '[1.0, -0.785]'") from None
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"launch argument 'initial_position': {text!r} must be finite")
+    return values
+
+
 def _truthy(text: str) -> bool:
     if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
         raise ValueError(f"launch argument 'record': {text!r} is not true or false")
@@ -112,7 +135,8 @@ def _nodes(context, *_):
     value = {name: LaunchConfiguration(name).perform(context) for name, _, _ in ARGUMENTS}
     processes = stack(robot=value["robot"], mode=value["mode"], layout=value["layout"],
                       realtime_priority=int(value["realtime_priority"]),
-                      record=_truthy(value["record"]), bag=value["bag"])
+                      record=_truthy(value["record"]), bag=value["bag"],
+                      initial_position=parse_position(value["initial_position"]))
     actions = []
     for process in processes:
         if len(process["nodes"]) == 1:

@@ -151,7 +151,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
             compensator_start=experiment["goal.compensator_start"],
             compensator_end=experiment["goal.compensator_end"],
             open_loop=experiment["goal.open_loop"], plan_start=experiment["goal.plan_start"],
-            q_now=engine.q, stuck=machine.stuck)
+            q_now=engine.q, qdot_now=engine.qdot, stuck=machine.stuck)
     except LawError as error:
         result.goal_message = str(error)
         return result

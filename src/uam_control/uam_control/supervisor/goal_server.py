@@ -203,7 +203,7 @@ class GoalServer:
                 raise LawError("goal", why)
             goal = validate_goal(self._robot, self._machine.effective, kind, now=latest.time,
                                  defaults=self._defaults, q_now=latest.q,
-                                 stuck=self._machine.stuck, **fields)
+                                 qdot_now=latest.qdot, stuck=self._machine.stuck, **fields)
         except LawError as error:
             goal_handle.abort()
             self._node.get_logger().warn(f"/{kind} goal refused: {error}")

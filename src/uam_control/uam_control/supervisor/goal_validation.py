@@ -6,7 +6,8 @@ outside the joint range (unreachable), negative tolerances or timeouts, a
 duration <= 0, compensator values of the wrong length, a motion the planner
 refuses (DFL regularity), or a goal kind no controller is designed for on the
 robot as it is now (among them: a stuck actuator whose effort nothing balances, so
-that no rest configuration exists).
+that no rest configuration exists), or a P_a R_u goal from rest on the passive joint's
+invariant set (sin q2 = 0: no input moves q2) that asks q2 to move.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
                   *, position_tolerance: float, velocity_tolerance: float, timeout: float,
                   defaults: dict, now: float, duration: float = 0.0,
                   compensator_start=(), compensator_end=(), open_loop: bool = False,
-                  plan_start=(), q_now=None, stuck=None) -> Goal:
+                  plan_start=(), q_now=None, stuck=None, qdot_now=None) -> Goal:
     """A checked :class:`Goal`, or :class:`LawError` naming the field.
 
     Parameters
@@ -51,6 +52,9 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
         that a motion the planner refuses is refused here, before the goal starts.
     stuck : mapping of str to float, optional
         Stuck joints (passive in ``effective``) -> their constant effort, N or N m.
+    qdot_now : ndarray, optional
+        The current joint velocities (with ``q_now``: a steering goal from rest on the
+        passive joint's invariant set is refused).
     """
     position = goal_in_robot_order(robot, joint_names, positions)
     for i, name in enumerate(robot.joint_names):
@@ -90,6 +94,8 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
     if law is None:
         also = kind == "track" and choose_law("regulate", effective, stuck).law is not None
         raise LawError("goal", choice.reason + ("; use /regulate" if also else ""))
+    if law == "iterative_steering" and q_now is not None and qdot_now is not None:
+        _check_passive_can_move(effective, q_now, qdot_now, position, ptol, vtol)
     if law == "dfl_tracking" and q_now is not None:
         _trial_plan(effective, plan_start or q_now, position, duration if kind == "track" else
                     defaults["regulate_duration"], compensator_start, compensator_end,
@@ -97,6 +103,27 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
     return Goal(kind, tuple(position), ptol, vtol, tmo, duration if kind == "track" else 0.0,
                 tuple(compensator_start), tuple(compensator_end), bool(open_loop), now,
                 plan_start)
+
+
+#: |sin q2| below which, at rest, the passive joint of P_a R_u counts as on its invariant
+#: set (q2'' = sin(q2) q1''/k2): the simulator's default start q = 0 exactly, not a
+#: measured q2 near 0 (1e-4 of noise is far above this; such a start is accepted).
+INVARIANT_SIN = 1e-9
+
+
+def _check_passive_can_move(effective, q_now, qdot_now, goal, ptol, vtol) -> None:
+    """From rest with sin q2 = 0 no input moves q2 (q2'' = sin(q2) q1''/k2 and q2' = 0):
+    a goal that needs q2 to move is unreachable from there, whatever the law does."""
+    q2, v = float(q_now[1]), np.abs(np.asarray(qdot_now, dtype=float))
+    moves_q2 = abs(math.remainder(float(goal[1]) - q2, 2.0 * math.pi)) > ptol
+    if abs(math.sin(q2)) < INVARIANT_SIN and (v <= vtol).all() and moves_q2:
+        name = effective.joint_names[1]
+        raise LawError("positions", (
+            f"unreachable from the current state: the robot is at rest with the passive "
+            f"joint '{name}' at {q2:.4g} rad, where sin({name}) = 0, and there "
+            f"{name}'' = sin({name}) q1''/k2 = 0 whatever the input: no law can move "
+            f"{name} to {float(goal[1]):.4g} rad. Start the simulator with '{name}' away "
+            f"from 0 and pi (sim_node initial_position, /sim/reset)"))
 
 
 def _trial_plan(effective, q_now, goal, duration, xi_start, xi_end, defaults) -> None:
