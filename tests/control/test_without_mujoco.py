@@ -91,11 +91,12 @@ def test_controller_and_supervisor_answer_states_with_commands_without_mujoco(
     sent = {"k": 0}
 
     def publish_state():
-        # A robot at rest at q = (0, 0), one sample every 10 ms of (its own) time.
+        # A robot at rest at q = (0, 0.3), one sample every 10 ms of (its own) time (not
+        # q2 = 0, where no input moves q2 and a goal that moves it is refused).
         k = sent["k"] = sent["k"] + 1
         stamp = ros_time(k * 0.01)
         clock_pub.publish(Clock(clock=stamp))
-        msg = JointState(name=["q1", "q2"], position=[0.0, 0.0], velocity=[0.0, 0.0],
+        msg = JointState(name=["q1", "q2"], position=[0.0, 0.3], velocity=[0.0, 0.0],
                          effort=[0.0, 0.0])
         msg.header.stamp = stamp
         state_pub.publish(msg)
