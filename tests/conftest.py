@@ -26,9 +26,21 @@ REPO = Path(__file__).resolve().parents[1]
 INSTALL = Path(os.environ.get("UAM_INSTALL_DIR", REPO / "install"))
 CONFIG = REPO / "config"
 DOMAIN_BLOCK = 25
+#: The largest ROS_DOMAIN_ID DDS accepts (Fast DDS maps ids to ports up to 232); a test
+#: on a larger one dies in rclpy.init and takes the pytest process with it, silently.
+MAX_DOMAIN_ID = 232
 _domains = itertools.count()
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def pytest_configure(config):
+    base = int(os.environ.get("UAM_TEST_DOMAIN_BASE", "40"))
+    if not 0 <= base <= MAX_DOMAIN_ID - DOMAIN_BLOCK + 1:
+        raise pytest.UsageError(
+            f"UAM_TEST_DOMAIN_BASE={base}: the tests use ROS_DOMAIN_ID base .. base + "
+            f"{DOMAIN_BLOCK - 1}, which must stay within 0 .. {MAX_DOMAIN_ID}; choose a base "
+            f"of at most {MAX_DOMAIN_ID - DOMAIN_BLOCK + 1}")
 
 
 def executable(package: str, name: str) -> Path:
