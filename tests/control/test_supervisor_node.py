@@ -236,6 +236,38 @@ def test_lost_joint_states_are_reported_by_the_supervisor(processes, ros_node):
     assert spin_until(reported, 10)
 
 
+def test_a_supervisor_stopped_for_a_while_judges_the_queued_streams_not_a_lost_robot(
+        processes, ros_node):
+    # A loaded machine starves the supervisor's executor (the CI failure of 2026-12-23:
+    # 0.34 s). The states kept coming meanwhile and are queued: on resuming, the
+    # supervisor must not call the robot or the controller lost, and it says it stalled.
+    from uam_msgs.msg import SupervisorState
+    node, spin_until = ros_node
+    procs = start_stack(processes, composed=True)
+    supervisor, diagnostics = [], []
+    node.create_subscription(SupervisorState, "/supervisor/state", supervisor.append, RELIABLE)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, RELIABLE)
+    wait_until_the_supervisor_sees_the_stack(node, spin_until)
+    spin_until(lambda: False, 1.0)
+    proc = procs["supervisor_node"]
+    proc.send_signal(signal.SIGSTOP)
+    try:
+        time.sleep(0.8)
+    finally:
+        proc.send_signal(signal.SIGCONT)
+    seen = len(supervisor)
+    spin_until(lambda: False, 3.0)
+    after = supervisor[seen:]
+    assert len(after) > 20
+    assert all(m.joint_states_ok and m.controller_ok and m.phase == "idle" for m in after), \
+        [(m.phase, m.joint_states_ok, m.controller_ok, m.message) for m in after
+         if not (m.joint_states_ok and m.controller_ok)][:3]
+    stalls = [float(diagnostic_values(d).get("stalled_s", "0")) for d in diagnostics
+              if d.status[0].name == "uam_control: supervisor_node"]
+    assert max(stalls, default=0.0) >= 0.3, stalls
+    assert "did not run for" in processes.output(proc)
+
+
 def test_in_realtime_a_torque_loss_is_isolated_and_no_false_alarm_comes_before(
         processes, ros_node):
     # pr_fault in realtime through control_loop: pr_full under computed torque loses q2's

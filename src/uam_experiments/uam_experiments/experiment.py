@@ -65,6 +65,7 @@ def main(args=None) -> None:
     summary["exit_code"] = code
     summary["realtime_overrun"] = runner.worst_overrun(outcome)
     summary["realtime_reports"] = _report_counts(outcome)
+    summary["supervisor_stall_s"] = outcome.supervisor_stall
     summary["stopped_with"] = outcome.stopped_with
     figures = []
     if not options.no_figures:

@@ -89,6 +89,7 @@ class RunOutcome:
     interrupted: str = ""            # the signal that interrupted the runner, if one did
     interrupt_exit_code: int = 0     # 128 + that signal
     realtime_reports: list = field(default_factory=list)  # see realtime_report()
+    supervisor_stall: float = 0.0    # longest steady s the supervisor said it did not run
 
 
 #: Exit codes of ``experiment``.
@@ -390,6 +391,11 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
                 if first_overrun:
                     progress(f"[{experiment.name}] {report['node']}: "
                              f"{status.message or overrun_message(report)}")
+            if status.name == "uam_control: supervisor_node":
+                stalled = diagnostic_number(
+                    next((kv.value for kv in status.values if kv.key == "stalled_s"), None))
+                if stalled > outcome.supervisor_stall:
+                    outcome.supervisor_stall = stalled
             if status.name == "uam_experiments: recorder_node":
                 recorder_matched.update({kv.key[len("publishers "):]: kv.value
                                          for kv in status.values

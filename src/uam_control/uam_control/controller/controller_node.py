@@ -112,6 +112,7 @@ class ControllerNode(Node):
         self._evaluated = 0
         self._last_diag = -math.inf
         self._last_watchdog = math.inf
+        self._resumed_at = -math.inf   # steady s this node ran again after a stall
         self._state_timed_out = False
         self._effort_msg = JointState()
         self._command_robot = None
@@ -309,11 +310,14 @@ class ControllerNode(Node):
         late = now - self._last_watchdog > 0.05
         self._last_watchdog = now
         if late:
-            # This node was busy (e.g. planning): its queue holds the states that came
-            # meanwhile; judge their absence only once they had a chance to be taken.
+            # This node was busy (e.g. planning) or starved: its queue holds the states
+            # that came meanwhile; their absence counts only from now.
+            self._resumed_at = now
             return
         age = None if self._last_state_steady is None else now - self._last_state_steady
-        timed_out = age is not None and age > self.params["state_timeout"]
+        timed_out = (age is not None and
+                     now - max(self._last_state_steady, self._resumed_at)
+                     > self.params["state_timeout"])
         if timed_out != self._state_timed_out:
             self._state_timed_out = timed_out
             if timed_out:

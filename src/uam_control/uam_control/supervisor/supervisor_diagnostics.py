@@ -39,6 +39,16 @@ class StreamHealth:
         self.last_status_steady: float | None = None
         self.last_command_time = -math.inf
         self.last_command_steady = -math.inf
+        self.resumed_at = -math.inf
+
+    def resumed(self, now: float) -> None:
+        """The supervisor did not run until steady ``now`` (its executor stalled: a busy
+        machine, a trial plan): what arrived meanwhile is still queued, so a stream's
+        silence is counted from here, not from the last message taken."""
+        self.resumed_at = max(self.resumed_at, float(now))
+
+    def _since(self, now: float, last: float) -> float:
+        return now - max(last, self.resumed_at)
 
     def on_command(self, stamp: float, sim_time: float, now: float) -> None:
         # (a command time ahead of the states is from before a reset of the sim time)
@@ -52,18 +62,18 @@ class StreamHealth:
 
     def states_ok(self, now: float) -> bool:
         return (self.last_state_steady is not None
-                and now - self.last_state_steady <= self.state_timeout)
+                and self._since(now, self.last_state_steady) <= self.state_timeout)
 
     def controller_ok(self, now: float, sim_time: float) -> bool:
         if self.last_status_steady is None:
             return False
-        if now - self.last_status_steady > self.controller_steady_timeout:
+        if self._since(now, self.last_status_steady) > self.controller_steady_timeout:
             return False
         # Sim time went on without commands, and none came for a while: the controller is
         # not commanding. (Either alone is not enough: a lockstep loop that waits stops both
         # sim time and commands; a busy supervisor may see states before their commands.)
         return not (sim_time - self.last_command_time > self.controller_timeout
-                    and now - self.last_command_steady > self.COMMAND_SILENCE)
+                    and self._since(now, self.last_command_steady) > self.COMMAND_SILENCE)
 
     def judged(self, now: float, sim_time: float) -> tuple[bool, bool]:
         """``(states_ok, controller_ok)``, a stream never seen yet counting as ok."""

@@ -87,6 +87,9 @@ NEW_START_WAIT_TIME_BACK = 10.0
 
 
 class SupervisorNode(Node):
+    #: Steady s between two runs of its 50 Hz timers beyond which this node was stalled.
+    STALL = 0.1
+
     def __init__(self):
         super().__init__("supervisor_node")
         p = declare_parameters(self, SUPERVISOR_PARAMETERS)
@@ -135,7 +138,9 @@ class SupervisorNode(Node):
         self._index = None
         self._status_seen = None     # last ControllerStatus
         self._health_ok = True
-        self._last_health = math.inf
+        self._last_run = math.inf    # steady s a timer of this node last ran
+        self._last_stall_log = -math.inf
+        self._stall = (-math.inf, 0.0)    # (steady s it ended, how long, s)
         self._last_diag = -math.inf
         self._overrun_text = ""
         self.create_timer(1.0 / p["state_publish_rate"], self.on_publish_timer,
@@ -146,6 +151,30 @@ class SupervisorNode(Node):
             f"{'on' if self.reaction.supervision else 'off'}")
 
     # ------------------------------------------------------------ helpers
+    def _recent_stall(self, now: float) -> float:
+        """The longest stall of this node that ended within the last 5 steady s (s; 0
+        if none): said on /diagnostics (``stalled_s``) so that a run can tell a loaded
+        machine from a broken stack."""
+        ended, length = self._stall
+        return length if now - ended <= 5.0 else 0.0
+
+    def _ran(self, now: float) -> bool:
+        """A timer runs at steady ``now``; True if this node had stalled before it."""
+        stalled = now - self._last_run
+        self._last_run = now
+        if stalled <= self.STALL:
+            return False
+        # This node did not run (a trial plan, a busy machine): the messages that came
+        # meanwhile are still queued; their absence counts only from now.
+        self.health.resumed(now)
+        self._stall = (now, max(stalled, self._recent_stall(now)))
+        if now - self._last_stall_log > 5.0:
+            self._last_stall_log = now
+            self.get_logger().warn(
+                f"supervisor_node did not run for {stalled:.2f} s (steady): streams "
+                "judged from now, on the messages queued meanwhile")
+        return True
+
     def _steady_now(self) -> float:
         return self._steady.now().nanoseconds * 1e-9
 
@@ -351,6 +380,7 @@ class SupervisorNode(Node):
         m = self.machine
         self.goals.on_publish_tick(self._status_seen)
         now = self._steady_now()
+        self._ran(now)
         msg = SupervisorState(phase=m.phase.value, active_law=m.active_law,
                               goal_kind=m.goal.kind if m.goal is not None else "",
                               iteration=int(m.iteration), joint_names=list(self.robot.joint_names),
@@ -373,11 +403,7 @@ class SupervisorNode(Node):
     def on_health_timer(self) -> None:
         now = self._steady_now()
         self.goals.on_health_tick(now)
-        late = now - self._last_health > 0.1
-        self._last_health = now
-        if late:
-            # This node was busy (a trial plan): the messages that came meanwhile are still
-            # queued; judge their absence only once they had a chance to be taken.
+        if self._ran(now):
             return
         states_ok, controller_ok = self.health.judged(now, self.latest.time)
         healthy = states_ok and controller_ok
@@ -390,12 +416,16 @@ class SupervisorNode(Node):
         now = self._steady_now()
         self._check_overrun(now)   # (a report not repeated expires)
         overrun = self._overrun_text
-        if now - self._last_diag < 1.0 and healthy and not overrun:
+        stalled = self._recent_stall(now)
+        if now - self._last_diag < 1.0 and healthy and not overrun and not stalled:
             return
         if now - self._last_diag < 0.2:
             return
         self._last_diag = now
         behind = "; ".join(self.overrun.behind(now))
+        if stalled:
+            behind = "; ".join(filter(None, [
+                behind, f"supervisor_node did not run for {stalled:.2f} s"]))
         level, message = diagnostic_status(
             self.machine, healthy, overrun, behind,
             abort_on_overrun=self.params["realtime_overrun_policy"] == "abort")
@@ -403,7 +433,8 @@ class SupervisorNode(Node):
         values = {"phase": m.phase.value, "active_law": m.active_law,
                   "joint_states_ok": states_ok, "controller_ok": controller_ok,
                   "failed_joints": ",".join(m.failed), **self.reaction.diagnostic_values(),
-                  "realtime_overrun": overrun, "realtime_behind": behind}
+                  "realtime_overrun": overrun, "realtime_behind": behind,
+                  "stalled_s": f"{stalled:.3f}"}
         self.diag_pub.publish(diagnostic_array(to_time(self.latest.time),
                                                "uam_control: supervisor_node",
                                                self.robot.name, level, message, values))
