@@ -23,7 +23,10 @@ from uam_control.laws.dfl.tracking_law import DFLTracking
 from uam_control.laws.law_request import LAWS, LawError, LawRequest
 from uam_control.laws.safe.safe_laws import BrakeLaw, HoldLaw, IdleLaw
 from uam_control.laws.settings import LawSettings
+from uam_control.laws.steering.boundary_approach import (BoundaryApproachSteering,
+                                                         plan_boundary_approach)
 from uam_control.laws.steering.iterative_steering import IterativeSteering
+from uam_control.laws.steering.tuning import SteeringTuning
 from uam_control.models.closed_form import closed_form_model
 from uam_control.models.model_settings import ModelSettings
 
@@ -89,13 +92,29 @@ def _computed_torque(c: LawContext):
 
 
 def _iterative_steering(c: LawContext):
+    s = c.settings.steering
+    limits = (float(c.robot.position_min[0]), float(c.robot.position_max[0]))
+    common = dict(effort_limit=float(c.effective.effort_limit[0]),
+                  control_period=c.control_period, q1_limits=limits)
     try:
-        return IterativeSteering(
-            c.model, c.goal, c.settings.steering,
-            effort_limit=float(c.effective.effort_limit[0]), control_period=c.control_period,
-            q1_limits=(float(c.robot.position_min[0]), float(c.robot.position_max[0])))
+        plan = steering_approach(c.model, c.goal, s, limits)
+    except ValueError as error:
+        raise LawError("goal", str(error).removeprefix("goal: ")) from error
+    try:
+        if plan is not None:
+            return BoundaryApproachSteering(c.model, c.goal, plan, s, **common)
+        return IterativeSteering(c.model, c.goal, s, **common)
     except ValueError as error:
         raise LawError("steering", str(error)) from error
+
+
+def steering_approach(model, goal, settings, q1_limits):
+    """The approach plan of a steering goal on a quadrant boundary, or None
+    (:func:`uam_control.laws.steering.boundary_approach.plan_boundary_approach`)."""
+    return plan_boundary_approach(
+        model, goal, boundary_margin=SteeringTuning().boundary_margin,
+        tolerance=settings.tolerance, velocity_tolerance=settings.velocity_tolerance,
+        q1_limits=q1_limits)
 
 
 #: From a moving state, motion times tried after the requested one (multiples of it).

@@ -84,9 +84,9 @@ NaN effort):
 - q2 moving away from the goal, or past it: it coasts on (angles are taken modulo 2 pi)
   to where it can be reversed, and comes back into the region;
 - goal on a quadrant boundary (``sin 2 q2d = 0``): no contraction region exists; the goal
-  angle is moved ``boundary_margin`` into the nearest open quadrant (:attr:`goal_note`);
-- effort beyond ``effort_limit``: clipped, note ``effort saturated`` (the acceleration
-  budget normally keeps the PFL force below it);
+  angle is moved ``boundary_margin`` into the open quadrant (:attr:`goal_note`), and
+  :mod:`.boundary_approach` drags q2 back onto it;
+- effort beyond ``effort_limit``: clipped, note ``effort saturated``;
 - time going backwards: the law restarts.
 """
 
