@@ -48,7 +48,6 @@ def test_unreachable_goal_says_so():
 
 
 @pytest.mark.parametrize("fields,field", [
-    (dict(duration=0.0), "duration"),
     (dict(duration=-3.0), "duration"),
     (dict(duration=math.nan), "duration"),
     (dict(duration=10.0, compensator_start=[0.4]), "compensator_start"),
@@ -57,6 +56,11 @@ def test_unreachable_goal_says_so():
 ])
 def test_bad_track_goal_is_refused_naming_the_field(fields, field):
     check("xyrr", "track", field, positions=[1.0, 2.0, 0.0, math.pi / 4], **fields)
+
+
+def test_a_duration_of_0_is_refused_for_laws_other_than_dfl():
+    message = check("pr_full", "track", "duration", positions=[0.0, 0.5], duration=0.0)
+    assert "DFL" in message
 
 
 def test_track_goal_on_the_pr_robot_is_refused_pointing_to_regulate():

@@ -126,3 +126,30 @@ def test_xyrr_off_trajectory_start_converges_onto_the_plan_before_t():
     assert np.hypot(*(z[at_t] - z_goal)) < 1e-3
     e, v = final_errors(exp, result)
     assert e < 1e-3 and v < 1e-3
+
+
+def pr_goal(start, goal, duration=200.0):
+    import yaml
+    from uam_experiments.experiment_config import experiment_from_document
+    doc = yaml.safe_load((CONFIG / "experiments" / "pr_setpoint.yaml").read_text())
+    e = doc["experiment"]
+    e["start"]["position"], e["goal"]["positions"], e["duration"] = start, goal, duration
+    return experiment_from_document(doc, path="pr_goal")
+
+
+def test_a_goal_that_only_moves_q1_with_q2_across_the_prism_is_reached():
+    # Issue 14: from (0, pi/2) to (0.5, pi/2) used to end 0.02 rad off after 120 s.
+    exp = pr_goal([0.0, math.pi / 2], [0.5, math.pi / 2])
+    result = run_offline(exp, record_every=10, stop_after_goal=0.0)
+    assert result.goal_success, result.goal_message
+    assert "approach" in law_phases(result, "iterative_steering")
+    e, v = final_errors(exp, result)
+    assert e < 1e-3 and v < 1e-3
+
+
+def test_a_goal_on_the_prism_line_is_refused_at_once_naming_why():
+    exp = pr_goal([1.0, -math.pi / 4], [-5.0, 0.0])
+    result = run_offline(exp, record_every=10, stop_after_goal=0.0)
+    assert not result.goal_success
+    assert "link along the prism" in result.goal_message
+    assert result.sim_time < 0.1

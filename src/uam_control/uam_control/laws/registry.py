@@ -18,7 +18,9 @@ from uam_common.robot_spec import RobotSpec
 from uam_control.laws.computed_torque.computed_torque import ComputedTorque
 from uam_control.laws.computed_torque.rest_to_rest_quintic import rest_to_rest_quintic
 from uam_control.laws.dfl.modes import Mode
+from uam_control.laws.dfl.motion_planner import plan_motion
 from uam_control.laws.dfl.plan_error import PlanError
+from uam_control.laws.dfl.tracking import TrackingGains
 from uam_control.laws.dfl.tracking_law import DFLTracking
 from uam_control.laws.law_request import LAWS, LawError, LawRequest
 from uam_control.laws.safe.safe_laws import BrakeLaw, HoldLaw, IdleLaw
@@ -29,6 +31,7 @@ from uam_control.laws.steering.iterative_steering import IterativeSteering
 from uam_control.laws.steering.tuning import SteeringTuning
 from uam_control.models.closed_form import closed_form_model
 from uam_control.models.model_settings import ModelSettings
+from uam_control.models.xyrr_model import XYRRModel
 
 
 def controller_model(robot: RobotSpec, model: ModelSettings):
@@ -126,25 +129,37 @@ def _dfl(c: LawContext):
     # From a moving state (a switch after a fault) the compensator end values are
     # searched: the defaults are tuned for the paper's rest-to-rest example.
     moving = not request.plan_start and bool(np.any(np.asarray(c.qdot, dtype=float) != 0.0))
-    xi_start = request.compensator_start or (None if moving else tuple(s.compensator_start))
-    xi_end = request.compensator_end or (None if moving else tuple(s.compensator_end))
-    start = np.array(request.plan_start or c.q, dtype=float)
+    mode = Mode.OPEN_LOOP if request.law == "dfl_open_loop" else Mode.TRACKING
+    law_options = dict(mode=mode, period=c.control_period, start_time=c.time,
+                       open_loop_input=s.open_loop_input, name=request.law,
+                       tracking_error_limit=s.tracking_error_limit)
+    if not moving:
+        # From rest: the supervisor's trial plan and this one are the same planner's.
+        spec = c.settings.model.believed(c.effective)
+        model = XYRRModel.from_spec(spec)
+        try:
+            plan = plan_motion(
+                model, np.array(request.plan_start or c.q, dtype=float), c.goal,
+                request.duration, xi_start=request.compensator_start,
+                xi_goal=request.compensator_end,
+                defaults=(tuple(s.compensator_start), tuple(s.compensator_end)),
+                position_min=spec.position_min, position_max=spec.position_max)
+            return DFLTracking(model, plan, TrackingGains.from_poles(s.pole), **law_options)
+        except PlanError as error:
+            raise LawError(error.parameter, str(error)) from error
+    xi_start = request.compensator_start or None
+    xi_end = request.compensator_end or None
     # From a moving state a regular plan within the effort limits may need more time than
     # asked for (the motion has to undo the velocity it starts with): longer ones are
     # tried before the switch is refused.
-    durations = [request.duration] + ([k * request.duration for k in MOVING_START_STRETCH]
-                                      if moving else [])
+    durations = [request.duration] + [k * request.duration for k in MOVING_START_STRETCH]
     first = None
     for duration in durations:
         try:
             return DFLTracking.from_spec(
-                c.settings.model.believed(c.effective), start, c.goal, duration,
-                xi_start=xi_start, xi_goal=xi_end, poles=s.pole,
-                mode=Mode.OPEN_LOOP if request.law == "dfl_open_loop" else Mode.TRACKING,
-                period=c.control_period, start_time=c.time,
-                open_loop_input=s.open_loop_input, name=request.law,
-                tracking_error_limit=s.tracking_error_limit,
-                qdot_start=np.array(c.qdot, dtype=float) if moving else None)
+                c.settings.model.believed(c.effective), np.array(c.q, dtype=float), c.goal,
+                duration, xi_start=xi_start, xi_goal=xi_end, poles=s.pole,
+                qdot_start=np.array(c.qdot, dtype=float), **law_options)
         except PlanError as error:
             first = first or error
     tried = ", ".join(f"{d:g}" for d in durations)

@@ -3,8 +3,9 @@
 Every check raises :class:`~uam_control.laws.law_request.LawError` naming the goal
 field: NaN or inf, wrong lengths, unknown or duplicate joints, a position
 outside the joint range (unreachable), negative tolerances or timeouts, a
-duration <= 0, compensator values of the wrong length, a motion the planner
-refuses (DFL regularity), or a goal kind no controller is designed for on the
+duration < 0 (0 is "as fast as the limits allow" for a DFL motion, > 0 for the
+others), compensator values of the wrong length, a DFL motion nothing fits in (regularity,
+effort or position limits: naming the shortest duration found that fits), or a goal kind no controller is designed for on the
 robot as it is now (among them: a stuck actuator whose effort nothing balances, so
 that no rest configuration exists), or a P_a R_u goal from rest on the passive joint's
 invariant set (sin q2 = 0: no input moves q2) that asks q2 to move.
@@ -16,7 +17,7 @@ import math
 
 import numpy as np
 
-from uam_control.laws.dfl.plan_construction import plan_rest_to_rest
+from uam_control.laws.dfl.motion_planner import plan_motion
 from uam_control.laws.dfl.plan_error import PlanError
 from uam_control.laws.law_request import LawError, goal_in_robot_order
 from uam_control.models.xyrr_model import XYRRModel
@@ -67,13 +68,10 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
     vtol = _finite_non_negative("velocity_tolerance", velocity_tolerance) or \
         defaults["velocity_tolerance"]
     tmo = _finite_non_negative("timeout", timeout)
-    if kind == "track":
-        duration = float(duration)
-        if not math.isfinite(duration) or duration <= 0.0:
-            raise LawError("duration", f"must be > 0 s, got {duration}")
-        tmo = tmo or duration + defaults["timeout_margin"]
-    else:
-        tmo = tmo or defaults["timeout"]
+    duration = float(duration)
+    if kind == "track" and (not math.isfinite(duration) or duration < 0.0):
+        raise LawError("duration", f"must be >= 0 s (0: as fast as the limits allow), got "
+                                   f"{duration}")
     for field, values in (("compensator_start", compensator_start),
                           ("compensator_end", compensator_end)):
         values = list(values)
@@ -96,11 +94,24 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
         raise LawError("goal", choice.reason + ("; use /regulate" if also else ""))
     if law == "iterative_steering" and q_now is not None and qdot_now is not None:
         _check_passive_can_move(effective, q_now, qdot_now, position, ptol, vtol)
+    if kind == "track" and duration == 0.0 and law != "dfl_tracking":
+        raise LawError("duration", f"must be > 0 s for {law} (0, as fast as the limits "
+                                   f"allow, is for DFL motions)")
     if law == "dfl_tracking" and q_now is not None:
-        _trial_plan(effective, plan_start or q_now, position, duration if kind == "track" else
-                    defaults["regulate_duration"], compensator_start, compensator_end,
-                    defaults)
-    return Goal(kind, tuple(position), ptol, vtol, tmo, duration if kind == "track" else 0.0,
+        if kind == "track":
+            duration = _trial_plan(effective, plan_start or q_now, position, duration,
+                                   compensator_start, compensator_end, defaults)
+        else:
+            # /regulate: the default motion time, or the shortest that fits if longer.
+            duration = _trial_plan(effective, q_now, position, defaults["regulate_duration"],
+                                   compensator_start, compensator_end, defaults,
+                                   stretch=True)
+    if kind == "track":
+        tmo = tmo or duration + defaults["timeout_margin"]
+    else:
+        tmo = tmo or defaults["timeout"]
+        duration = duration if law == "dfl_tracking" and q_now is not None else 0.0
+    return Goal(kind, tuple(position), ptol, vtol, tmo, duration,
                 tuple(compensator_start), tuple(compensator_end), bool(open_loop), now,
                 plan_start)
 
@@ -126,13 +137,21 @@ def _check_passive_can_move(effective, q_now, qdot_now, goal, ptol, vtol) -> Non
             f"from 0 and pi (sim_node initial_position, /sim/reset)"))
 
 
-def _trial_plan(effective, q_now, goal, duration, xi_start, xi_end, defaults) -> None:
+def _trial_plan(effective, q_now, goal, duration, xi_start, xi_end, defaults,
+                stretch: bool = False) -> float:
+    """The motion time the controller will plan with (s): ``duration``, or with 0 the
+    fastest that fits (:func:`uam_control.laws.dfl.motion_planner.plan_motion`, the
+    controller's own planner); ``stretch``: the shortest that fits if ``duration`` does
+    not. LawError naming why when nothing fits."""
     model = XYRRModel.from_spec(effective)
+    args = (model, np.asarray(q_now, dtype=float), np.asarray(goal, dtype=float))
+    options = dict(xi_start=tuple(xi_start), xi_goal=tuple(xi_end),
+                   defaults=(tuple(defaults["compensator_start"]),
+                             tuple(defaults["compensator_end"])),
+                   position_min=effective.position_min, position_max=effective.position_max)
     try:
-        plan_rest_to_rest(model, np.asarray(q_now, dtype=float), np.asarray(goal, dtype=float),
-                          duration, tuple(xi_start) or tuple(defaults["compensator_start"]),
-                          tuple(xi_end) or tuple(defaults["compensator_end"]),
-                          position_min=effective.position_min,
-                          position_max=effective.position_max)
+        return float(plan_motion(*args, duration, **options).duration)
     except PlanError as error:
+        if stretch and error.parameter == "duration" and "shortest found" in str(error):
+            return float(plan_motion(*args, 0.0, **options).duration)
         raise LawError(error.parameter, f"the planner refuses this motion: {error}") from error

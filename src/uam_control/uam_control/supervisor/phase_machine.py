@@ -85,7 +85,9 @@ class Goal:
     timeout : float
         s of sim time from acceptance.
     duration : float
-        T of a planned motion (track), s.
+        T of a planned motion, s: a track goal's (the fastest that fits for a goal sent
+        with 0), or for a DFL regulate goal the motion time its trial plan found (0 for
+        the other laws).
     compensator_start, compensator_end : tuple
         DFL end values or empty.
     open_loop : bool
@@ -231,7 +233,8 @@ class PhaseMachine:
             if g.kind == "track":
                 duration = g.duration
             elif law.startswith("dfl"):
-                duration = self.regulate.regulate_dfl_duration
+                # (longer when the goal's trial plan found nothing fits in the default)
+                duration = max(g.duration, self.regulate.regulate_dfl_duration)
             else:
                 duration = self.regulate.regulate_duration
             if g.kind == "track" and law in ("dfl_tracking", "dfl_open_loop"):
