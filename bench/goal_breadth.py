@@ -1,6 +1,6 @@
 """Goal breadth (issue 14): seeded start/goal pairs drawn over the joint ranges, offline.
 
-Each pair is a ``/regulate`` goal from a start at rest, run offline (deterministic, the
+Each pair is a ``/regulate`` goal (tolerances 1e-3) from a start at rest, run offline (deterministic, the
 plant the sim node steps) until the goal ends or ``--max-duration`` s of sim time pass.
 A pair is
 
@@ -10,7 +10,8 @@ A pair is
   The target is none.
 
 ``python bench/goal_breadth.py --robot pr --pairs 200`` writes the rows, the counts and
-the percentiles of time to goal and peak effort into the ``goal_breadth`` section of
+the percentiles of time to goal, peak effort, the supervisor's goal check (its trial plan)
+and the build of the goal's law (wall time, one process of ``--jobs``) into the ``goal_breadth`` section of
 ``--out``. ``--grid N`` instead runs goals over an N x N grid of (q1d, q2d) from the fixed
 start of the paper's example and draws success and time to goal over it
 (``--figure``).
@@ -34,20 +35,26 @@ from common import percentiles
 
 HERE = Path(__file__).resolve().parent
 CONFIG = HERE.parent / "config"
-#: The experiment each robot's pairs are built on, and the range q1 is drawn from (m).
-BASES = {"pr": ("pr_setpoint", 8.0)}
+#: The experiment each robot's pairs are built on, and the box start and goal are drawn
+#: from (uniform, per joint; m or rad): for ``pr`` q1 within 2 m of the prism's ends, any
+#: q2; for ``xyrr`` the base within half its range, any q3, and q4 on the branch where
+#: link 4 is not folded past orthogonal to link 3 (cos q4 > 0: the other branch is its
+#: mirror image; cos q4 = 0 is DFL's regularity singularity).
+BASES = {"pr": ("pr_setpoint", [(-8.0, 8.0), (-math.pi, math.pi)]),
+         "xyrr": ("xyrr_dfl", [(-10.0, 10.0), (-10.0, 10.0), (-math.pi, math.pi),
+                               (-1.5, 1.5)])}
 
 
 def draw_pairs(robot: str, count: int, seed: int) -> list[dict]:
-    """``count`` start/goal pairs, at rest: q1 uniform in +-range, q2 uniform in [-pi, pi)."""
-    _, q1_range = BASES[robot]
+    """``count`` start/goal pairs at rest, each joint uniform in its box (:data:`BASES`)."""
+    _, box = BASES[robot]
     rng = np.random.default_rng(seed)
+    lo, hi = np.array(box).T
     pairs = []
     for i in range(count):
-        q1, q1d = rng.uniform(-q1_range, q1_range, 2)
-        q2, q2d = rng.uniform(-math.pi, math.pi, 2)
-        pairs.append({"index": i, "start": [float(q1), float(q2)],
-                      "goal": [float(q1d), float(q2d)]})
+        start, goal = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        pairs.append({"index": i, "start": [float(v) for v in start],
+                      "goal": [float(v) for v in goal]})
     return pairs
 
 
@@ -64,7 +71,8 @@ def run_pair(robot: str, pair: dict, max_duration: float) -> dict:
     doc = yaml.safe_load((CONFIG / "experiments" / f"{name}.yaml").read_text())
     e = doc["experiment"]
     e["start"]["position"] = pair["start"]
-    e["goal"]["positions"] = pair["goal"]
+    e["goal"] = {"action": "regulate", "positions": pair["goal"],
+                 "position_tolerance": 1e-3, "velocity_tolerance": 1e-3}
     e["duration"] = max_duration
     e.pop("criteria", None)
     started = time.perf_counter()
@@ -82,6 +90,8 @@ def run_pair(robot: str, pair: dict, max_duration: float) -> dict:
     return {**pair, "outcome": outcome, "message": message[:300],
             "time_to_goal_s": float(result.goal_time) if result.goal_success else None,
             "peak_effort": peak, "faults": [f.joint_name for f in result.faults],
+            "goal_check_s": result.goal_check_time,
+            "first_law_build_s": result.law_build_times[0] if result.law_build_times else None,
             "wall_s": time.perf_counter() - started}
 
 
@@ -112,15 +122,22 @@ def summarize(rows: list[dict]) -> dict:
             "refused_reasons": reasons,
             "time_to_goal_s": percentiles([r["time_to_goal_s"] for r in reached]),
             "peak_effort": percentiles([r["peak_effort"] for r in reached]),
+            # what the supervisor takes to accept or refuse a goal (its trial plan), and
+            # the controller to build the goal's law (the DFL plan; a boundary approach)
+            "goal_check_s": percentiles([r["goal_check_s"] for r in rows]),
+            "first_law_build_s": percentiles([r["first_law_build_s"] for r in rows
+                                              if r["first_law_build_s"] is not None]),
             "failed_pairs": [{k: r[k] for k in ("index", "start", "goal", "message")}
                              for r in rows if r["outcome"] == "failed"]}
 
 
 def grid(robot: str, n: int, max_duration: float, jobs: int, figure: Path | None) -> dict:
-    name, q1_range = BASES[robot]
+    name, box = BASES[robot]
+    if robot != "pr":
+        raise SystemExit("--grid: the pr robot's (q1d, q2d) grid only")
     doc = yaml.safe_load((CONFIG / "experiments" / f"{name}.yaml").read_text())
     start = [float(v) for v in doc["experiment"]["start"]["position"]]
-    q1s = np.linspace(-q1_range / 2, q1_range / 2, n)
+    q1s = np.linspace(box[0][0] / 2, box[0][1] / 2, n)
     q2s = np.linspace(-math.pi, math.pi, n, endpoint=False)
     pairs = [{"index": i * n + j, "start": start, "goal": [float(a), float(b)]}
              for i, a in enumerate(q1s) for j, b in enumerate(q2s)]

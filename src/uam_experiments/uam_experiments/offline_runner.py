@@ -62,6 +62,8 @@ class OfflineResult:
     compute_times: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s per evaluation
     wall_time: float = 0.0
     max_abs_effort: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    goal_check_time: float = float("nan")    # s of wall time the supervisor's checks took
+    law_build_times: list = field(default_factory=list)   # s of wall time per law built
 
     @property
     def sim_time(self) -> float:
@@ -116,9 +118,15 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
 
     law_settings = law_settings_from(ctl_p)
 
+    builds = []
+
     def factory(r, effective, request, t, q, qdot):
-        return make_law(r, effective, request, t, q, qdot, law_settings,
-                        1.0 / ctl_p["control_rate"])
+        began = _time.perf_counter()
+        try:
+            return make_law(r, effective, request, t, q, qdot, law_settings,
+                            1.0 / ctl_p["control_rate"])
+        finally:
+            builds.append(_time.perf_counter() - began)
 
     core = ControllerCore(robot, ctl_p["control_rate"], factory,
                           brake_damping=ctl_p["brake.damping"],
@@ -154,7 +162,10 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
             q_now=engine.q, qdot_now=engine.qdot, stuck=machine.stuck)
     except LawError as error:
         result.goal_message = str(error)
+        result.goal_check_time = _time.perf_counter() - started
         return result
+    result.goal_check_time = _time.perf_counter() - started
+    result.law_build_times = builds
 
     def apply(actions, t):
         for action in actions:
