@@ -19,6 +19,7 @@ k + delay_steps on (a one-step transport delay).
 
 from __future__ import annotations
 
+import math
 import time as _time
 from collections import deque
 from dataclasses import dataclass, field, replace
@@ -63,6 +64,9 @@ class OfflineResult:
     wall_time: float = 0.0
     max_abs_effort: np.ndarray = field(default_factory=lambda: np.zeros(0))
     goal_check_time: float = float("nan")    # s of wall time the supervisor's checks took
+    #: every goal's end, in order: (sim time s, success, message); the last goal's end is
+    #: also ``goal_success`` / ``goal_message`` / ``goal_time``
+    goal_ends: list = field(default_factory=list)
     law_build_times: list = field(default_factory=list)   # s of wall time per law built
 
     @property
@@ -79,7 +83,7 @@ def _node_values(experiment: Experiment, node: str, specs) -> dict:
 
 def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int | None = None,
                 overrides: dict | None = None, record_every: int = 1,
-                stop_after_goal: float = 0.5) -> OfflineResult:
+                stop_after_goal: float = 0.5, then=()) -> OfflineResult:
     """Run ``experiment`` offline.
 
     Parameters
@@ -96,6 +100,11 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
         Keep every N-th state in the result.
     stop_after_goal : float
         s of sim time simulated after the goal ended.
+    then : sequence of (float, dict)
+        Goals sent later, as a user would: ``(sim time s, goal)`` with the experiment's
+        ``goal`` fields (``action``, ``positions``, ``duration``, tolerances). Each is
+        checked from the state at that time and replaces the goal running then (the
+        action's preemption: the old goal ends "preempted"); a refused one leaves it.
     """
     overrides = overrides or {}
     robot = experiment.robot
@@ -167,14 +176,40 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     result.goal_check_time = _time.perf_counter() - started
     result.law_build_times = builds
 
+    def finish(t, success, message):
+        result.goal_ends.append((t, bool(success), message))
+        result.goal_success, result.goal_message, result.goal_time = success, message, t
+
+    running = [True]     # a goal is running (its end not yet recorded)
+
     def apply(actions, t):
         for action in actions:
             if action.kind == "command":
                 core.request_law(action.request)
-            elif action.kind == "finish" and np.isnan(result.goal_time):
-                result.goal_success, result.goal_message = action.success, action.message
-                result.goal_time = t
+            elif action.kind == "finish" and running[0]:
+                running[0] = False
+                finish(t, action.success, action.message)
     apply(machine.start_goal(goal, 0.0), 0.0)
+    schedule = sorted(((float(at), dict(g)) for at, g in then), key=lambda e: e[0])
+
+    def send(t, g, q, v):
+        """A later goal, checked from the state now (the goal server's ``_execute``)."""
+        kind = g.get("action", "regulate")
+        try:
+            new = validate_goal(
+                robot, machine.effective, kind, [], g["positions"],
+                position_tolerance=g.get("position_tolerance", 0.0),
+                velocity_tolerance=g.get("velocity_tolerance", 0.0),
+                timeout=g.get("timeout", 0.0), defaults=defaults, now=t,
+                duration=g.get("duration", 0.0), q_now=q, qdot_now=v, stuck=machine.stuck)
+        except LawError as error:
+            result.goal_ends.append((t, False, f"refused: {error}"))
+            return
+        if running[0]:
+            finish(t, False, f"preempted by a new {kind} goal")
+        running[0] = True
+        result.goal_time = math.nan
+        apply(machine.start_goal(new, t), t)
 
     pending = deque()
     times, qs, vs, es, computes = [], [], [], [], []
@@ -205,6 +240,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                                            status.done, t, core.request.sequence,
                                            core.fallback_note or status.note), t)
         apply(machine.on_state(t, q, v), t)
+        while schedule and t >= schedule[0][0] - 1e-9:
+            send(t, schedule.pop(0)[1], q, v)
         phase = (core.law_name, status.phase)
         if phase != last_phase:
             result.phases.append((t, *phase))
@@ -220,7 +257,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
         limit_peak = np.maximum(limit_peak, np.abs(engine.applied_effort))
         engine.step(steps)
         k += 1
-        if not np.isnan(result.goal_time) and t >= result.goal_time + stop_after_goal:
+        if (not schedule and not running[0]
+                and t >= result.goal_time + stop_after_goal):
             break
     result.wall_time = _time.perf_counter() - started
     result.t = np.array(times)
@@ -229,6 +267,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     result.effort = np.array(es)
     result.compute_times = np.array(computes)
     result.max_abs_effort = limit_peak
-    if np.isnan(result.goal_time):
-        result.goal_message = result.goal_message or "no result within the experiment's duration"
+    if running[0]:
+        result.goal_success, result.goal_time = False, math.nan
+        result.goal_message = "no result within the experiment's duration"
     return result
