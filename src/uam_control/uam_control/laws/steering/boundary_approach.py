@@ -56,6 +56,10 @@ __all__ = ["ApproachPlan", "plan_boundary_approach", "drag_motion",
 
 #: rad from the boundary to the via point's q2 (inside the open quadrant).
 VIA_MARGIN = 0.25
+#: Goals within this of ``pi/2 + k pi`` (rad) take the approach: closer than that,
+#: steering's contraction needs amplitudes ``~1/sin 2q2d`` it converges on slowly or not
+#: at all (a goal 0.064 rad from pi/2 was not reached in 300 s; one 0.1 rad away was).
+APPROACH_BAND = 0.08
 #: Shortest segment of the motion (s); longer ones keep the peak acceleration near
 #: ``SEGMENT_ACCELERATION`` (m/s^2).
 SEGMENT_DURATION = 2.0
@@ -167,12 +171,16 @@ def plan_boundary_approach(model, goal, *, boundary_margin: float, tolerance: fl
     """
     g = SteeringGoal.from_goal(goal, boundary_margin)
     q2d = g.q2d_requested
-    if not g.note or abs(wrap_angle(g.q2d - q2d)) <= 0.5 * tolerance:
-        return None
-    near_line = g.phi_d < math.pi / 4          # the goal was moved off q2 = k pi
-    where = (f"within {boundary_margin:g} rad of q2 = {g.S:.6g} (link along the prism)"
-             if near_line else "on a quadrant boundary q2 = pi/2 + k pi")
     off = abs(wrap_angle(q2d - g.S))           # S: the multiple of pi nearest q2d
+    near_line = bool(g.note) and g.phi_d < math.pi / 4      # moved off q2 = k pi
+    near_quadrant = off > math.pi / 2 - APPROACH_BAND
+    if not (near_line or near_quadrant):
+        return None
+    if near_line and abs(wrap_angle(g.q2d - q2d)) <= 0.5 * tolerance:
+        return None
+    where = (f"within {boundary_margin:g} rad of q2 = {g.S:.6g} (link along the prism)"
+             if near_line else f"within {APPROACH_BAND:g} rad of a quadrant boundary "
+                               f"q2 = pi/2 + k pi")
     q2_target = g.S + g.sigma * max(off, 0.25 * tolerance)
     if near_line:
         vias = [g.S + g.sigma * VIA_MARGIN]
