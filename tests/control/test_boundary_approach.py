@@ -69,6 +69,7 @@ def test_the_via_point_drags_onto_the_goal_on_the_full_dynamics(goal):
 def test_a_goal_off_the_boundaries_needs_no_approach():
     assert plan((0.0, P / 4)) is None
     assert plan((3.0, -2.0)) is None
+    assert plan((0.0, P / 2 - 0.09)) is None and plan((0.0, P / 2 - 0.07)) is not None
 
 
 def test_a_goal_on_the_prism_line_is_refused_saying_why():
@@ -95,6 +96,8 @@ def approach_law(goal):
 @pytest.mark.parametrize("start, goal", [
     ((0.0, P / 2), (0.5, P / 2)),          # the issue's example: only q1 moves
     ((1.0, -P / 4), (0.0, P / 2)),         # the paper's start, a boundary goal
+    # 0.064 rad from pi/2: plain steering did not reach it in 300 s (a bench pair)
+    ((1.9966260081971061, 2.309047840551907), (-4.9593554467535395, 1.6347950747275029)),
 ])
 def test_a_boundary_goal_is_reached_within_the_tolerances_on_the_independent_plant(
         start, goal):
@@ -109,7 +112,8 @@ def test_a_boundary_goal_is_reached_within_the_tolerances_on_the_independent_pla
     assert abs(r.x[2]) < 1e-4 and abs(r.x[3]) < 1e-4
     # Plain steering stops at the moved goal, 0.02 rad away (what the issue saw).
     plain = steering(PRModel(), goal)
-    assert abs(plain.q2d - goal[1]) == pytest.approx(0.02)
+    if abs(math.cos(goal[1])) < math.sin(0.02):
+        assert abs(plain.q2d - goal[1]) == pytest.approx(0.02)
 
 
 def test_the_law_says_what_it_does_and_survives_bad_states():
