@@ -57,16 +57,38 @@ def test_a_request_for_a_changed_robot_that_cannot_be_built_holds_that_robot(bac
     assert "refused" in core.fallback_note and "holding" in core.fallback_note
 
 
-def test_a_refused_request_for_the_same_robot_leaves_the_law_in_force():
+def test_a_refused_new_request_for_the_same_robot_is_answered_with_a_hold_of_its_own():
+    # The supervisor learns of it (its command answered with a hold under its sequence)
+    # and ends the goal; before, the law in force went on and the goal waited for its
+    # timeout (a second refused goal in a row was never answered).
     core = ControllerCore(ROBOT, 1000.0, factory_refusing("computed_torque"))
     q, v = np.array([1.0, 1.0, 0.0, 0.4]), np.zeros(4)
     core.request_law(LawRequest("hold", sequence=1))
     core.on_state(0.0, q, v)
-    core.request_law(LawRequest("computed_torque", GOAL, sequence=2))
-    core.on_state(1e-3, q, v)
-    assert core.law_name == "hold" and core.request.sequence == 1
-    assert core.fallback_note == ""
-    assert "refused" in core.last_note
+    for sequence in (2, 3):
+        core.request_law(LawRequest("computed_torque", GOAL, sequence=sequence))
+        core.on_state(sequence * 1e-3, q, v)
+        assert core.law_name == "hold" and core.request.sequence == sequence
+        assert "refused" in core.fallback_note and "holding" in core.fallback_note
+
+
+def test_a_refused_rebuild_of_the_law_in_force_leaves_it_running():
+    # (a re-plan after the calibration moved is a rebuild under the same sequence)
+    calls = []
+
+    def build(robot, effective, request, t, q, qdot):
+        calls.append(request.sequence)
+        if len(calls) > 1:
+            raise LawError("xi_search", "no regular plan from this state")
+        return make_law(robot, effective, request, t, q, qdot, LawSettings(), 1e-3)
+    core = ControllerCore(ROBOT, 1000.0, build)
+    q, v = np.array([1.0, 1.0, 0.0, 0.4]), np.zeros(4)
+    request = LawRequest("computed_torque", GOAL, sequence=4)
+    core.request_law(request)
+    core.on_state(0.0, q, v)
+    core._refused(request, LawError("xi_search", "no plan"), 1e-3, (q, v))
+    assert core.law_name == "computed_torque" and core.request.sequence == 4
+    assert core.fallback_note == "" and "refused" in core.last_note
 
 
 def test_the_supervisor_ends_the_goal_when_its_law_is_answered_with_a_hold():

@@ -64,8 +64,9 @@ class OfflineResult:
     wall_time: float = 0.0
     max_abs_effort: np.ndarray = field(default_factory=lambda: np.zeros(0))
     goal_check_time: float = float("nan")    # s of wall time the supervisor's checks took
-    #: every goal's end, in order: (sim time s, success, message); the last goal's end is
-    #: also ``goal_success`` / ``goal_message`` / ``goal_time``
+    #: every goal's end, in order: (sim time s, success, message), a refused later goal
+    #: (which leaves the running one) and one not sent before the end included; the last
+    #: accepted goal's end is also ``goal_success`` / ``goal_message`` / ``goal_time``
     goal_ends: list = field(default_factory=list)
     law_build_times: list = field(default_factory=list)   # s of wall time per law built
 
@@ -270,4 +271,6 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     if running[0]:
         result.goal_success, result.goal_time = False, math.nan
         result.goal_message = "no result within the experiment's duration"
+    for at, _ in schedule:
+        result.goal_ends.append((at, False, "not sent: after the experiment's duration"))
     return result

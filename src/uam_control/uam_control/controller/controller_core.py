@@ -229,10 +229,13 @@ class ControllerCore:
         self.switch_log.append((t, request.law, calibration_note))
 
     def _refused(self, request: LawRequest, error, stamp: float, state) -> None:
-        """A request could not be built. If it was for another robot than the law in
-        force treats (actuators lost, idled or derated), that law no longer fits the
-        robot: a hold of the robot as requested takes over, under the request's sequence,
-        so that the supervisor sees its command answered with a hold (and the note)."""
+        """A request could not be built. If it was a new one (another sequence than the
+        law in force: the supervisor's command for a goal) or for another robot than the
+        law in force treats (actuators lost, idled or derated), a hold of the robot as
+        requested takes over, under the request's sequence, so that the supervisor sees
+        its command answered with a hold (and the note) and ends the goal saying why. A
+        rebuild of the law in force (a re-plan after the calibration moved) that fails
+        leaves that law running."""
         self.last_note = (f"request {request.law} (#{request.sequence}) refused: "
                           f"{type(error).__name__}: {error}")
         self.switch_log.append((stamp, request.law, self.last_note))
@@ -240,7 +243,8 @@ class ControllerCore:
         robot_changed = (set(request.passive_joints) != set(in_force.passive_joints) or
                          tuple(request.derated_joints) != tuple(in_force.derated_joints) or
                          tuple(request.delivered_fractions) != tuple(in_force.delivered_fractions))
-        if not robot_changed or request.law in ("hold", "brake", "idle"):
+        rebuild = request.sequence == in_force.sequence
+        if (rebuild and not robot_changed) or request.law in ("hold", "brake", "idle"):
             return
         hold = replace(request, law="hold", goal=(), duration=0.0, compensator_start=(),
                        compensator_end=(), plan_start=())

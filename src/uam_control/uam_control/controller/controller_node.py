@@ -58,6 +58,9 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 
 
 class ControllerNode(Node):
+    #: Steady s between two runs of the state watchdog.
+    WATCHDOG_PERIOD = 0.01
+
     def __init__(self, in_process: bool = False):
         """``in_process``: a simulator in this process asks for every command
         (:meth:`answer_in_process`, ``control_loop``): no ``/joint_states`` subscription."""
@@ -112,7 +115,8 @@ class ControllerNode(Node):
         self._evaluated = 0
         self._last_diag = -math.inf
         self._last_watchdog = math.inf
-        self._resumed_at = -math.inf   # steady s this node ran again after a stall
+        self._stalled_total = 0.0        # steady s this node was stalled in all, and
+        self._stalled_before_state = 0.0  # how much of it before the last state
         self._state_timed_out = False
         self._effort_msg = JointState()
         self._command_robot = None
@@ -122,7 +126,7 @@ class ControllerNode(Node):
         # Uncontended in its own process; in control_loop the simulator's loop thread
         # ticks the core while /controller/command arrives on the executor thread.
         self._core_lock = threading.Lock()
-        self.create_timer(0.01, self.on_watchdog_timer, clock=self._steady)
+        self.create_timer(self.WATCHDOG_PERIOD, self.on_watchdog_timer, clock=self._steady)
         try:
             self._rate = RateMonitor(None, p["realtime_window"], p["realtime_warn_ratio"],
                                      p["realtime_error_ratio"])
@@ -212,6 +216,7 @@ class ControllerNode(Node):
 
     def on_state(self, msg: JointState) -> None:
         self._last_state_steady = time.monotonic()
+        self._stalled_before_state = self._stalled_total
         if not self._commanded:
             return
         try:
@@ -241,6 +246,7 @@ class ControllerNode(Node):
             controller waits for its first ``/controller/command``.
         """
         self._last_state_steady = time.monotonic()
+        self._stalled_before_state = self._stalled_total
         if not self._commanded:
             return None
         with self._core_lock:  # /controller/command arrives on the executor thread
@@ -307,16 +313,17 @@ class ControllerNode(Node):
     # ------------------------------------------------------------ health
     def on_watchdog_timer(self) -> None:
         now = time.monotonic()
-        late = now - self._last_watchdog > 0.05
+        stalled = now - self._last_watchdog
+        late = stalled > 0.05
         self._last_watchdog = now
         if late:
             # This node was busy (e.g. planning) or starved: its queue holds the states
-            # that came meanwhile; their absence counts only from now.
-            self._resumed_at = now
+            # that came meanwhile; that time is not counted in their silence.
+            self._stalled_total += stalled - self.WATCHDOG_PERIOD
             return
         age = None if self._last_state_steady is None else now - self._last_state_steady
         timed_out = (age is not None and
-                     now - max(self._last_state_steady, self._resumed_at)
+                     age - (self._stalled_total - self._stalled_before_state)
                      > self.params["state_timeout"])
         if timed_out != self._state_timed_out:
             self._state_timed_out = timed_out

@@ -7,6 +7,7 @@ by ``model.mass_scale`` / ``model.inertia_scale`` when a mismatch is studied.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -26,6 +27,7 @@ from uam_control.laws.law_request import LAWS, LawError, LawRequest
 from uam_control.laws.safe.safe_laws import BrakeLaw, HoldLaw, IdleLaw
 from uam_control.laws.settings import LawSettings
 from uam_control.laws.steering.boundary_approach import (BoundaryApproachSteering,
+                                                         on_invariant_set,
                                                          plan_boundary_approach)
 from uam_control.laws.steering.iterative_steering import IterativeSteering
 from uam_control.laws.steering.tuning import SteeringTuning
@@ -97,6 +99,13 @@ def _computed_torque(c: LawContext):
 def _iterative_steering(c: LawContext):
     s = c.settings.steering
     limits = (float(c.robot.position_min[0]), float(c.robot.position_max[0]))
+    q2, q2d = float(c.q[1]), float(c.goal[1])
+    if (on_invariant_set(q2, c.qdot, s.velocity_tolerance)
+            and abs(math.remainder(q2d - q2, 2.0 * math.pi)) <= s.tolerance):
+        # At rest with sin q2 = 0 no input moves q2, and the goal keeps it: a q1 motion
+        # (the alignment's PD through the PFL) is the whole of it.
+        return HoldLaw(c.model, c.effective.actuated, np.array([c.goal[0], q2]), s.kp, s.kd,
+                       c.effective.effort_limit)
     common = dict(effort_limit=float(c.effective.effort_limit[0]),
                   control_period=c.control_period, q1_limits=limits)
     try:

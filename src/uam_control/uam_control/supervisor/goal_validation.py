@@ -20,6 +20,12 @@ import numpy as np
 from uam_control.laws.dfl.motion_planner import plan_motion
 from uam_control.laws.dfl.plan_error import PlanError
 from uam_control.laws.law_request import LawError, goal_in_robot_order
+from uam_control.laws.registry import MOVING_START_STRETCH
+from uam_control.laws.steering.boundary_approach import (INVARIANT_SIN, on_invariant_set,
+                                                         plan_boundary_approach)
+from uam_control.laws.steering.settings import SteeringSettings
+from uam_control.laws.steering.tuning import SteeringTuning
+from uam_control.models.pr_model import PRModel
 from uam_control.models.xyrr_model import XYRRModel
 from uam_control.supervisor.law_selection import choose_law
 from uam_control.supervisor.phase_machine import Goal
@@ -94,6 +100,11 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
         raise LawError("goal", choice.reason + ("; use /regulate" if also else ""))
     if law == "iterative_steering" and q_now is not None and qdot_now is not None:
         _check_passive_can_move(effective, q_now, qdot_now, position, ptol, vtol)
+    if law == "iterative_steering" and not (
+            q_now is not None and qdot_now is not None
+            and on_invariant_set(q_now[1], qdot_now, vtol)):
+        # (from the invariant set a goal that keeps q2 is a q1 motion: no approach)
+        _check_boundary_approach(effective, position)
     if kind == "track" and duration == 0.0 and law != "dfl_tracking":
         raise LawError("duration", f"must be > 0 s for {law} (0, as fast as the limits "
                                    f"allow, is for DFL motions)")
@@ -107,6 +118,11 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
                                    compensator_start, compensator_end, defaults,
                                    stretch=True)
     if kind == "track":
+        moving = qdot_now is not None and bool(np.any(np.abs(qdot_now) > vtol))
+        if law == "dfl_tracking" and moving and not plan_start:
+            # From a moving state (a goal that preempts one) the controller may stretch
+            # the motion (MOVING_START_STRETCH): the goal is given that long.
+            tmo = tmo or max(MOVING_START_STRETCH) * duration + defaults["timeout_margin"]
         tmo = tmo or duration + defaults["timeout_margin"]
     else:
         tmo = tmo or defaults["timeout"]
@@ -114,12 +130,6 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
     return Goal(kind, tuple(position), ptol, vtol, tmo, duration,
                 tuple(compensator_start), tuple(compensator_end), bool(open_loop), now,
                 plan_start)
-
-
-#: |sin q2| below which, at rest, the passive joint of P_a R_u counts as on its invariant
-#: set (q2'' = sin(q2) q1''/k2): the simulator's default start q = 0 exactly, not a
-#: measured q2 near 0 (1e-4 of noise is far above this; such a start is accepted).
-INVARIANT_SIN = 1e-9
 
 
 def _check_passive_can_move(effective, q_now, qdot_now, goal, ptol, vtol) -> None:
@@ -137,21 +147,43 @@ def _check_passive_can_move(effective, q_now, qdot_now, goal, ptol, vtol) -> Non
             f"from 0 and pi (sim_node initial_position, /sim/reset)"))
 
 
+def _check_boundary_approach(effective, goal) -> None:
+    """A goal on a quadrant boundary is reached by a manoeuvre (laws/steering/
+    boundary_approach.py) that does not exist for every goal: refused here, as the
+    controller would refuse it (its steering tolerances at their defaults)."""
+    settings, tuning = SteeringSettings(), SteeringTuning()
+    try:
+        plan_boundary_approach(
+            PRModel.from_spec(effective), (float(goal[0]), float(goal[1])),
+            boundary_margin=tuning.boundary_margin, tolerance=settings.tolerance,
+            velocity_tolerance=settings.velocity_tolerance,
+            q1_limits=(float(effective.position_min[0]), float(effective.position_max[0])))
+    except ValueError as error:
+        raise LawError("positions", str(error).removeprefix("goal: ")) from error
+
+
 def _trial_plan(effective, q_now, goal, duration, xi_start, xi_end, defaults,
                 stretch: bool = False) -> float:
     """The motion time the controller will plan with (s): ``duration``, or with 0 the
     fastest that fits (:func:`uam_control.laws.dfl.motion_planner.plan_motion`, the
-    controller's own planner); ``stretch``: the shortest that fits if ``duration`` does
-    not. LawError naming why when nothing fits."""
-    model = XYRRModel.from_spec(effective)
+    controller's own planner, on the model the controller is told: ``defaults["model"]``);
+    ``stretch``: the shortest that fits if ``duration`` does not. LawError naming why when
+    nothing fits."""
+    settings = defaults.get("model")
+    spec = settings.believed(effective) if settings is not None else effective
+    model = XYRRModel.from_spec(spec)
     args = (model, np.asarray(q_now, dtype=float), np.asarray(goal, dtype=float))
     options = dict(xi_start=tuple(xi_start), xi_goal=tuple(xi_end),
                    defaults=(tuple(defaults["compensator_start"]),
                              tuple(defaults["compensator_end"])),
-                   position_min=effective.position_min, position_max=effective.position_max)
+                   position_min=spec.position_min, position_max=spec.position_max)
     try:
-        return float(plan_motion(*args, duration, **options).duration)
+        try:
+            return float(plan_motion(*args, duration, **options).duration)
+        except PlanError as error:
+            shortest = getattr(error, "shortest", None)
+            if not (stretch and shortest):
+                raise
+            return float(plan_motion(*args, shortest, **options).duration)
     except PlanError as error:
-        if stretch and error.parameter == "duration" and "shortest found" in str(error):
-            return float(plan_motion(*args, 0.0, **options).duration)
         raise LawError(error.parameter, f"the planner refuses this motion: {error}") from error

@@ -233,8 +233,8 @@ class PhaseMachine:
             if g.kind == "track":
                 duration = g.duration
             elif law.startswith("dfl"):
-                # (longer when the goal's trial plan found nothing fits in the default)
-                duration = max(g.duration, self.regulate.regulate_dfl_duration)
+                # (the goal's trial plan's: the default, or the shortest that fits)
+                duration = g.duration or self.regulate.regulate_dfl_duration
             else:
                 duration = self.regulate.regulate_duration
             if g.kind == "track" and law in ("dfl_tracking", "dfl_open_loop"):

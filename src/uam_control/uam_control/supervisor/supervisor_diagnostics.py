@@ -39,22 +39,37 @@ class StreamHealth:
         self.last_status_steady: float | None = None
         self.last_command_time = -math.inf
         self.last_command_steady = -math.inf
-        self.resumed_at = -math.inf
+        # Steady s this node was stalled in all, and how much of it came before each
+        # stream's last message: a silence counts only the time the node ran.
+        self.stalled_total = 0.0
+        self._stalled_before = {"state": 0.0, "status": 0.0, "command": 0.0}
 
-    def resumed(self, now: float) -> None:
-        """The supervisor did not run until steady ``now`` (its executor stalled: a busy
-        machine, a trial plan): what arrived meanwhile is still queued, so a stream's
-        silence is counted from here, not from the last message taken."""
-        self.resumed_at = max(self.resumed_at, float(now))
+    def stalled(self, duration: float) -> None:
+        """The supervisor did not run for ``duration`` steady s (its executor stalled: a
+        busy machine, a trial plan): what arrived meanwhile is still queued, so that time
+        is not counted in any stream's silence. (Credited, not a restart of the count: a
+        node that stalls often still sees a stream that stopped, and a stall does not
+        bring a lost stream back.)"""
+        self.stalled_total += max(0.0, float(duration))
 
-    def _since(self, now: float, last: float) -> float:
-        return now - max(last, self.resumed_at)
+    def saw_state(self, now: float) -> None:
+        self.last_state_steady = now
+        self._stalled_before["state"] = self.stalled_total
+
+    def saw_status(self, now: float) -> None:
+        self.last_status_steady = now
+        self._stalled_before["status"] = self.stalled_total
 
     def on_command(self, stamp: float, sim_time: float, now: float) -> None:
         # (a command time ahead of the states is from before a reset of the sim time)
         if stamp > self.last_command_time or self.last_command_time > sim_time + 1.0:
             self.last_command_time = stamp
         self.last_command_steady = now
+        self._stalled_before["command"] = self.stalled_total
+
+    def _silence(self, now: float, last: float, stream: str) -> float:
+        """Steady s the node ran since ``stream``'s last message at ``last``."""
+        return now - last - (self.stalled_total - self._stalled_before[stream])
 
     def time_was_set(self, t: float) -> None:
         """The sim time was set to ``t`` (a reset): older commands are not in the future."""
@@ -62,18 +77,20 @@ class StreamHealth:
 
     def states_ok(self, now: float) -> bool:
         return (self.last_state_steady is not None
-                and self._since(now, self.last_state_steady) <= self.state_timeout)
+                and self._silence(now, self.last_state_steady, "state") <= self.state_timeout)
 
     def controller_ok(self, now: float, sim_time: float) -> bool:
         if self.last_status_steady is None:
             return False
-        if self._since(now, self.last_status_steady) > self.controller_steady_timeout:
+        if self._silence(now, self.last_status_steady, "status") > \
+                self.controller_steady_timeout:
             return False
         # Sim time went on without commands, and none came for a while: the controller is
         # not commanding. (Either alone is not enough: a lockstep loop that waits stops both
         # sim time and commands; a busy supervisor may see states before their commands.)
         return not (sim_time - self.last_command_time > self.controller_timeout
-                    and self._since(now, self.last_command_steady) > self.COMMAND_SILENCE)
+                    and self._silence(now, self.last_command_steady, "command")
+                    > self.COMMAND_SILENCE)
 
     def judged(self, now: float, sim_time: float) -> tuple[bool, bool]:
         """``(states_ok, controller_ok)``, a stream never seen yet counting as ok."""

@@ -89,6 +89,7 @@ NEW_START_WAIT_TIME_BACK = 10.0
 class SupervisorNode(Node):
     #: Steady s between two runs of its 50 Hz timers beyond which this node was stalled.
     STALL = 0.1
+    TIMER_PERIOD = 0.02
 
     def __init__(self):
         super().__init__("supervisor_node")
@@ -145,7 +146,7 @@ class SupervisorNode(Node):
         self._overrun_text = ""
         self.create_timer(1.0 / p["state_publish_rate"], self.on_publish_timer,
                           clock=self._steady)
-        self.create_timer(0.02, self.on_health_timer, clock=self._steady)
+        self.create_timer(self.TIMER_PERIOD, self.on_health_timer, clock=self._steady)
         self.get_logger().info(
             f"supervisor_node is up: robot '{robot.name}', fault detection "
             f"{'on' if self.reaction.supervision else 'off'}")
@@ -165,14 +166,14 @@ class SupervisorNode(Node):
         if stalled <= self.STALL:
             return False
         # This node did not run (a trial plan, a busy machine): the messages that came
-        # meanwhile are still queued; their absence counts only from now.
-        self.health.resumed(now)
+        # meanwhile are still queued; that time is not counted in their silence.
+        self.health.stalled(stalled - self.TIMER_PERIOD)
         self._stall = (now, max(stalled, self._recent_stall(now)))
         if now - self._last_stall_log > 5.0:
             self._last_stall_log = now
             self.get_logger().warn(
-                f"supervisor_node did not run for {stalled:.2f} s (steady): streams "
-                "judged from now, on the messages queued meanwhile")
+                f"supervisor_node did not run for {stalled:.2f} s (steady): that time is "
+                "not counted in the streams' silence (their messages are queued)")
         return True
 
     def _steady_now(self) -> float:
@@ -242,7 +243,7 @@ class SupervisorNode(Node):
     def on_state(self, msg: JointState, info) -> None:
         # (two parameters: rclpy then passes the MessageInfo, whose DDS receive time pairs
         # states with commands in realtime)
-        self.health.last_state_steady = self._steady_now()
+        self.health.saw_state(self._steady_now())
         try:
             q = self._robot_order(msg.name, msg.position)
             qdot = self._robot_order(msg.name, msg.velocity)
@@ -356,7 +357,7 @@ class SupervisorNode(Node):
         self.reaction.on_command(stamp, effort, time.monotonic(), _arrival(info))
 
     def on_status(self, msg: ControllerStatus) -> None:
-        self.health.last_status_steady = self._steady_now()
+        self.health.saw_status(self._steady_now())
         self._status_seen = msg
         self._apply(self.machine.on_controller_status(
             msg.law, msg.phase, msg.iteration, msg.goal_reached, to_seconds(msg.header.stamp),

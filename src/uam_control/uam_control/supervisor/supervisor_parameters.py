@@ -7,7 +7,7 @@ The families read through typed settings (``model.*``, ``dfl.*``, ``reset_detect
 from __future__ import annotations
 
 from uam_common.parameters import ParameterSpec
-from uam_common.settings import parameter_specs
+from uam_common.settings import parameter_specs, settings_from
 from uam_control.supervisor.goal_settings import GoalSettings, RegulateSettings
 from uam_control.faults.fault_settings import FAULT_DETECTION_PARAMETERS
 from uam_control.faults.state_jump import ResetDetectionSettings
@@ -70,4 +70,7 @@ def goal_defaults(p) -> dict:
             "timeout": p["goal.timeout"], "timeout_margin": p["goal.timeout_margin"],
             "regulate_duration": p["regulate_dfl_duration"],
             "compensator_start": p["dfl.compensator_start"],
-            "compensator_end": p["dfl.compensator_end"]}
+            "compensator_end": p["dfl.compensator_end"],
+            # the model the trial plan is made with: the controller's, as the supervisor
+            # knows it (model.*, as for the fault observer)
+            "model": settings_from(ModelSettings, p, "model.", validate=False)}

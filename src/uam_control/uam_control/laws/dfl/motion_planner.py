@@ -29,8 +29,10 @@ __all__ = ["plan_motion", "shortest_duration", "LONGEST", "FASTEST_FROM"]
 #: Longest motion looked for, as a multiple of the asked T (and at most ``LONGEST_S``).
 LONGEST = 16.0
 LONGEST_S = 600.0
-#: s: where the search for the fastest motion (T = 0) starts.
+#: s: where the search for the fastest motion (T = 0) starts, and the margin on the
+#: fastest found (efforts scale about as 1/T^2: 1.05 leaves ~10 % of the limit).
 FASTEST_FROM = 1.0
+FASTEST_MARGIN = 1.05
 _GROWTH = 1.25
 _BISECTIONS = 4
 #: Grid of the checks while T is bracketed (the plans' own is 1001 points), and the
@@ -92,39 +94,41 @@ def shortest_duration(model, q_start, q_goal, above: float, longest: float, *,
                       xi_start=(), xi_goal=(), defaults, **limits):
     """The shortest T in ``(above, longest]`` (s) found to fit, and its plan; ``(None,
     None)`` if none up to ``longest``. T is bracketed on a grid of ``BRACKET_SAMPLES``
-    (5x faster than the plans' own), then planned and checked on the plans' grid."""
+    (5x faster than the plans' own), then planned and checked on the plans' grid; if that
+    refuses it, the bracketing goes on above it."""
+    args = (model, q_start, q_goal)
+    rest = (xi_start, xi_goal, defaults, limits)
     low, T = above, above * _GROWTH
-    found = False
     while T <= longest * (1 + 1e-12):
-        if _fits_roughly(model, q_start, q_goal, T, xi_start, xi_goal, defaults, limits):
-            found = True
-            break
-        low, T = T, T * _GROWTH
-    if not found:
-        return None, None
-    for _ in range(_BISECTIONS):
-        mid = 0.5 * (low + T)
-        if not _fits_roughly(model, q_start, q_goal, mid, xi_start, xi_goal, defaults, limits):
-            low = mid
-        else:
-            T = mid
-    for _ in range(4):       # the full grid may see what the bracket's missed
-        plan = _fits(model, q_start, q_goal, T, xi_start, xi_goal, defaults, limits)
-        if plan is not None:
-            break
-        T *= 1.05
-    else:
-        return None, None
-    # The full search has more candidates than the bracket: shorter may fit too.
-    for _ in range(REFINE_STEPS):
-        shorter = T / _GROWTH
-        if shorter <= above:
-            break
-        p = _fits(model, q_start, q_goal, shorter, xi_start, xi_goal, defaults, limits)
-        if p is None:
-            break
-        T, plan = shorter, p
-    return T, plan
+        if not _fits_roughly(*args, T, *rest):
+            low, T = T, T * _GROWTH
+            continue
+        for _ in range(_BISECTIONS):
+            mid = 0.5 * (low + T)
+            if _fits_roughly(*args, mid, *rest):
+                T = mid
+            else:
+                low = mid
+        plan = None
+        for _ in range(4):       # the full grid may see what the bracket's missed
+            plan = _fits(*args, T, *rest)
+            if plan is not None:
+                break
+            T *= 1.05
+        if plan is None:
+            low, T = T, T * _GROWTH       # on above it
+            continue
+        # The full search has more candidates than the bracket: shorter may fit too.
+        for _ in range(REFINE_STEPS):
+            shorter = T / _GROWTH
+            if shorter <= above:
+                break
+            p = _fits(*args, shorter, *rest)
+            if p is None:
+                break
+            T, plan = shorter, p
+        return T, plan
+    return None, None
 
 
 def plan_motion(model, q_start, q_goal, duration: float, *, xi_start=(), xi_goal=(),
@@ -163,13 +167,16 @@ def plan_motion(model, q_start, q_goal, duration: float, *, xi_start=(), xi_goal
         raise PlanError("duration", f"must be >= 0 s (0: as fast as the limits allow), "
                         f"got {duration!r}")
     if T == 0.0:
-        _, plan = shortest_duration(model, q_start, q_goal, FASTEST_FROM / _GROWTH,
-                                    LONGEST_S, xi_start=xi_start, xi_goal=xi_goal,
-                                    defaults=defaults, **limits)
+        fastest, plan = shortest_duration(model, q_start, q_goal, FASTEST_FROM / _GROWTH,
+                                          LONGEST_S, xi_start=xi_start, xi_goal=xi_goal,
+                                          defaults=defaults, **limits)
         if plan is None:
-            raise PlanError("duration", f"no motion within the limits from "
+            raise PlanError("duration", f"no motion within the limits found from "
                             f"{FASTEST_FROM:g} s up to {LONGEST_S:g} s")
-        return plan
+        # A margin: the fastest runs at the effort limit of the model, and the robot is
+        # not the model (a 10 % heavier one would need more than the limit).
+        return _fits(model, q_start, q_goal, fastest * FASTEST_MARGIN, xi_start, xi_goal,
+                     defaults, limits) or plan
     try:
         return _plan_at(model, q_start, q_goal, T, xi_start, xi_goal, defaults, limits)
     except PlanError as error:
@@ -182,6 +189,8 @@ def plan_motion(model, q_start, q_goal, duration: float, *, xi_start=(), xi_goal
     if shortest is None:
         raise PlanError("duration", f"no motion within the limits in T = {T:g} s ({why}), "
                         f"nor in any T up to {longest:g} s") from why
-    raise PlanError("duration", f"no motion within the limits in T = {T:g} s ({why}); the "
-                    f"shortest found is T = {shortest:.3g} s (duration 0: as fast as the "
-                    f"limits allow)") from why
+    refusal = PlanError("duration", f"no motion within the limits in T = {T:g} s ({why}); "
+                        f"the shortest found is T = {shortest:.3g} s (duration 0: as fast as "
+                        f"the limits allow)")
+    refusal.shortest = shortest     # (a plan at it was found: it fits)
+    raise refusal from why

@@ -38,7 +38,7 @@ plans again with it, steers to the new via point and repeats the motion
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Optional
 
 import numpy as np
@@ -52,7 +52,18 @@ from uam_control.laws.steering.settings import SteeringSettings
 from uam_control.laws.steering.tuning import SteeringTuning
 
 __all__ = ["ApproachPlan", "plan_boundary_approach", "drag_motion",
-           "BoundaryApproachSteering"]
+           "BoundaryApproachSteering", "INVARIANT_SIN", "on_invariant_set"]
+
+#: |sin q2| below which, at rest, the passive joint counts as on its invariant set
+#: (q2'' = sin(q2) q1''/k2 = 0 for every input): the simulator's default start q = 0
+#: exactly, not a measured q2 near 0 (1e-4 of noise is far above this).
+INVARIANT_SIN = 1e-9
+
+
+def on_invariant_set(q2: float, qdot, tolerance: float) -> bool:
+    """At rest (every |q'| <= ``tolerance``) with ``sin q2 = 0``: no input moves q2."""
+    return (abs(math.sin(float(q2))) < INVARIANT_SIN
+            and bool(np.all(np.abs(np.asarray(qdot, dtype=float)) <= tolerance)))
 
 #: rad from the boundary to the via point's q2 (inside the open quadrant).
 VIA_MARGIN = 0.25
@@ -271,41 +282,46 @@ class BoundaryApproachSteering:
         self.reset()
 
     def _use(self, plan: ApproachPlan) -> None:
-        self.plan = plan
+        # (``approach``, not ``plan``: the controller node publishes a law's ``plan`` as a
+        # DFL trajectory)
+        self.approach = plan
         self.steering = IterativeSteering(self.model, (plan.q1_via, plan.q2_via),
                                           self._settings, **self._steering_args)
 
     def _replan(self, q2: float) -> str:
-        """After a motion that ended at ``q2`` off the goal: the coupling gain it measured,
-        and a new via point with it (returns the note)."""
-        start = self._q2_start
-        predicted = drag_motion(self.model, start, self.plan.segments(self._q1_start),
-                                self.gain)[0]
-        if abs(predicted - start) > 1e-9:
-            ratio = (q2 - start) / (predicted - start)
-            self.gain = min(2.0, max(0.5, self.gain * ratio))
-        try:
-            plan = plan_boundary_approach(
-                self.model, self._goal, boundary_margin=self._tuning.boundary_margin,
-                tolerance=self.tolerance, velocity_tolerance=self.velocity_tolerance,
-                q1_limits=self._q1_limits, gain=self.gain)
-        except ValueError as error:
-            return f"no new via point with coupling gain {self.gain:.3f}: {error}"
-        if plan is not None:
-            self._use(plan)
-        return f"coupling gain {self.gain:.4f} measured: new via point ({plan.q1_via:.4g}, " \
-               f"{plan.q2_via:.6g})" if plan is not None else ""
+        """After a motion that ended at ``q2`` off the goal: the coupling gain it had, and
+        the motion scaled by it (returns the note). O(1): it runs in the control tick.
+
+        First order, a motion of ``d`` m moves ``F = ln|tan(q2/2)|`` by ``gain d / k2``, so
+        the ratio of the change of F measured to the one planned is the plant's coupling
+        over the model's, and the same motion divided by it lands on the goal (its second
+        order scales with it and stays small)."""
+        p = self.approach
+        planned = _drag_curve(p.q2_target) - _drag_curve(self._q2_start)
+        measured = _drag_curve(q2) - _drag_curve(self._q2_start)
+        if not (abs(planned) > 1e-9 and 0.5 <= measured / planned <= 2.0):
+            return f"no correction (measured drag {measured:.3g} of {planned:.3g} planned)"
+        ratio = measured / planned
+        q1_via = p.q1d - (p.q1d - p.q1_via) / ratio
+        overshoot = p.overshoot / ratio
+        lo, hi = self._q1_limits if self._q1_limits is not None else (-math.inf, math.inf)
+        if not (lo < q1_via < hi and lo < p.q1d + overshoot < hi):
+            return f"the corrected motion (drag ratio {ratio:.4f}) leaves the prism range"
+        self.gain *= ratio
+        self._use(replace(p, q1_via=float(q1_via), overshoot=float(overshoot)))
+        return (f"drag ratio {ratio:.4f} measured: new via point ({q1_via:.4g}, "
+                f"{p.q2_via:.6g})")
 
     def reset(self):
         """Forget everything; the next :meth:`update` starts over (steering)."""
         self.steering.reset()
         self._stage = "steering"
         self._t0 = 0.0
-        self._q1_start, self._q2_start = self.plan.q1_via, self.plan.q2_via
-        self._segments = self.plan.segments(self._q1_start)
+        self._q1_start, self._q2_start = self.approach.q1_via, self.approach.q2_via
+        self._segments = self.approach.segments(self._q1_start)
         self._attempts = 1
         self._done_flag = False
-        self._note = self.plan.note
+        self._note = self.approach.note
         self.peak_effort = 0.0
 
     @property
@@ -329,7 +345,7 @@ class BoundaryApproachSteering:
         return quintic(turn, end, T2, elapsed - T1)
 
     def _at_goal(self, q1, q2, v1, w) -> bool:
-        p = self.plan
+        p = self.approach
         return (abs(q1 - p.q1d) < self.tolerance
                 and abs(wrap_angle(q2 - p.q2_target)) < self.tolerance
                 and abs(v1) < self.velocity_tolerance and abs(w) < self.velocity_tolerance)
@@ -338,13 +354,21 @@ class BoundaryApproachSteering:
         """The passive state once q1 is at rest at q1d (first order, as the steering's
         hold judges it) is beyond the steering's hold tolerances."""
         s = math.sin(q2) / self.model.k2
-        p2, pw = q2 + s * (self.plan.q1d - q1), w - s * v1
-        return (abs(wrap_angle(p2 - self.plan.q2_target)) > self.steering.hold_tolerance
+        p2, pw = q2 + s * (self.approach.q1d - q1), w - s * v1
+        return (abs(wrap_angle(p2 - self.approach.q2_target)) > self.steering.hold_tolerance
                 or abs(pw) > self.steering.hold_velocity_tolerance)
 
     def update(self, time: float, q, qdot) -> ControlOutput:
         """One control tick (as :meth:`IterativeSteering.update`)."""
-        t = float(time)
+        try:
+            t = float(time)
+            q1, q2, v1, w = (float(q[0]), float(q[1]), float(qdot[0]), float(qdot[1]))
+            bad = not all(map(math.isfinite, (t, q1, q2, v1, w)))
+        except (TypeError, ValueError, IndexError):
+            bad = True
+        if bad:
+            return self._output(0.0, 0.0, self.approach.q1d, 0.0,
+                                "invalid state (non-finite or malformed): zero effort")
         if self._stage == "steering":
             out = self.steering.update(t, q, qdot)
             if not out.done:
@@ -353,22 +377,18 @@ class BoundaryApproachSteering:
                 return out
             self._stage, self._t0 = "approach", t
             self._q1_start, self._q2_start = float(q[0]), float(q[1])
-            self._segments = self.plan.segments(self._q1_start)
-            self._note = (f"at the via point: prism motion to q1d = {self.plan.q1d:.4g} m, "
-                          f"past it by {self.plan.overshoot:.3g} m, over "
-                          f"{self.plan.duration:.3g} s")
-        q1, q2, v1, w = (float(q[0]), float(q[1]), float(qdot[0]), float(qdot[1]))
-        if not all(map(math.isfinite, (q1, q2, v1, w))):
-            return self._output(0.0, 0.0, self.plan.q1d, 0.0,
-                                "invalid state (non-finite or malformed): zero effort")
-        if self._stage == "approach" and t - self._t0 >= self.plan.duration:
+            self._segments = self.approach.segments(self._q1_start)
+            self._note = (f"at the via point: prism motion to q1d = {self.approach.q1d:.4g} m, "
+                          f"past it by {self.approach.overshoot:.3g} m, over "
+                          f"{self.approach.duration:.3g} s")
+        if self._stage == "approach" and t - self._t0 >= self.approach.duration:
             self._stage = "hold"
         if self._stage == "hold":
             self._done_flag = self._at_goal(q1, q2, v1, w)
-            if (not self._done_flag and t - self._t0 > self.plan.duration + SETTLE
+            if (not self._done_flag and t - self._t0 > self.approach.duration + SETTLE
                     and self._attempts < APPROACH_ATTEMPTS and self._off_goal(q1, q2, v1, w)):
                 self._attempts += 1
-                miss = wrap_angle(q2 - self.plan.q2_target)
+                miss = wrap_angle(q2 - self.approach.q2_target)
                 replanned = self._replan(q2)
                 self.steering.reset()
                 self._stage = "steering"
@@ -388,7 +408,7 @@ class BoundaryApproachSteering:
     def _output(self, f, a, r, rv, note):
         return ControlOutput(
             effort=np.array([f, 0.0]), acceleration=np.array([a]),
-            reference_position=np.array([r, self.plan.q2_target]),
+            reference_position=np.array([r, self.approach.q2_target]),
             reference_velocity=np.array([rv, 0.0]), phase=self._stage,
             iteration=self.steering.iteration, done=self._done_flag, note=note,
             extras={"maneuver": self._stage})
