@@ -268,6 +268,28 @@ def test_a_supervisor_stopped_for_a_while_judges_the_queued_streams_not_a_lost_r
     assert "did not run for" in processes.output(proc)
 
 
+def test_a_goal_on_a_quadrant_boundary_runs_its_approach_law_in_the_controller_node(
+        processes, ros_node):
+    # (the offline runner builds laws without the node: the node once took the approach's
+    # plan for a DFL trajectory to publish, and refused every such goal)
+    from uam_msgs.action import Regulate
+    from uam_msgs.msg import ControllerStatus
+    node, spin_until = ros_node
+    start_stack(processes, initial="[0.0, 1.5707963267948966]", fault_detection=False)
+    statuses = []
+    node.create_subscription(ControllerStatus, "/controller/status", statuses.append,
+                             RELIABLE)
+    wait_until_the_supervisor_sees_the_stack(node, spin_until)
+    _, handle = send_goal(node, spin_until, Regulate, "/regulate",
+                          Regulate.Goal(positions=[0.5, math.pi / 2]))
+    assert spin_until(lambda: any(m.law == "iterative_steering" for m in statuses), 20)
+    spin_until(lambda: False, 2.0)
+    running = [m for m in statuses if m.law == "iterative_steering"]
+    assert running and all("refused" not in m.note for m in running), running[-1].note
+    assert any("quadrant boundary" in m.note or "aligning" in m.note for m in running)
+    assert not handle.get_result_async().done()      # it runs: not refused, not held
+
+
 def test_in_realtime_a_torque_loss_is_isolated_and_no_false_alarm_comes_before(
         processes, ros_node):
     # pr_fault in realtime through control_loop: pr_full under computed torque loses q2's
