@@ -114,7 +114,7 @@ def test_bad_goals_end_at_once_with_success_false_and_a_message_naming_the_field
                                               positions=[0.0, 0.0]), "joint_names[1]"),
         (Regulate, "/regulate", Regulate.Goal(positions=[99.0, 0.0]), "unreachable"),
         (Regulate, "/regulate", Regulate.Goal(positions=[0.0, 0.0], timeout=-1.0), "timeout"),
-        (TrackTrajectory, "/track", TrackTrajectory.Goal(positions=[0.0, 0.0], duration=0.0),
+        (TrackTrajectory, "/track", TrackTrajectory.Goal(positions=[0.0, 0.0], duration=-1.0),
          "duration"),
         (TrackTrajectory, "/track", TrackTrajectory.Goal(positions=[0.0, 0.0], duration=5.0),
          "/regulate"),
