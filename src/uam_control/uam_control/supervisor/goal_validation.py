@@ -20,11 +20,9 @@ import numpy as np
 from uam_control.laws.dfl.motion_planner import plan_motion
 from uam_control.laws.dfl.plan_error import PlanError
 from uam_control.laws.law_request import LawError, goal_in_robot_order
-from uam_control.laws.registry import MOVING_START_STRETCH
-from uam_control.laws.steering.boundary_approach import (INVARIANT_SIN, on_invariant_set,
-                                                         plan_boundary_approach)
+from uam_control.laws.registry import MOVING_START_STRETCH, steering_approach
+from uam_control.laws.steering.boundary_approach import INVARIANT_SIN, on_invariant_set
 from uam_control.laws.steering.settings import SteeringSettings
-from uam_control.laws.steering.tuning import SteeringTuning
 from uam_control.models.pr_model import PRModel
 from uam_control.models.xyrr_model import XYRRModel
 from uam_control.supervisor.law_selection import choose_law
@@ -150,14 +148,12 @@ def _check_passive_can_move(effective, q_now, qdot_now, goal, ptol, vtol) -> Non
 def _check_boundary_approach(effective, goal) -> None:
     """A goal on a quadrant boundary is reached by a manoeuvre (laws/steering/
     boundary_approach.py) that does not exist for every goal: refused here, as the
-    controller would refuse it (its steering tolerances at their defaults)."""
-    settings, tuning = SteeringSettings(), SteeringTuning()
+    controller would refuse it (the registry's planner; steering tolerances at their
+    defaults)."""
+    limits = (float(effective.position_min[0]), float(effective.position_max[0]))
     try:
-        plan_boundary_approach(
-            PRModel.from_spec(effective), (float(goal[0]), float(goal[1])),
-            boundary_margin=tuning.boundary_margin, tolerance=settings.tolerance,
-            velocity_tolerance=settings.velocity_tolerance,
-            q1_limits=(float(effective.position_min[0]), float(effective.position_max[0])))
+        steering_approach(PRModel.from_spec(effective), (float(goal[0]), float(goal[1])),
+                          SteeringSettings(), limits)
     except ValueError as error:
         raise LawError("positions", str(error).removeprefix("goal: ")) from error
 

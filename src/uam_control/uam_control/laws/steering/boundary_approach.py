@@ -45,6 +45,7 @@ import numpy as np
 from scipy.optimize import root
 
 from uam_common.angles import wrap_angle
+from uam_control.laws.computed_torque.rest_to_rest_quintic import rest_to_rest_quintic
 from uam_control.laws.control_law import ControlOutput
 from uam_control.laws.steering.goal import SteeringGoal
 from uam_control.laws.steering.iterative_steering import IterativeSteering
@@ -126,16 +127,6 @@ class ApproachPlan:
 
 def _drag_curve(q2: float) -> float:
     return math.log(abs(math.tan(0.5 * q2)))
-
-
-def quintic(start: float, end: float, duration: float, t: float):
-    """Position, velocity, acceleration of a rest-to-rest quintic at ``t`` in [0, T]."""
-    tau = min(max(t / duration, 0.0), 1.0)
-    d = end - start
-    s = tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
-    ds = 30.0 * tau * tau * (1.0 - tau) ** 2 / duration
-    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (duration * duration)
-    return start + s * d, ds * d, dds * d
 
 
 def drag_motion(model, q2_start: float, segments, gain: float = 1.0):
@@ -318,7 +309,7 @@ class BoundaryApproachSteering:
         self._stage = "steering"
         self._t0 = 0.0
         self._q1_start, self._q2_start = self.approach.q1_via, self.approach.q2_via
-        self._segments = self.approach.segments(self._q1_start)
+        self._plan_motion(0.0)
         self._attempts = 1
         self._done_flag = False
         self._note = self.approach.note
@@ -338,11 +329,15 @@ class BoundaryApproachSteering:
 
     def _reference(self, t: float):
         """The prism's (q1, q1', q1'') of the motion at ``t``."""
-        (a, turn, T1), (_, end, T2) = self._segments
-        elapsed = t - self._t0
-        if elapsed < T1:
-            return quintic(a, turn, T1, elapsed)
-        return quintic(turn, end, T2, elapsed - T1)
+        first, second, T1 = self._quintics
+        q, v, a = first(t) if t - self._t0 < T1 else second(t)
+        return float(q[0]), float(v[0]), float(a[0])
+
+    def _plan_motion(self, t0: float) -> None:
+        """The motion's two rest-to-rest quintics from ``self._q1_start`` at ``t0``."""
+        (a, turn, T1), (_, end, T2) = self.approach.segments(self._q1_start)
+        self._quintics = (rest_to_rest_quintic([a], [turn], T1, t0),
+                          rest_to_rest_quintic([turn], [end], T2, t0 + T1), T1)
 
     def _at_goal(self, q1, q2, v1, w) -> bool:
         p = self.approach
@@ -377,7 +372,7 @@ class BoundaryApproachSteering:
                 return out
             self._stage, self._t0 = "approach", t
             self._q1_start, self._q2_start = float(q[0]), float(q[1])
-            self._segments = self.approach.segments(self._q1_start)
+            self._plan_motion(t)
             self._note = (f"at the via point: prism motion to q1d = {self.approach.q1d:.4g} m, "
                           f"past it by {self.approach.overshoot:.3g} m, over "
                           f"{self.approach.duration:.3g} s")
