@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from uam_common.robot_spec import load_robot
-from uam_control.laws.dfl.motion_planner import plan_motion
+from uam_control.laws.dfl.motion_planner import plan_motion, shortest_shapes
 from uam_control.laws.dfl.plan_construction import plan_rest_to_rest
 from uam_control.laws.dfl.plan_error import PlanError
 from uam_control.laws.law_request import LawError
@@ -42,7 +42,7 @@ def plan(goal, T, **kw):
 def recheck(p, goal):
     """The plan again, from its own end values, by the plain planner and its checks."""
     again = plan_rest_to_rest(MODEL, START, goal, p.duration, p.xi_start, p.xi_goal,
-                              **LIMITS)
+                              shape_terms=p.shape_terms, **LIMITS)
     assert max(again.report.peak_effort) <= SPEC.effort_limit[0]
     return again
 
@@ -112,3 +112,46 @@ def test_bad_durations_are_refused_naming_the_field():
     for bad in (-1.0, math.nan, math.inf):
         with pytest.raises(PlanError, match="duration"):
             plan(PAPER_GOAL, bad)
+
+
+def test_a_time_scaled_shape_has_its_efforts_scaled_by_1_over_t_squared_and_its_margins_kept():
+    # sigma = xi1 T^2 fixed: the same path at another speed (motion_planner's docstring).
+    sigma = (40.0, 20.0)
+    at = {T: plan_rest_to_rest(MODEL, START, TRANSLATION, T, (sigma[0] / T ** 2, 0, 0, 0),
+                               (sigma[1] / T ** 2, 0, 0, 0), effort_limit=False, samples=4001,
+                               **LIMITS)
+          for T in (5.0, 10.0, 20.0)}
+    for T in (5.0, 20.0):
+        ratio = np.array(at[T].report.peak_effort) / np.array(at[10.0].report.peak_effort)
+        assert ratio == pytest.approx([(10.0 / T) ** 2] * 2, rel=1e-6)
+        assert at[T].report.min_c34 == pytest.approx(at[10.0].report.min_c34, rel=1e-9)
+        assert at[T].report.x_range == pytest.approx(at[10.0].report.x_range, rel=1e-9)
+
+
+def test_shape_terms_change_the_path_and_no_boundary_condition():
+    terms = np.array([[0.3, -0.2], [-0.1, 0.4]])
+    plain = plan_rest_to_rest(MODEL, START, PAPER_GOAL, 10.0, *PAPER_XI, **LIMITS)
+    shaped = plan_rest_to_rest(MODEL, START, PAPER_GOAL, 10.0, *PAPER_XI, shape_terms=terms,
+                               **LIMITS)
+    ends = [0.0, 10.0]
+    assert shaped.flat(ends)[:, :6] == pytest.approx(plain.flat(ends)[:, :6], abs=1e-9)
+    middle = shaped.flat([5.0])[0, 0] - plain.flat([5.0])[0, 0]
+    assert middle == pytest.approx(terms[:, 0], abs=1e-12)     # b_0 = 1, b_1 = 0 mid-motion
+    assert shaped.report.end_error_goal < 1e-9 and shaped.report.end_error_start < 1e-9
+
+
+def test_the_optimized_shape_terms_shorten_the_shortest_motion_and_it_fits_just_there():
+    shapes = shortest_shapes(MODEL, START, TRANSLATION, **LIMITS)
+    best, plain = shapes[0], min(s.shortest for s in shapes if s.terms is None)
+    assert best.terms is not None and best.shortest < 0.9 * plain
+    with pytest.raises(PlanError) as refused:
+        plan(TRANSLATION, 0.5 * best.shortest)
+    shortest = refused.value.shortest
+    assert best.shortest <= shortest <= 1.02 * best.shortest
+    fits = recheck(plan(TRANSLATION, shortest), TRANSLATION)
+    assert fits.shape_terms is not None
+    # feasibility is monotone in T for a shape: the same shape a little faster is refused
+    T = 0.97 * best.shortest
+    with pytest.raises(PlanError, match="effort_limit"):
+        plan_rest_to_rest(MODEL, START, TRANSLATION, T, best.sigma_start / T ** 2,
+                          best.sigma_goal / T ** 2, shape_terms=best.terms, **LIMITS)

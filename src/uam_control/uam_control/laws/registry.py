@@ -21,6 +21,8 @@ from uam_control.laws.computed_torque.rest_to_rest_quintic import rest_to_rest_q
 from uam_control.laws.dfl.modes import Mode
 from uam_control.laws.dfl.motion_planner import plan_motion
 from uam_control.laws.dfl.plan_error import PlanError
+from uam_control.laws.dfl.singularity_escape import (SingularityEscape, needs_escape,
+                                                     plan_escape)
 from uam_control.laws.dfl.tracking import TrackingGains
 from uam_control.laws.dfl.tracking_law import DFLTracking
 from uam_control.laws.law_request import LAWS, LawError, LawRequest
@@ -142,6 +144,8 @@ def _dfl(c: LawContext):
     law_options = dict(mode=mode, period=c.control_period, start_time=c.time,
                        open_loop_input=s.open_loop_input, name=request.law,
                        tracking_error_limit=s.tracking_error_limit)
+    if not request.plan_start and needs_escape(c.q, c.goal):
+        return _escape(c, mode, law_options)
     if not moving:
         # From rest: the supervisor's trial plan and this one are the same planner's.
         spec = c.settings.model.believed(c.effective)
@@ -173,6 +177,27 @@ def _dfl(c: LawContext):
             first = first or error
     tried = ", ".join(f"{d:g}" for d in durations)
     raise LawError(first.parameter, f"{first} (motion times tried: {tried} s)") from first
+
+
+def _escape(c: LawContext, mode: Mode, law_options: dict):
+    """A DFL goal no DFL motion can start on (link 4 orthogonal to link 3, or the goal
+    across that): a base motion out of it first (the supervisor sends such a goal only
+    for /regulate; :mod:`uam_control.laws.dfl.singularity_escape`)."""
+    if mode is Mode.OPEN_LOOP:
+        raise LawError("law", "an open-loop DFL motion cannot start with link 4 orthogonal "
+                       "to link 3 (or cross it); the tracking law moves out of it first")
+    spec = c.settings.model.believed(c.effective)
+    model = XYRRModel.from_spec(spec)
+    try:
+        escape = plan_escape(model, c.q, c.qdot, c.goal, c.request.duration,
+                             position_min=spec.position_min, position_max=spec.position_max)
+    except PlanError as error:
+        raise LawError(error.parameter, str(error)) from error
+    options = dict(law_options, start_time=c.time + escape.duration)
+    dfl = DFLTracking(model, escape.plan, TrackingGains.from_poles(c.settings.dfl.pole),
+                      **options)
+    return SingularityEscape(model, escape, dfl, start_time=c.time,
+                             effort_limit=model.effort_limit, name=c.request.law)
 
 
 #: Law name (``LawRequest.law``, ``ControllerStatus.law``) -> its builder.

@@ -8,7 +8,9 @@ others), compensator values of the wrong length, a DFL motion nothing fits in (r
 effort or position limits: naming the shortest duration found that fits), or a goal kind no controller is designed for on the
 robot as it is now (among them: a stuck actuator whose effort nothing balances, so
 that no rest configuration exists), or a P_a R_u goal from rest on the passive joint's
-invariant set (sin q2 = 0: no input moves q2) that asks q2 to move.
+invariant set (sin q2 = 0: no input moves q2) that asks q2 to move, or an XYRR /track
+goal from a start with link 4 orthogonal to link 3 or across that (a /regulate goal
+moves the base out of it first).
 """
 
 from __future__ import annotations
@@ -18,7 +20,9 @@ import math
 import numpy as np
 
 from uam_control.laws.dfl.motion_planner import plan_motion
+from uam_control.laws.dfl.plan_checks import C34_MIN
 from uam_control.laws.dfl.plan_error import PlanError
+from uam_control.laws.dfl.singularity_escape import needs_escape, plan_escape
 from uam_control.laws.law_request import LawError, goal_in_robot_order
 from uam_control.laws.registry import MOVING_START_STRETCH, steering_approach
 from uam_control.laws.steering.boundary_approach import INVARIANT_SIN, on_invariant_set
@@ -106,7 +110,12 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
     if kind == "track" and duration == 0.0 and law != "dfl_tracking":
         raise LawError("duration", f"must be > 0 s for {law} (0, as fast as the limits "
                                    f"allow, is for DFL motions)")
-    if law == "dfl_tracking" and q_now is not None:
+    if law == "dfl_tracking" and q_now is not None and not plan_start \
+            and needs_escape(q_now, position):
+        # Link 4 orthogonal to link 3 at the start, or the goal across that: one DFL
+        # motion cannot do it; /regulate moves the base out of it first.
+        duration = _escape_trial(effective, kind, q_now, qdot_now, position, defaults)
+    elif law == "dfl_tracking" and q_now is not None:
         if kind == "track":
             duration = _trial_plan(effective, plan_start or q_now, position, duration,
                                    compensator_start, compensator_end, defaults)
@@ -158,6 +167,36 @@ def _check_boundary_approach(effective, goal) -> None:
         raise LawError("positions", str(error).removeprefix("goal: ")) from error
 
 
+def _escape_trial(effective, kind, q_now, qdot_now, goal, defaults) -> float:
+    """The DFL motion time after the first motion out of the singularity (s), as the
+    controller will plan it (:func:`uam_control.laws.dfl.singularity_escape.plan_escape`
+    on its model); LawError naming why for a /track goal or when nothing is found."""
+    model, spec = _controller_model(effective, defaults)
+    c0, cg = math.cos(float(q_now[3])), math.cos(float(goal[3]))
+    if kind == "track":
+        where = ("link 4 is (nearly) orthogonal to link 3 at the start" if abs(c0) < C34_MIN
+                 else "the goal has link 4 on the other side of orthogonal to link 3")
+        raise LawError("q_start" if abs(c0) < C34_MIN else "positions", (
+            f"{where} (cos q4 = {c0:.3g} -> {cg:.3g}): no DFL motion starts there or "
+            f"crosses it (regularity condition c34 != 0). /regulate moves the base out of "
+            f"it first"))
+    qdot = np.zeros(4) if qdot_now is None else np.asarray(qdot_now, dtype=float)
+    try:
+        escape = plan_escape(model, np.asarray(q_now, dtype=float), qdot,
+                             np.asarray(goal, dtype=float), defaults["regulate_duration"],
+                             position_min=spec.position_min, position_max=spec.position_max)
+    except PlanError as error:
+        raise LawError(error.parameter, f"the planner refuses this motion: {error}") from error
+    return float(escape.plan.duration)
+
+
+def _controller_model(effective, defaults):
+    """The XYRR model the controller is told (``defaults["model"]``), and its spec."""
+    settings = defaults.get("model")
+    spec = settings.believed(effective) if settings is not None else effective
+    return XYRRModel.from_spec(spec), spec
+
+
 def _trial_plan(effective, q_now, goal, duration, xi_start, xi_end, defaults,
                 stretch: bool = False) -> float:
     """The motion time the controller will plan with (s): ``duration``, or with 0 the
@@ -165,9 +204,7 @@ def _trial_plan(effective, q_now, goal, duration, xi_start, xi_end, defaults,
     controller's own planner, on the model the controller is told: ``defaults["model"]``);
     ``stretch``: the shortest that fits if ``duration`` does not. LawError naming why when
     nothing fits."""
-    settings = defaults.get("model")
-    spec = settings.believed(effective) if settings is not None else effective
-    model = XYRRModel.from_spec(spec)
+    model, spec = _controller_model(effective, defaults)
     args = (model, np.asarray(q_now, dtype=float), np.asarray(goal, dtype=float))
     options = dict(xi_start=tuple(xi_start), xi_goal=tuple(xi_end),
                    defaults=(tuple(defaults["compensator_start"]),
@@ -180,6 +217,6 @@ def _trial_plan(effective, q_now, goal, duration, xi_start, xi_end, defaults,
             shortest = getattr(error, "shortest", None)
             if not (stretch and shortest):
                 raise
-            return float(plan_motion(*args, shortest, **options).duration)
+            return float(shortest)        # (a plan at it was found: it fits)
     except PlanError as error:
         raise LawError(error.parameter, f"the planner refuses this motion: {error}") from error

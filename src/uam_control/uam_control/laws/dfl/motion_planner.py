@@ -1,134 +1,216 @@
 """The rest-to-rest DFL motion a goal asks for, within the robot's limits (no rclpy).
 
 One function for the supervisor's trial plan (a goal is refused before it starts) and
-the controller's plan (the law it runs), so that both agree:
+the controller's plan (the law it runs), so that both agree.
 
-* compensator end values given by the goal: used as they are;
-* none given: the paper's values (``dfl.compensator_start`` / ``compensator_end``,
-  ERRATA 9) first, so that the paper's examples are the paper's; if that plan is refused
-  (irregular, or beyond the effort or position limits), the search of
-  :func:`.plan_from_state` over the end values and their signs (the turning direction
-  of the links), which keeps the regular candidate of least peak base effort;
-* nothing fits in T: the goal is refused naming the shortest T found that fits
-  (T x 1.25^k up to ``LONGEST`` x T, then bisection to 2 %);
-* T = 0: as fast as the limits allow (the shortest T found from ``FASTEST_FROM``).
+Time scaling
+------------
+From rest to rest, the plan of duration T with compensator end values
+``xi1 = sigma / T^2`` (higher derivatives 0) is one geometric path run at the speed
+1/T: every boundary condition of ERRATA 8 scales as ``z^(j) ~ T^-j`` (``xi1 ~ T^-2``,
+``xi1^2 ~ T^-4``), and so do the shape terms of
+:func:`.plan_construction.shape_polynomial` (free polynomial degrees of freedom, in
+``s = t/T``, that no boundary condition sees). So a *shape* (``sigma = (sigma_0,
+sigma_T)``, m, and the shape terms, m) has the same
+regularity margins and joint ranges at every T, and its peak base effort scales exactly
+as ``1/T^2`` (without base friction; with it, effort still falls with T). For each shape
+there is one shortest T within the effort limits, ``T_ref sqrt(peak(T_ref) / limit)``,
+and it fits at every longer T. The planner therefore:
+
+* uses the compensator end values a goal gives as they are;
+* otherwise tries the paper's values (``dfl.compensator_start`` / ``compensator_end``,
+  ERRATA 9) first, so that the paper's examples are the paper's;
+* otherwise screens the shapes ``SHAPE_SIGMA`` (both signs: the turning direction of the
+  links) once, optimizes the shape terms of the best (Nelder-Mead, least shortest T,
+  irregular shapes refused), and plans with the shape of least peak effort, i.e. of
+  least shortest T (the two base joints share one limit);
+* refuses a T shorter than that shape's, naming it (``PlanError.shortest``), and plans
+  ``duration: 0`` at it times ``FASTEST_MARGIN``.
+
+Every plan returned is checked on the plans' own grid; so is the shortest T named.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import NamedTuple
 
 import numpy as np
+from scipy.optimize import minimize
 
+from .plan_checks import SearchCandidate, XiChoice
 from .plan_construction import construct_plan, plan_rest_to_rest
 from .plan_error import PlanError
 from .plan_search import plan_from_state
 
-__all__ = ["plan_motion", "shortest_duration", "LONGEST", "FASTEST_FROM"]
+__all__ = ["plan_motion", "shortest_shapes", "Shape", "SHAPE_SIGMA", "FASTEST_MARGIN"]
 
-#: Longest motion looked for, as a multiple of the asked T (and at most ``LONGEST_S``).
-LONGEST = 16.0
-LONGEST_S = 600.0
-#: s: where the search for the fastest motion (T = 0) starts, and the margin on the
-#: fastest found (efforts scale about as 1/T^2: 1.05 leaves ~10 % of the limit).
-FASTEST_FROM = 1.0
+#: Shapes screened, ``sigma = xi1 T^2`` (m): magnitudes at the paper's T = 10 s, the
+#: paper's values (0.4 -> 0.2 m/s^2 at 10 s) among them.
+REFERENCE_T = 10.0
+SHAPE_SIGMA = tuple(v * REFERENCE_T ** 2 for v in (0.05, 0.2, 0.4, 0.8, 3.2))
+#: Shape terms per flat output (:func:`.plan_construction.shape_polynomial`), the
+#: optimizer's evaluations (Nelder-Mead from none, first steps of ``SHAPE_STEP`` m) and
+#: its grid.
+SHAPE_TERMS = 2
+SHAPE_STEP = 0.3
+OPTIMIZER_EVALUATIONS = 60
+OPTIMIZER_SAMPLES = 151
+#: Grid of the screening (the plans' own is at least 4001 points).
+SCREEN_SAMPLES = 201
+#: Margin on the shortest T over the screening's estimate, and its growth when the
+#: plans' grid sees a little more effort than the screening's.
+SHORTEST_MARGIN = 1.01
+_BUMP = 1.01
+_BUMPS = 4
+#: The fastest runs at the effort limit of the model, and the robot is not the model
+#: (efforts scale as 1/T^2: 1.05 leaves ~10 % of the limit).
 FASTEST_MARGIN = 1.05
-_GROWTH = 1.25
-_BISECTIONS = 4
-#: Grid of the checks while T is bracketed (the plans' own is 1001 points), and the
-#: compensator magnitudes tried there (m/s^2; the plan at the T found searches them all).
-BRACKET_SAMPLES = 201
-BRACKET_XI1 = (0.05, 0.2, 0.8, 3.2)
-#: Full searches at T / 1.25^k below the bracketed T.
-REFINE_STEPS = 3
-#: Refusals about the state or a given value, which no other T or search can change.
+#: Refusals about the state or a given value, which no other T or shape can change.
 _FINAL = ("q_start", "q_goal", "xi_start", "xi_goal")
 
 
-def _plan_at(model, q_start, q_goal, T, xi_start, xi_goal, defaults, limits):
-    if xi_start and xi_goal:
-        return plan_rest_to_rest(model, q_start, q_goal, T, xi_start, xi_goal, **limits)
-    if not xi_start and not xi_goal:
+class Shape(NamedTuple):
+    """A compensator shape the screening accepted."""
+
+    shortest: float              # s, within the effort limits (0 without them)
+    sigma_start: np.ndarray      # (4,), m: xi_start = sigma_start / T^2
+    sigma_goal: np.ndarray       # (4,), m
+    peak_effort: float           # N, max(|tau_x|, |tau_y|) at REFERENCE_T
+    peak_acceleration: float     # m/s^2, max |a| at REFERENCE_T
+    terms: np.ndarray | None = None   # (2, SHAPE_TERMS), m: the optimizer's shape terms
+
+
+def _final(error: PlanError) -> bool:
+    return error.parameter in _FINAL and error.time is None
+
+
+def _base_limit(model, limits) -> np.ndarray | None:
+    """The base joints' effort limits (N), None when not checked."""
+    limit = limits.get("effort_limit")
+    limit = model.effort_limit if limit is None else limit
+    if limit is False:
+        return None
+    return np.asarray(limit, dtype=float).reshape(-1)[:2]
+
+
+def shortest_shapes(model, q_start, q_goal, **limits) -> list:
+    """The regular shapes within the position limits, shortest T first.
+
+    Returns
+    -------
+    list of Shape
+        The screening's estimate of the shortest T (s) within the effort limits, the
+        shape's end values (m, as compensator values ``(sigma, 0, 0, 0)``; ``xi = sigma /
+        T^2``) and its peaks at ``REFERENCE_T``.
+
+    Raises
+    ------
+    PlanError
+        The state's or the goal's own refusal; ``xi_search`` when no shape is regular
+        within the position limits (the reasons counted).
+    """
+    limit = _base_limit(model, limits)
+    q0, qd = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
+    shapes, reasons = [], {}
+    for sign in (1.0, -1.0):
+        for a in SHAPE_SIGMA:
+            for b in SHAPE_SIGMA:
+                shape = Shape(0.0, np.array([sign * a, 0.0, 0.0, 0.0]),
+                              np.array([sign * b, 0.0, 0.0, 0.0]), 0.0, 0.0)
+                try:
+                    shapes.append(_screened(model, q0, qd, shape, limit, limits,
+                                            SCREEN_SAMPLES))
+                except PlanError as error:
+                    if _final(error):
+                        raise
+                    n, first = reasons.get(error.parameter, (0, str(error)))
+                    reasons[error.parameter] = (n + 1, first)
+    if not shapes:
+        detail = "; ".join(f"{k}: {n}x, first '{m}'" for k, (n, m) in reasons.items())
+        raise PlanError("xi_search", f"no compensator shape gives a regular plan within the "
+                        f"position limits ({detail})", reasons=reasons)
+    shapes.sort(key=lambda s: (s.shortest, s.peak_acceleration))
+    if limit is not None:
+        better = _optimized(model, q0, qd, shapes[0], limit, limits)
+        if better is not None:
+            shapes.insert(0, better)
+    return shapes
+
+
+def _screened(model, q0, qd, shape, limit, limits, samples) -> Shape:
+    """``shape`` with its peaks at ``REFERENCE_T`` and shortest T, or the PlanError."""
+    T = REFERENCE_T
+    p = construct_plan(model, q0, np.zeros(4), qd, T, shape.sigma_start / T ** 2,
+                       shape.sigma_goal / T ** 2, shape_terms=shape.terms,
+                       **dict(limits, effort_limit=False, samples=samples))
+    peak = np.asarray(p.report.peak_effort, dtype=float)
+    ratio = 0.0 if limit is None else max(
+        float(peak[j] / limit[j]) for j in range(2) if limit[j] > 0)
+    return shape._replace(shortest=T * math.sqrt(ratio), peak_effort=float(peak.max()),
+                          peak_acceleration=p.report.peak_acceleration)
+
+
+def _optimized(model, q0, qd, shape, limit, limits) -> Shape | None:
+    """``shape`` with the shape terms of least shortest T Nelder-Mead finds from none
+    (``OPTIMIZER_EVALUATIONS``), or None if they do not shorten it by 1 %."""
+    def shortest(u):
         try:
-            return plan_rest_to_rest(model, q_start, q_goal, T, defaults[0], defaults[1],
-                                     **limits)
-        except PlanError as error:
-            if error.parameter in _FINAL and error.time is None:
-                raise
-    return plan_from_state(model, q_start, np.zeros(4), q_goal, T, xi_start or None,
-                           xi_goal or None, **limits)
-
-
-def _fits(model, q_start, q_goal, T, xi_start, xi_goal, defaults, limits):
+            return _screened(model, q0, qd, shape._replace(terms=u.reshape(2, SHAPE_TERMS)),
+                             limit, limits, OPTIMIZER_SAMPLES).shortest
+        except PlanError:
+            return 1e9          # irregular or out of range: worse than any plan
+    n = 2 * SHAPE_TERMS
+    start = shortest(np.zeros(n))
+    result = minimize(shortest, np.zeros(n), method="Nelder-Mead", options=dict(
+        maxfev=OPTIMIZER_EVALUATIONS, initial_simplex=np.vstack(
+            [np.zeros(n), SHAPE_STEP * np.eye(n)])))
+    if not result.fun < 0.99 * start:
+        return None
     try:
-        return _plan_at(model, q_start, q_goal, T, xi_start, xi_goal, defaults, limits)
-    except PlanError as error:
-        if error.parameter in _FINAL and error.time is None:
-            raise
+        return _screened(model, q0, qd, shape._replace(
+            terms=result.x.reshape(2, SHAPE_TERMS)), limit, limits, SCREEN_SAMPLES)
+    except PlanError:
         return None
 
 
-def _fits_roughly(model, q_start, q_goal, T, xi_start, xi_goal, defaults, limits) -> bool:
-    """Whether some candidate fits in T, on ``BRACKET_SAMPLES`` points and the
-    ``BRACKET_XI1`` magnitudes, stopping at the first that does."""
-    rough = dict(limits, samples=BRACKET_SAMPLES)
-    if not xi_start and not xi_goal and _fits(model, q_start, q_goal, T, tuple(defaults[0]),
-                                              tuple(defaults[1]), defaults, rough) is not None:
-        return True
-    for sign in (1.0, -1.0):
-        starts = [xi_start] if xi_start else [(sign * a, 0, 0, 0) for a in BRACKET_XI1]
-        ends = [xi_goal] if xi_goal else [(sign * b, 0, 0, 0) for b in BRACKET_XI1]
-        for a in starts:
-            for b in ends:
-                try:
-                    construct_plan(model, q_start, np.zeros(4), q_goal, T, np.asarray(a),
-                                   np.asarray(b), **rough)
-                    return True
-                except PlanError as error:
-                    if error.parameter in _FINAL and error.time is None:
-                        raise
-    return False
+def _at(model, q0, qd, T, shape, limits, shapes=()):
+    """The plan of ``shape`` at T on the plans' grid, or the PlanError refusing it; its
+    report lists ``shapes`` as the search's candidates, at T."""
+    plan = plan_rest_to_rest(model, q0, qd, T, shape.sigma_start / T ** 2,
+                             shape.sigma_goal / T ** 2, shape_terms=shape.terms, **limits)
+    scale = (REFERENCE_T / T) ** 2
+    plan.report = dataclasses.replace(
+        plan.report, xi_start_choice=XiChoice.SEARCH, xi_goal_choice=XiChoice.SEARCH,
+        search=tuple(SearchCandidate(float(c.sigma_start[0]) / T ** 2,
+                                     float(c.sigma_goal[0]) / T ** 2,
+                                     c.peak_effort * scale, c.peak_acceleration * scale)
+                     for c in shapes or (shape,)))
+    return plan
 
 
-def shortest_duration(model, q_start, q_goal, above: float, longest: float, *,
-                      xi_start=(), xi_goal=(), defaults, **limits):
-    """The shortest T in ``(above, longest]`` (s) found to fit, and its plan; ``(None,
-    None)`` if none up to ``longest``. T is bracketed on a grid of ``BRACKET_SAMPLES``
-    (5x faster than the plans' own), then planned and checked on the plans' grid; if that
-    refuses it, the bracketing goes on above it."""
-    args = (model, q_start, q_goal)
-    rest = (xi_start, xi_goal, defaults, limits)
-    low, T = above, above * _GROWTH
-    while T <= longest * (1 + 1e-12):
-        if not _fits_roughly(*args, T, *rest):
-            low, T = T, T * _GROWTH
-            continue
-        for _ in range(_BISECTIONS):
-            mid = 0.5 * (low + T)
-            if _fits_roughly(*args, mid, *rest):
-                T = mid
-            else:
-                low = mid
-        plan = None
-        for _ in range(4):       # the full grid may see what the bracket's missed
-            plan = _fits(*args, T, *rest)
-            if plan is not None:
-                break
-            T *= 1.05
-        if plan is None:
-            low, T = T, T * _GROWTH       # on above it
-            continue
-        # The full search has more candidates than the bracket: shorter may fit too.
-        for _ in range(REFINE_STEPS):
-            shorter = T / _GROWTH
-            if shorter <= above:
-                break
-            p = _fits(*args, shorter, *rest)
-            if p is None:
-                break
-            T, plan = shorter, p
-        return T, plan
-    return None, None
+def _shortest_plan(model, q0, qd, shapes, limits, at_least: float = 0.0):
+    """The shortest T (s, >= ``at_least``) of the best shape the plans' grid accepts, the
+    shape and its plan; ``(None, None, None)`` if it refuses them all."""
+    for shape in shapes:
+        T = max(shape.shortest * SHORTEST_MARGIN, at_least)
+        if T <= 0.0:
+            continue           # no effort limit: no shortest
+        for _ in range(_BUMPS):
+            try:
+                return T, shape, _at(model, q0, qd, T, shape, limits)
+            except PlanError as error:
+                if error.parameter != "effort_limit":
+                    break      # the screening's grid missed a violation: next shape
+                T *= _BUMP
+    return None, None, None
+
+
+def _round_up(value: float, digits: int = 4) -> float:
+    """``value`` rounded up to ``digits`` significant digits (a T named must still fit)."""
+    scale = 10.0 ** (digits - 1 - math.floor(math.log10(value)))
+    return math.ceil(value * scale) / scale
 
 
 def plan_motion(model, q_start, q_goal, duration: float, *, xi_start=(), xi_goal=(),
@@ -158,39 +240,54 @@ def plan_motion(model, q_start, q_goal, duration: float, *, xi_start=(), xi_goal
     Raises
     ------
     PlanError
-        ``parameter="duration"`` naming the shortest T found when nothing fits in T (or
-        up to the longest looked for); the state's or a given value's refusal as is.
+        ``parameter="duration"`` naming the shortest T found (also as ``.shortest``, s)
+        when nothing fits in T; the state's or a given value's refusal as is.
     """
     xi_start, xi_goal = tuple(xi_start or ()), tuple(xi_goal or ())
     T = float(duration)
     if not math.isfinite(T) or T < 0.0:
         raise PlanError("duration", f"must be >= 0 s (0: as fast as the limits allow), "
                         f"got {duration!r}")
+    q0, qd = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
+    if xi_start or xi_goal:
+        if T == 0.0:
+            raise PlanError("duration", "0 (as fast as the limits allow) needs the "
+                            "compensator values left to the planner")
+        if xi_start and xi_goal:
+            return plan_rest_to_rest(model, q0, qd, T, xi_start, xi_goal, **limits)
+        return plan_from_state(model, q0, np.zeros(4), qd, T, xi_start or None,
+                               xi_goal or None, **limits)
+    why = None
+    if T > 0.0:
+        try:
+            return plan_rest_to_rest(model, q0, qd, T, defaults[0], defaults[1], **limits)
+        except PlanError as error:
+            if _final(error):
+                raise
+            why = error
+    shapes = shortest_shapes(model, q0, qd, **limits)
     if T == 0.0:
-        fastest, plan = shortest_duration(model, q_start, q_goal, FASTEST_FROM / _GROWTH,
-                                          LONGEST_S, xi_start=xi_start, xi_goal=xi_goal,
-                                          defaults=defaults, **limits)
-        if plan is None:
-            raise PlanError("duration", f"no motion within the limits found from "
-                            f"{FASTEST_FROM:g} s up to {LONGEST_S:g} s")
-        # A margin: the fastest runs at the effort limit of the model, and the robot is
-        # not the model (a 10 % heavier one would need more than the limit).
-        return _fits(model, q_start, q_goal, fastest * FASTEST_MARGIN, xi_start, xi_goal,
-                     defaults, limits) or plan
-    try:
-        return _plan_at(model, q_start, q_goal, T, xi_start, xi_goal, defaults, limits)
-    except PlanError as error:
-        if error.parameter in _FINAL and error.time is None:
-            raise
-        why = error
-    longest = min(LONGEST * T, max(LONGEST_S, T))
-    shortest, _ = shortest_duration(model, q_start, q_goal, T, longest, xi_start=xi_start,
-                                    xi_goal=xi_goal, defaults=defaults, **limits)
+        if _base_limit(model, limits) is None:
+            raise PlanError("duration", "0 (as fast as the limits allow) needs an effort "
+                            "limit")
+        fastest, shape, _ = _shortest_plan(model, q0, qd, shapes, limits)
+        if fastest is None:
+            raise PlanError("duration", "no compensator shape gives a regular plan within "
+                            "the limits")
+        return _at(model, q0, qd, fastest * FASTEST_MARGIN, shape, limits, shapes)
+    fits = [s for s in shapes if s.shortest * SHORTEST_MARGIN <= T]
+    for shape in fits:
+        try:
+            return _at(model, q0, qd, T, shape, limits, shapes)
+        except PlanError as error:
+            why = error        # the screening's grid missed it: the next shape
+    shortest, _, _ = _shortest_plan(model, q0, qd, shapes, limits, at_least=T)
     if shortest is None:
         raise PlanError("duration", f"no motion within the limits in T = {T:g} s ({why}), "
-                        f"nor in any T up to {longest:g} s") from why
+                        "and no compensator shape fits in any T") from why
+    shortest = _round_up(shortest)
     refusal = PlanError("duration", f"no motion within the limits in T = {T:g} s ({why}); "
-                        f"the shortest found is T = {shortest:.3g} s (duration 0: as fast as "
+                        f"the shortest found is T = {shortest:g} s (duration 0: as fast as "
                         f"the limits allow)")
-    refusal.shortest = shortest     # (a plan at it was found: it fits)
+    refusal.shortest = shortest     # (a plan at it was found: it fits, and so does any longer T)
     raise refusal from why

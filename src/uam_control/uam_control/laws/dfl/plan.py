@@ -1,6 +1,6 @@
 """A planned DFL motion to rest and its evaluation (Sect. VI-A), no rclpy.
 
-Each flat output ``z_i(t)``, ``t in [0, T]``, is a degree-11 polynomial; the joint
+Each flat output ``z_i(t)``, ``t in [0, T]``, is a polynomial (degree 11, or more with a shape term); the joint
 trajectory, compensator state, input ``a`` and effort follow from the inverse flatness
 map (ERRATA 7) and the linearizing input with ``v = z_d^(6)``. Plans are built and checked
 by :mod:`.plan_construction` and :mod:`.plan_search`.
@@ -35,14 +35,18 @@ class RestToRestPlan:
         T (s).
     xi_start, xi_goal : ndarray, shape (4,)
         Compensator values at 0 and T.
-    coefficients : ndarray, shape (2, 12)
-        ``z_i(t) = sum_k coefficients[i, k] (t/T)^k``.
+    coefficients : ndarray, shape (2, n)
+        ``z_i(t) = sum_k coefficients[i, k] (t/T)^k``: n = 12 for the boundary conditions
+        alone, more with a shape term (:func:`.plan_construction.construct_plan`).
     xi1_sign, c34_sign : float
         Branches of the inverse flatness map along the plan (+-1).
     report : PlanReport or None
         Checks and sizes measured on the grid; None until the plan is checked.
     qdot_start : ndarray, shape (4,)
         Joint velocities at t = 0 (zero for a rest-to-rest plan; ``None`` means zero).
+    shape_terms : ndarray, shape (2, m), or None
+        The shape terms the path was built with (m; None: none), part of
+        ``coefficients`` (:func:`.plan_construction.shape_polynomial`).
     """
 
     model: object
@@ -56,12 +60,14 @@ class RestToRestPlan:
     c34_sign: float
     report: PlanReport | None = None
     qdot_start: np.ndarray | None = None
+    shape_terms: np.ndarray | None = None
 
     def __post_init__(self):
         self.qdot_start = (np.zeros(4) if self.qdot_start is None
                            else np.asarray(self.qdot_start, dtype=float).reshape(4))
         self._flat = XYRRFlatness(self.model)
         T = float(self.duration)
+        n = self.coefficients.shape[1]
         # Derivative coefficients in *time* (already divided by T^j), highest power first,
         # as plain floats: Horner on lists is the cheapest evaluation in the hot path.
         self._horner = []
@@ -70,18 +76,18 @@ class RestToRestPlan:
             c = [float(v) for v in self.coefficients[i]]
             for j in range(7):
                 scale = T ** (-j)
-                d = [c[k] * math.perm(k, j) * scale for k in range(j, 12)]
+                d = [c[k] * math.perm(k, j) * scale for k in range(j, n)]
                 rows.append(d[::-1])
             self._horner.append(rows)
         # The same as one matrix: row k holds the s^k coefficients of the 14 outputs
         # z_i^(j) (column 2 j + i), for evaluating several times with one product.
-        P = np.zeros((12, 14))
+        P = np.zeros((n, 14))
         for i in range(2):
             for j in range(7):
                 d = self._horner[i][j][::-1]
                 P[:len(d), 2 * j + i] = d
         self._P = P
-        self._powers = np.arange(12.0)
+        self._powers = np.arange(float(n))
         self._grid_t: list = []
         self._grid_th4: list = []
 

@@ -1,7 +1,8 @@
 """Construction of DFL plans to rest on the flat outputs (Sect. VI-A), no rclpy.
 
 Each output ``z_i(t)``, ``t in [0, T]``, is a degree-11 polynomial meeting twelve
-boundary conditions: ``z, z', ..., z^(5)`` at both ends. At a rest state with compensator
+boundary conditions: ``z, z', ..., z^(5)`` at both ends, plus optional shape terms that
+vanish there with five derivatives (:func:`shape_polynomial`). At a rest state with compensator
 value ``xi = (xi1, xi1', xi1'', xi1''')`` they are ERRATA 8's
 
     z = z(q),  z' = 0,  z'' = xi1 e4,  z''' = xi1' e4,
@@ -42,8 +43,8 @@ def _boundary(flat, q, xi, qdot=(0.0, 0.0, 0.0, 0.0)):
 def plan_rest_to_rest(model, q_start, q_goal, duration, xi_start=DEFAULT_XI_START,
                       xi_goal=DEFAULT_XI_GOAL, *, samples: int | None = None,
                       xi1_min: float = XI1_MIN, c34_min: float = C34_MIN,
-                      effort_limit=None, position_min=None, position_max=None
-                      ) -> RestToRestPlan:
+                      effort_limit=None, position_min=None, position_max=None,
+                      shape_terms=None) -> RestToRestPlan:
     """Plan a rest-to-rest motion by interpolating the flat outputs (ERRATA 8).
 
     Parameters
@@ -70,6 +71,9 @@ def plan_rest_to_rest(model, q_start, q_goal, duration, xi_start=DEFAULT_XI_STAR
     position_min, position_max : array_like, shape (4,), optional
         Refuse if a joint leaves these ranges (angles measured along the continuous
         plan, so a hinge range limits how far the links may turn).
+    shape_terms : array_like, shape (2, m), optional
+        Free shape of the path, which no boundary condition sees (see
+        :func:`shape_polynomial`), m per output; None: none (degree 11).
 
     Returns
     -------
@@ -91,12 +95,36 @@ def plan_rest_to_rest(model, q_start, q_goal, duration, xi_start=DEFAULT_XI_STAR
     T = as_duration(duration)
     return construct_plan(model, q0, np.zeros(4), qd, T, xs, xg, samples=samples,
                           xi1_min=xi1_min, c34_min=c34_min, effort_limit=effort_limit,
-                          position_min=position_min, position_max=position_max)
+                          position_min=position_min, position_max=position_max,
+                          shape_terms=shape_terms)
+
+
+def shape_polynomial(terms) -> np.ndarray:
+    """The coefficients in ``s = t/T`` of the shape terms of a plan, shape (2, 12 + m).
+
+    Output i gets ``sum_k terms[i, k] b_k(s)`` with ``b_k(s) = 4096 s^6 (1-s)^6 (2 s -
+    1)^k``: ``b_0`` rises to 1 at mid-motion, ``b_1`` is its antisymmetric partner. Every
+    ``b_k`` and its first five derivatives vanish at s = 0 and s = 1, so the terms change
+    the path (m) and none of the twelve boundary conditions; in ``s`` they are the same at
+    every T (a time-scaled plan keeps its shape).
+    """
+    terms = np.asarray(terms, dtype=float).reshape(2, -1)
+    m = terms.shape[1]
+    out = np.zeros((2, 12 + m))
+    bump = np.polynomial.polynomial.polypow([0.0, 1.0], 6) * 4096.0       # 4096 s^6
+    bump = np.polynomial.polynomial.polymul(bump, np.polynomial.polynomial.polypow(
+        [1.0, -1.0], 6))                                                  # (1 - s)^6
+    for k in range(m):
+        b = np.polynomial.polynomial.polymul(bump, np.polynomial.polynomial.polypow(
+            [-1.0, 2.0], k))
+        for i in range(2):
+            out[i, :b.size] += terms[i, k] * b
+    return out
 
 
 def construct_plan(model, q0, v0, qd, T, xs, xg, *, samples=None, xi1_min=XI1_MIN,
                    c34_min=C34_MIN, effort_limit=None, position_min=None,
-                   position_max=None) -> RestToRestPlan:
+                   position_max=None, shape_terms=None) -> RestToRestPlan:
     """Plan from the state ``(q0, v0)`` to rest at ``qd`` with the given end values.
 
     The arguments are those of :func:`plan_rest_to_rest`, already validated (``q0``,
@@ -117,9 +145,15 @@ def construct_plan(model, q0, v0, qd, T, xs, xg, *, samples=None, xi1_min=XI1_MI
                         - sum(coef[i, k] * math.perm(k, j) for k in range(j, 6))
                         for j in range(6)])
         coef[i, 6:] = np.linalg.solve(A, rhs)
+    if shape_terms is not None and np.size(shape_terms):
+        extra = shape_polynomial(shape_terms)
+        extra[:, :12] += coef
+        coef = extra
     plan = RestToRestPlan(model=model, q_start=q0, q_goal=qd, duration=T, xi_start=xs,
                           xi_goal=xg, coefficients=coef, xi1_sign=math.copysign(1.0, xs[0]),
-                          c34_sign=math.copysign(1.0, math.cos(q0[3])), qdot_start=v0)
+                          c34_sign=math.copysign(1.0, math.cos(q0[3])), qdot_start=v0,
+                          shape_terms=None if shape_terms is None or not np.size(shape_terms)
+                          else np.asarray(shape_terms, dtype=float).reshape(2, -1))
     plan.report, grid = check_plan(plan, samples=samples, xi1_min=xi1_min, c34_min=c34_min,
                                    effort_limit=effort_limit, position_min=position_min,
                                    position_max=position_max)
