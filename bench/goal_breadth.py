@@ -45,14 +45,18 @@ BASES = {"pr": ("pr_setpoint", [(-8.0, 8.0), (-math.pi, math.pi)]),
                                (-1.5, 1.5)])}
 
 
-def draw_pairs(robot: str, count: int, seed: int) -> list[dict]:
-    """``count`` start/goal pairs at rest, each joint uniform in its box (:data:`BASES`)."""
+def draw_pairs(robot: str, count: int, seed: int, singular: bool = False) -> list[dict]:
+    """``count`` start/goal pairs at rest, each joint uniform in its box (:data:`BASES`);
+    ``singular`` (xyrr): every start with link 4 orthogonal to link 3 (q4 = +-pi/2, where
+    no DFL motion starts: the base moves it out first)."""
     _, box = BASES[robot]
     rng = np.random.default_rng(seed)
     lo, hi = np.array(box).T
     pairs = []
     for i in range(count):
         start, goal = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        if singular:
+            start[3] = math.copysign(math.pi / 2, rng.uniform(-1.0, 1.0))
         pairs.append({"index": i, "start": [float(v) for v in start],
                       "goal": [float(v) for v in goal]})
     return pairs
@@ -178,6 +182,9 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--grid", type=int, default=0, help="N: an N x N grid of goals instead")
     parser.add_argument("--figure", default=None, help="PNG of the grid (with --grid)")
+    parser.add_argument("--singular", action="store_true",
+                        help="xyrr: starts with link 4 orthogonal to link 3 (section "
+                             "goal_breadth_singular)")
     parser.add_argument("--out", default=str(HERE / "results.json"),
                         help="JSON file whose 'goal_breadth' section is (re)written")
     args = parser.parse_args(argv)
@@ -187,11 +194,14 @@ def main(argv=None) -> int:
                       Path(args.figure) if args.figure else None)
         section = "goal_grid"
     else:
-        rows = run_all(args.robot, draw_pairs(args.robot, args.pairs, args.seed),
+        if args.singular and args.robot != "xyrr":
+            raise SystemExit("--singular: the xyrr robot only")
+        rows = run_all(args.robot, draw_pairs(args.robot, args.pairs, args.seed,
+                                              args.singular),
                        args.max_duration, args.jobs)
         result = {"seed": args.seed, "max_duration_s": args.max_duration,
                   **summarize(rows), "rows": rows}
-        section = "goal_breadth"
+        section = "goal_breadth_singular" if args.singular else "goal_breadth"
     result["wall_s"] = time.perf_counter() - started
     path = Path(args.out)
     data = json.loads(path.read_text()) if path.exists() else {}

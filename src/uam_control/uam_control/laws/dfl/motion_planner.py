@@ -64,6 +64,8 @@ SCREEN_SAMPLES = 201
 SHORTEST_MARGIN = 1.01
 _BUMP = 1.01
 _BUMPS = 4
+#: Shapes measured on the plans' grid before the shortest T is named.
+EXACT_SHAPES = 3
 #: The fastest runs at the effort limit of the model, and the robot is not the model
 #: (efforts scale as 1/T^2: 1.05 leaves ~10 % of the limit).
 FASTEST_MARGIN = 1.05
@@ -192,8 +194,21 @@ def _at(model, q0, qd, T, shape, limits, shapes=()):
 
 def _shortest_plan(model, q0, qd, shapes, limits, at_least: float = 0.0):
     """The shortest T (s, >= ``at_least``) of the best shape the plans' grid accepts, the
-    shape and its plan; ``(None, None, None)`` if it refuses them all."""
+    shape and its plan; ``(None, None, None)`` if it refuses them all.
+
+    The screening's grid can miss a narrow peak of effort (a start near ``cos q4 = 0``
+    has them), so the first ``EXACT_SHAPES`` shapes are measured again on the plans' own
+    grid at ``REFERENCE_T`` (their scaling is exact) and the best of those is taken."""
+    limit = _base_limit(model, limits)
+    exact = []
     for shape in shapes:
+        if len(exact) == EXACT_SHAPES:
+            break
+        try:
+            exact.append(_screened(model, q0, qd, shape, limit, limits, None))
+        except PlanError:
+            continue               # the plans' grid sees a violation the screening missed
+    for shape in sorted(exact, key=lambda s: (s.shortest, s.peak_acceleration)):
         T = max(shape.shortest * SHORTEST_MARGIN, at_least)
         if T <= 0.0:
             continue           # no effort limit: no shortest
@@ -202,7 +217,7 @@ def _shortest_plan(model, q0, qd, shapes, limits, at_least: float = 0.0):
                 return T, shape, _at(model, q0, qd, T, shape, limits)
             except PlanError as error:
                 if error.parameter != "effort_limit":
-                    break      # the screening's grid missed a violation: next shape
+                    break      # the plans' grid at T sees a violation: next shape
                 T *= _BUMP
     return None, None, None
 
