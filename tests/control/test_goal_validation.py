@@ -113,3 +113,31 @@ def test_from_the_invariant_set_a_goal_for_q1_only_or_a_moving_start_is_accepted
     # q2 just off 0 (a noisy measurement): accepted, the law can move it
     validate_goal(robot, robot, "regulate", [], [0.0, 0.785], q_now=np.array([0.0, 1e-4]),
                   qdot_now=np.zeros(2), **common)
+
+
+def test_a_goal_preempting_a_moving_xyrr_is_checked_as_the_controller_plans_it_from_that_state():
+    from uam_control.laws.law_request import LawRequest
+    from uam_control.laws.registry import REST_SPEED, make_law
+    from uam_control.laws.settings import LawSettings
+    robot = load_robot("xyrr")
+    goal = [1.0, 2.0, 0.0, math.pi / 4]
+    common = dict(position_tolerance=0.0, velocity_tolerance=0.0, timeout=0.0,
+                  defaults=DEFAULTS, now=0.0, q_now=XYRR_START)
+
+    def law_for(g, qdot):
+        request = LawRequest("dfl_tracking", tuple(goal), g.duration)
+        return make_law(robot, robot, request, 0.0, XYRR_START, qdot, LawSettings(), 1e-3)
+
+    moving = np.array([0.3, -0.2, 0.5, -0.4])
+    g = validate_goal(robot, robot, "track", [], goal, duration=10.0, qdot_now=moving,
+                      **common)
+    law = law_for(g, moving)
+    assert law.plan.duration == g.duration
+    assert law.plan.qdot_start == pytest.approx(moving)       # planned from the moving state
+    # nearly at rest (a held robot): the rest-to-rest planner, the paper's values
+    still = np.full(4, 0.5 * REST_SPEED)
+    g = validate_goal(robot, robot, "track", [], goal, duration=10.0, qdot_now=still,
+                      **common)
+    law = law_for(g, still)
+    assert g.duration == law.plan.duration == 10.0
+    assert tuple(law.plan.xi_start) == tuple(DEFAULTS["compensator_start"])

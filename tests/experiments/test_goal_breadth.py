@@ -26,6 +26,13 @@ def test_pairs_are_seeded_and_drawn_within_each_robots_box():
                 assert all(lo <= v <= hi for v, (lo, hi) in zip(p[key], box))
 
 
+def test_singular_pairs_start_with_link_4_orthogonal_to_link_3_on_both_sides():
+    pairs = gb.draw_pairs("xyrr", 20, seed=14, singular=True)
+    assert all(abs(abs(p["start"][3]) - math.pi / 2) < 1e-12 for p in pairs)
+    assert {math.copysign(1, p["start"][3]) for p in pairs} == {-1.0, 1.0}
+    assert all(abs(p["goal"][3]) <= 1.5 for p in pairs)
+
+
 def test_the_summary_counts_outcomes_and_reasons_without_their_numbers():
     rows = [{"index": 0, "start": [0, 0], "goal": [0, 1], "outcome": "reached",
              "message": "", "time_to_goal_s": 20.0, "peak_effort": 10.0,

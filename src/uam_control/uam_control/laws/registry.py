@@ -21,6 +21,7 @@ from uam_control.laws.computed_torque.rest_to_rest_quintic import rest_to_rest_q
 from uam_control.laws.dfl.modes import Mode
 from uam_control.laws.dfl.motion_planner import plan_motion
 from uam_control.laws.dfl.plan_error import PlanError
+from uam_control.laws.dfl.plan_search import plan_from_state
 from uam_control.laws.dfl.singularity_escape import (SingularityEscape, needs_escape,
                                                      plan_escape)
 from uam_control.laws.dfl.tracking import TrackingGains
@@ -133,50 +134,75 @@ def steering_approach(model, goal, settings, q1_limits):
 
 #: From a moving state, motion times tried after the requested one (multiples of it).
 MOVING_START_STRETCH = (2.0, 4.0)
+#: m/s, rad/s: joint speeds up to which a state counts as at rest for planning (the
+#: default goal velocity tolerance). A robot held after a goal is never exactly at rest;
+#: the tracking feedback absorbs what is left.
+REST_SPEED = 1e-3
+
+
+def is_moving(qdot) -> bool:
+    """Whether a DFL motion must be planned from the moving state (any joint faster than
+    ``REST_SPEED``)."""
+    return bool(np.any(np.abs(np.asarray(qdot, dtype=float)) > REST_SPEED))
+
+
+def plan_from_moving_state(spec: RobotSpec, q, qdot, goal, duration: float, xi_start=(),
+                           xi_goal=()):
+    """The DFL plan from a moving state (a goal that preempts one, a switch after a
+    fault), as the controller builds it and the supervisor checks it.
+
+    The compensator values the request leaves empty are searched (the defaults are tuned
+    for the paper's rest-to-rest example). A regular plan within the effort limits may
+    need more time than asked for (the motion has to undo the velocity it starts with),
+    so ``MOVING_START_STRETCH`` multiples of ``duration`` are tried before the plan is
+    refused (PlanError naming the first refusal and the times tried).
+    """
+    model = XYRRModel.from_spec(spec)
+    limits = dict(position_min=spec.position_min, position_max=spec.position_max)
+    durations = [duration] + [k * duration for k in MOVING_START_STRETCH]
+    first = None
+    for T in durations:
+        try:
+            return plan_from_state(model, np.array(q, dtype=float),
+                                   np.array(qdot, dtype=float), np.array(goal, dtype=float),
+                                   T, xi_start or None, xi_goal or None, **limits)
+        except PlanError as error:
+            if error.parameter in ("q_start", "q_goal", "xi_start", "xi_goal") \
+                    and error.time is None:
+                raise
+            first = first or error
+    first.args = (f"{first} (motion times tried: "
+                  f"{', '.join(f'{d:g}' for d in durations)} s)",)
+    raise first
 
 
 def _dfl(c: LawContext):
     request, s = c.request, c.settings.dfl
-    # From a moving state (a switch after a fault) the compensator end values are
-    # searched: the defaults are tuned for the paper's rest-to-rest example.
-    moving = not request.plan_start and bool(np.any(np.asarray(c.qdot, dtype=float) != 0.0))
+    moving = not request.plan_start and is_moving(c.qdot)
     mode = Mode.OPEN_LOOP if request.law == "dfl_open_loop" else Mode.TRACKING
     law_options = dict(mode=mode, period=c.control_period, start_time=c.time,
                        open_loop_input=s.open_loop_input, name=request.law,
                        tracking_error_limit=s.tracking_error_limit)
     if not request.plan_start and needs_escape(c.q, c.goal):
         return _escape(c, mode, law_options)
-    if not moving:
-        # From rest: the supervisor's trial plan and this one are the same planner's.
-        spec = c.settings.model.believed(c.effective)
-        model = XYRRModel.from_spec(spec)
-        try:
+    spec = c.settings.model.believed(c.effective)
+    model = XYRRModel.from_spec(spec)
+    gains = TrackingGains.from_poles(s.pole)
+    try:
+        if moving:
+            plan = plan_from_moving_state(spec, c.q, c.qdot, c.goal, request.duration,
+                                          request.compensator_start, request.compensator_end)
+        else:
+            # From rest: the supervisor's trial plan and this one are the same planner's.
             plan = plan_motion(
                 model, np.array(request.plan_start or c.q, dtype=float), c.goal,
                 request.duration, xi_start=request.compensator_start,
                 xi_goal=request.compensator_end,
                 defaults=(tuple(s.compensator_start), tuple(s.compensator_end)),
                 position_min=spec.position_min, position_max=spec.position_max)
-            return DFLTracking(model, plan, TrackingGains.from_poles(s.pole), **law_options)
-        except PlanError as error:
-            raise LawError(error.parameter, str(error)) from error
-    xi_start = request.compensator_start or None
-    xi_end = request.compensator_end or None
-    # From a moving state a regular plan within the effort limits may need more time than
-    # asked for (the motion has to undo the velocity it starts with): longer ones are
-    # tried before the switch is refused.
-    durations = [request.duration] + [k * request.duration for k in MOVING_START_STRETCH]
-    first = None
-    for duration in durations:
-        try:
-            return DFLTracking.from_spec(
-                c.settings.model.believed(c.effective), np.array(c.q, dtype=float), c.goal,
-                duration, xi_start=xi_start, xi_goal=xi_end, poles=s.pole,
-                qdot_start=np.array(c.qdot, dtype=float), **law_options)
-        except PlanError as error:
-            first = first or error
-    tried = ", ".join(f"{d:g}" for d in durations)
-    raise LawError(first.parameter, f"{first} (motion times tried: {tried} s)") from first
+    except PlanError as error:
+        raise LawError(error.parameter, str(error)) from error
+    return DFLTracking(model, plan, gains, **law_options)
 
 
 def _escape(c: LawContext, mode: Mode, law_options: dict):

@@ -24,7 +24,8 @@ from uam_control.laws.dfl.plan_checks import C34_MIN
 from uam_control.laws.dfl.plan_error import PlanError
 from uam_control.laws.dfl.singularity_escape import needs_escape, plan_escape
 from uam_control.laws.law_request import LawError, goal_in_robot_order
-from uam_control.laws.registry import MOVING_START_STRETCH, steering_approach
+from uam_control.laws.registry import (MOVING_START_STRETCH, is_moving,
+                                       plan_from_moving_state, steering_approach)
 from uam_control.laws.steering.boundary_approach import INVARIANT_SIN, on_invariant_set
 from uam_control.laws.steering.settings import SteeringSettings
 from uam_control.models.pr_model import PRModel
@@ -115,6 +116,13 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
         # Link 4 orthogonal to link 3 at the start, or the goal across that: one DFL
         # motion cannot do it; /regulate moves the base out of it first.
         duration = _escape_trial(effective, kind, q_now, qdot_now, position, defaults)
+    elif law == "dfl_tracking" and q_now is not None and not plan_start \
+            and qdot_now is not None and is_moving(qdot_now):
+        # A goal that preempts a moving robot: checked as the controller plans it, from
+        # the moving state (the motion may be stretched).
+        duration = _moving_trial(effective, q_now, qdot_now, position,
+                                 duration if kind == "track" else defaults["regulate_duration"],
+                                 compensator_start, compensator_end, defaults)
     elif law == "dfl_tracking" and q_now is not None:
         if kind == "track":
             duration = _trial_plan(effective, plan_start or q_now, position, duration,
@@ -188,6 +196,22 @@ def _escape_trial(effective, kind, q_now, qdot_now, goal, defaults) -> float:
     except PlanError as error:
         raise LawError(error.parameter, f"the planner refuses this motion: {error}") from error
     return float(escape.plan.duration)
+
+
+def _moving_trial(effective, q_now, qdot_now, goal, duration, xi_start, xi_end,
+                  defaults) -> float:
+    """The motion time the controller will plan from the moving state (s),
+    :func:`uam_control.laws.registry.plan_from_moving_state` on the model it is told;
+    ``duration`` 0 (as fast as the limits allow) is first planned from rest at ``q_now``."""
+    _, spec = _controller_model(effective, defaults)
+    if duration == 0.0:
+        duration = _trial_plan(effective, q_now, goal, 0.0, xi_start, xi_end, defaults)
+    try:
+        return float(plan_from_moving_state(spec, q_now, qdot_now, goal, duration,
+                                            tuple(xi_start), tuple(xi_end)).duration)
+    except PlanError as error:
+        raise LawError(error.parameter, f"the planner refuses this motion from the moving "
+                       f"state: {error}") from error
 
 
 def _controller_model(effective, defaults):
