@@ -155,3 +155,25 @@ def test_the_optimized_shape_terms_shorten_the_shortest_motion_and_it_fits_just_
     with pytest.raises(PlanError, match="effort_limit"):
         plan_rest_to_rest(MODEL, START, TRANSLATION, T, best.sigma_start / T ** 2,
                           best.sigma_goal / T ** 2, shape_terms=best.terms, **LIMITS)
+
+
+def test_given_compensator_values_get_a_searched_duration_0_and_a_named_shortest():
+    p = plan(TRANSLATION, 0.0, xi_start=PAPER_XI[0], xi_goal=PAPER_XI[1])
+    assert tuple(p.xi_start) == PAPER_XI[0] and tuple(p.xi_goal) == PAPER_XI[1]
+    recheck(p, TRANSLATION)
+    with pytest.raises(PlanError) as refused:
+        plan(TRANSLATION, 2.0, xi_start=PAPER_XI[0], xi_goal=PAPER_XI[1])
+    assert refused.value.parameter == "duration" and refused.value.shortest > 2.0
+    fits = plan(TRANSLATION, refused.value.shortest, xi_start=PAPER_XI[0],
+                xi_goal=PAPER_XI[1])
+    assert tuple(fits.xi_start) == PAPER_XI[0]
+
+
+def test_without_an_effort_limit_duration_0_is_refused_naming_the_duration():
+    for limit in ((0.0, 0.0, 0.0, 0.0), (math.inf, math.inf, 0.0, 0.0)):
+        with pytest.raises(PlanError, match="effort limit") as refused:
+            plan(TRANSLATION, 0.0, effort_limit=limit)
+        assert refused.value.parameter == "duration"
+    with pytest.raises(PlanError) as refused:
+        plan_motion(MODEL, [math.nan, 0, 0, 0], TRANSLATION, 0.0, defaults=PAPER_XI, **LIMITS)
+    assert refused.value.parameter == "q_start"

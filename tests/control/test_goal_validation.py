@@ -141,3 +141,10 @@ def test_a_goal_preempting_a_moving_xyrr_is_checked_as_the_controller_plans_it_f
     law = law_for(g, still)
     assert g.duration == law.plan.duration == 10.0
     assert tuple(law.plan.xi_start) == tuple(DEFAULTS["compensator_start"])
+
+
+def test_a_velocity_that_is_not_a_number_counts_as_moving():
+    from uam_control.laws.registry import REST_SPEED, is_moving
+    assert is_moving([0.0, math.nan, 0.0, 0.0])
+    assert not is_moving([REST_SPEED, -REST_SPEED, 0.0, 0.0])
+    assert is_moving([0.0, 0.0, 0.0, 1.01 * REST_SPEED])

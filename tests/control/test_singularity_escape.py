@@ -50,27 +50,61 @@ def test_an_escape_is_needed_on_the_singularity_or_across_it_and_not_elsewhere()
     assert not needs_escape([0, 0, 0, 2.5], [1, 1, 0, 3.0])    # both beyond it: one side
 
 
-def test_the_predicted_end_of_the_base_motion_is_the_full_dynamics_under_the_law():
-    escape = plan_escape(MODEL, SINGULAR, np.zeros(4), GOAL, 10.0, **LIMITS)
-    assert abs(math.cos(SINGULAR[3])) < C34_MIN <= ESCAPE_C34 <= abs(math.cos(escape.end_q[3]))
-    dfl = DFLTracking(MODEL, escape.plan, TrackingGains.from_poles(10.0),
-                      start_time=escape.duration)
-    law = SingularityEscape(MODEL, escape, dfl, start_time=0.0,
-                            effort_limit=SPEC.effort_limit)
-
-    # The plant: M(q) q'' + h(q, q') = tau, the law's effort held for 1 ms.
-    x, h = np.concatenate([SINGULAR, np.zeros(4)]), 1e-3
-    for k in range(int(round(escape.duration / h))):
+def run_law(law, x, until, h=1e-3):
+    """The plant M(q) q'' + h(q, q') = tau under ``law``, its effort held for 1 ms
+    (solve_ivp), from the state ``x`` (8,) to ``until`` s; returns the state."""
+    for k in range(int(round(until / h))):
         tau = law.update(k * h, x[:4], x[4:]).effort
-        assert abs(tau[2]) == 0.0 and abs(tau[3]) == 0.0       # the links stay passive
+        assert tau[2] == 0.0 and tau[3] == 0.0        # the links stay passive
         sol = solve_ivp(lambda _, s: np.concatenate([s[4:], MODEL.acceleration(
             s[:4], s[4:], tau)]), (0.0, h), x, rtol=1e-10, atol=1e-12)
         x = sol.y[:, -1]
+    return x
+
+
+def escape_law(q, qdot):
+    escape = plan_escape(MODEL, q, qdot, GOAL, 10.0, **LIMITS)
+    dfl = DFLTracking(MODEL, escape.plan, TrackingGains.from_poles(10.0),
+                      start_time=escape.duration)
+    return escape, SingularityEscape(MODEL, escape, dfl, start_time=0.0,
+                                     effort_limit=SPEC.effort_limit)
+
+
+@pytest.mark.parametrize("qdot", [np.zeros(4), np.array([0.3, -0.2, 0.1, 0.05])],
+                         ids=["from rest", "base and links moving"])
+def test_the_predicted_end_of_the_base_motion_is_the_full_dynamics_under_the_law(qdot):
+    escape, law = escape_law(SINGULAR, qdot)
+    assert abs(math.cos(SINGULAR[3])) < C34_MIN <= ESCAPE_C34 <= abs(math.cos(escape.end_q[3]))
+    x = run_law(law, np.concatenate([SINGULAR, qdot]), escape.duration)
     assert x[:2] == pytest.approx(escape.base_end, abs=2e-3)
     assert x[2:4] == pytest.approx(escape.end_q[2:], abs=2e-3)
     assert x[6:] == pytest.approx(escape.end_qdot[2:], abs=5e-3)
     # and the DFL plan starts where the prediction ends
     assert escape.plan.q_start == pytest.approx(escape.end_q, abs=1e-9)
+    assert law.plan is escape.plan and law.plan_start_time == escape.duration
+
+
+def test_the_controller_builds_the_escape_the_supervisor_checked():
+    from uam_control.laws.law_request import LawRequest
+    from uam_control.laws.registry import make_law
+    from uam_control.laws.settings import LawSettings
+    g = goal("regulate", SINGULAR, GOAL)
+    law = make_law(SPEC, SPEC, LawRequest("dfl_tracking", tuple(GOAL), g.duration), 0.0,
+                   SINGULAR, np.zeros(4), LawSettings(), 1e-3)
+    assert isinstance(law, SingularityEscape)
+    assert law.plan.duration == g.duration
+
+
+def test_a_goal_sent_during_the_base_motion_is_accepted_from_where_the_robot_is():
+    # 0.45 s into the escape the base moves and cos q4 is still near 0: the plan from the
+    # moving state may find no margin, and the escape starts again from there.
+    _, law = escape_law(SINGULAR, np.zeros(4))
+    x = run_law(law, np.concatenate([SINGULAR, np.zeros(4)]), 0.45)
+    assert np.abs(x[4:6]).max() > 0.05
+    g = validate_goal(SPEC, SPEC, "regulate", [], list(GOAL), position_tolerance=0.0,
+                      velocity_tolerance=0.0, timeout=0.0, defaults=DEFAULTS, now=0.0,
+                      q_now=x[:4], qdot_now=x[4:])
+    assert g.duration > 0.0
 
 
 def test_a_regulate_goal_from_the_singularity_is_accepted_and_a_track_goal_refused():

@@ -157,7 +157,8 @@ class ControllerNode(Node):
                                f"t = {time:.3f} s")
         plan = getattr(law, "plan", None)
         if plan is not None:
-            self._publish_plan(plan, time)
+            # (a plan after a first motion starts later: plan_start_time)
+            self._publish_plan(plan, float(getattr(law, "plan_start_time", time)))
         return law
 
     def _publish_plan(self, plan, start_time: float) -> None:

@@ -22,8 +22,8 @@ from uam_control.laws.dfl.modes import Mode
 from uam_control.laws.dfl.motion_planner import plan_motion
 from uam_control.laws.dfl.plan_error import PlanError
 from uam_control.laws.dfl.plan_search import plan_from_state
-from uam_control.laws.dfl.singularity_escape import (SingularityEscape, needs_escape,
-                                                     plan_escape)
+from uam_control.laws.dfl.singularity_escape import (SingularityEscape, near_singularity,
+                                                     needs_escape, plan_escape)
 from uam_control.laws.dfl.tracking import TrackingGains
 from uam_control.laws.dfl.tracking_law import DFLTracking
 from uam_control.laws.law_request import LAWS, LawError, LawRequest
@@ -143,7 +143,7 @@ REST_SPEED = 1e-3
 def is_moving(qdot) -> bool:
     """Whether a DFL motion must be planned from the moving state (any joint faster than
     ``REST_SPEED``)."""
-    return bool(np.any(np.abs(np.asarray(qdot, dtype=float)) > REST_SPEED))
+    return not bool(np.all(np.abs(np.asarray(qdot, dtype=float)) <= REST_SPEED))  # NaN: moving
 
 
 def plan_from_moving_state(spec: RobotSpec, q, qdot, goal, duration: float, xi_start=(),
@@ -190,8 +190,16 @@ def _dfl(c: LawContext):
     gains = TrackingGains.from_poles(s.pole)
     try:
         if moving:
-            plan = plan_from_moving_state(spec, c.q, c.qdot, c.goal, request.duration,
-                                          request.compensator_start, request.compensator_end)
+            try:
+                plan = plan_from_moving_state(spec, c.q, c.qdot, c.goal, request.duration,
+                                              request.compensator_start,
+                                              request.compensator_end)
+            except PlanError:
+                # Next to the singularity (a goal sent during the base motion out of it)
+                # the plan from the moving state may find no margin: out of it first.
+                if not request.plan_start and mode is Mode.TRACKING and near_singularity(c.q):
+                    return _escape(c, mode, law_options)
+                raise
         else:
             # From rest: the supervisor's trial plan and this one are the same planner's.
             plan = plan_motion(
@@ -207,8 +215,11 @@ def _dfl(c: LawContext):
 
 def _escape(c: LawContext, mode: Mode, law_options: dict):
     """A DFL goal no DFL motion can start on (link 4 orthogonal to link 3, or the goal
-    across that): a base motion out of it first (the supervisor sends such a goal only
-    for /regulate; :mod:`uam_control.laws.dfl.singularity_escape`)."""
+    across that): a base motion out of it first
+    (:mod:`uam_control.laws.dfl.singularity_escape`). The supervisor sends such a goal
+    only for /regulate; a rebuild of a /track law (a calibration, a switch after a fault)
+    whose state has come that close to the singularity gets it too, since no DFL motion
+    can start there, and its time budget is then the law's, not the goal's."""
     if mode is Mode.OPEN_LOOP:
         raise LawError("law", "an open-loop DFL motion cannot start with link 4 orthogonal "
                        "to link 3 (or cross it); the tracking law moves out of it first")

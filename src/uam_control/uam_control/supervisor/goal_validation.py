@@ -22,7 +22,8 @@ import numpy as np
 from uam_control.laws.dfl.motion_planner import plan_motion
 from uam_control.laws.dfl.plan_checks import C34_MIN
 from uam_control.laws.dfl.plan_error import PlanError
-from uam_control.laws.dfl.singularity_escape import needs_escape, plan_escape
+from uam_control.laws.dfl.singularity_escape import (near_singularity, needs_escape,
+                                                     plan_escape)
 from uam_control.laws.law_request import LawError, goal_in_robot_order
 from uam_control.laws.registry import (MOVING_START_STRETCH, is_moving,
                                        plan_from_moving_state, steering_approach)
@@ -120,9 +121,17 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
             and qdot_now is not None and is_moving(qdot_now):
         # A goal that preempts a moving robot: checked as the controller plans it, from
         # the moving state (the motion may be stretched).
-        duration = _moving_trial(effective, q_now, qdot_now, position,
-                                 duration if kind == "track" else defaults["regulate_duration"],
-                                 compensator_start, compensator_end, defaults)
+        try:
+            duration = _moving_trial(effective, q_now, qdot_now, position,
+                                     duration if kind == "track"
+                                     else defaults["regulate_duration"],
+                                     compensator_start, compensator_end, defaults)
+        except LawError:
+            # Next to the singularity (a goal sent during the base motion out of it):
+            # /regulate moves out of it first, as the controller will.
+            if kind == "track" or not near_singularity(q_now):
+                raise
+            duration = _escape_trial(effective, kind, q_now, qdot_now, position, defaults)
     elif law == "dfl_tracking" and q_now is not None:
         if kind == "track":
             duration = _trial_plan(effective, plan_start or q_now, position, duration,

@@ -17,7 +17,8 @@ as ``1/T^2`` (without base friction; with it, effort still falls with T). For ea
 there is one shortest T within the effort limits, ``T_ref sqrt(peak(T_ref) / limit)``,
 and it fits at every longer T. The planner therefore:
 
-* uses the compensator end values a goal gives as they are;
+* uses the compensator end values a goal gives as they are (absolute values do not
+  time-scale, so there T is searched by growth and bisection);
 * otherwise tries the paper's values (``dfl.compensator_start`` / ``compensator_end``,
   ERRATA 9) first, so that the paper's examples are the paper's;
 * otherwise screens the shapes ``SHAPE_SIGMA`` (both signs: the turning direction of the
@@ -41,7 +42,7 @@ from scipy.optimize import minimize
 
 from .plan_checks import SearchCandidate, XiChoice
 from .plan_construction import construct_plan, plan_rest_to_rest
-from .plan_error import PlanError
+from .plan_error import PlanError, as_vector
 from .plan_search import plan_from_state
 
 __all__ = ["plan_motion", "shortest_shapes", "Shape", "SHAPE_SIGMA", "FASTEST_MARGIN"]
@@ -94,7 +95,9 @@ def _base_limit(model, limits) -> np.ndarray | None:
     limit = model.effort_limit if limit is None else limit
     if limit is False:
         return None
-    return np.asarray(limit, dtype=float).reshape(-1)[:2]
+    limit = np.asarray(limit, dtype=float).reshape(-1)[:2]
+    # (0 means "not checked", as in the plan checks; +inf checks nothing either)
+    return limit if np.any((limit > 0.0) & np.isfinite(limit)) else None
 
 
 def shortest_shapes(model, q_start, q_goal, **limits) -> list:
@@ -149,7 +152,7 @@ def _screened(model, q0, qd, shape, limit, limits, samples) -> Shape:
                        **dict(limits, effort_limit=False, samples=samples))
     peak = np.asarray(p.report.peak_effort, dtype=float)
     ratio = 0.0 if limit is None else max(
-        float(peak[j] / limit[j]) for j in range(2) if limit[j] > 0)
+        (float(peak[j] / limit[j]) for j in range(2) if limit[j] > 0), default=0.0)
     return shape._replace(shortest=T * math.sqrt(ratio), peak_effort=float(peak.max()),
                           peak_acceleration=p.report.peak_acceleration)
 
@@ -222,6 +225,81 @@ def _shortest_plan(model, q0, qd, shapes, limits, at_least: float = 0.0):
     return None, None, None
 
 
+#: Compensator values given by the goal: no time scaling (the values are absolute), so T
+#: is searched by growth (``GIVEN_GROWTH``, up to ``GIVEN_LONGEST`` x T or 600 s) and
+#: ``GIVEN_BISECTIONS`` bisections: "the shortest found", not a proven minimum.
+GIVEN_GROWTH = 1.25
+GIVEN_LONGEST = 16.0
+GIVEN_BISECTIONS = 4
+GIVEN_FASTEST_FROM = 1.0
+
+
+def _plan_given(model, q0, qd, T, xi_start, xi_goal, limits):
+    if xi_start and xi_goal:
+        return plan_rest_to_rest(model, q0, qd, T, xi_start, xi_goal, **limits)
+    return plan_from_state(model, q0, np.zeros(4), qd, T, xi_start or None,
+                           xi_goal or None, **limits)
+
+
+def _fits_given(model, q0, qd, T, xi_start, xi_goal, limits):
+    try:
+        return _plan_given(model, q0, qd, T, xi_start, xi_goal, limits)
+    except PlanError as error:
+        if _final(error):
+            raise
+        return None
+
+
+def _given_shortest(model, q0, qd, above, xi_start, xi_goal, limits):
+    """The shortest T (s) above ``above`` found to fit with the given values, and its
+    plan; ``(None, None)`` if none does up to the longest looked for."""
+    longest = min(GIVEN_LONGEST * above, 600.0)
+    low, T = above, above * GIVEN_GROWTH
+    while T <= longest:
+        plan = _fits_given(model, q0, qd, T, xi_start, xi_goal, limits)
+        if plan is None:
+            low, T = T, T * GIVEN_GROWTH
+            continue
+        for _ in range(GIVEN_BISECTIONS):
+            mid = 0.5 * (low + T)
+            shorter = _fits_given(model, q0, qd, mid, xi_start, xi_goal, limits)
+            if shorter is None:
+                low = mid
+            else:
+                T, plan = mid, shorter
+        return T, plan
+    return None, None
+
+
+def _with_given_values(model, q0, qd, T, xi_start, xi_goal, limits):
+    """:func:`plan_motion` with compensator values the goal gives (one or both)."""
+    if T == 0.0:
+        fastest, plan = _given_shortest(model, q0, qd, GIVEN_FASTEST_FROM / GIVEN_GROWTH,
+                                        xi_start, xi_goal, limits)
+        if plan is None:
+            raise PlanError("duration", "no motion within the limits with the given "
+                            "compensator values up to 600 s")
+        return _fits_given(model, q0, qd, fastest * FASTEST_MARGIN, xi_start, xi_goal,
+                           limits) or plan
+    try:
+        return _plan_given(model, q0, qd, T, xi_start, xi_goal, limits)
+    except PlanError as error:
+        if _final(error):
+            raise
+        why = error
+    shortest, _ = _given_shortest(model, q0, qd, T, xi_start, xi_goal, limits)
+    if shortest is None:
+        raise PlanError("duration", f"no motion within the limits in T = {T:g} s ({why}) "
+                        f"with the given compensator values, nor in any T up to "
+                        f"{min(GIVEN_LONGEST * T, 600.0):g} s") from why
+    shortest = _round_up(shortest)
+    refusal = PlanError("duration", f"no motion within the limits in T = {T:g} s ({why}) "
+                        f"with the given compensator values; the shortest found is T = "
+                        f"{shortest:g} s (or leave the values to the planner)")
+    refusal.shortest = shortest
+    raise refusal from why
+
+
 def _round_up(value: float, digits: int = 4) -> float:
     """``value`` rounded up to ``digits`` significant digits (a T named must still fit)."""
     scale = 10.0 ** (digits - 1 - math.floor(math.log10(value)))
@@ -263,15 +341,9 @@ def plan_motion(model, q_start, q_goal, duration: float, *, xi_start=(), xi_goal
     if not math.isfinite(T) or T < 0.0:
         raise PlanError("duration", f"must be >= 0 s (0: as fast as the limits allow), "
                         f"got {duration!r}")
-    q0, qd = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
+    q0, qd = as_vector("q_start", q_start, 4), as_vector("q_goal", q_goal, 4)
     if xi_start or xi_goal:
-        if T == 0.0:
-            raise PlanError("duration", "0 (as fast as the limits allow) needs the "
-                            "compensator values left to the planner")
-        if xi_start and xi_goal:
-            return plan_rest_to_rest(model, q0, qd, T, xi_start, xi_goal, **limits)
-        return plan_from_state(model, q0, np.zeros(4), qd, T, xi_start or None,
-                               xi_goal or None, **limits)
+        return _with_given_values(model, q0, qd, T, xi_start, xi_goal, limits)
     why = None
     if T > 0.0:
         try:

@@ -3,9 +3,9 @@
 DFL needs ``cos q4 != 0`` (link 4 not orthogonal to link 3) all along its plan (the
 regularity condition c34, Sect. VI), so it can neither start with link 4 orthogonal to
 link 3 nor reach a goal whose ``cos q4`` has the other sign. The passive links do move
-under a base motion, though (eq. 6: ``q_p'' = -U^-1 (B a + c)``): a short rest-to-rest
-quintic of the base turns link 4 by tenths of a radian, and leaves the links nearly at
-rest. :func:`plan_escape` tries such motions (``ESCAPE_AMPLITUDES`` x ``ESCAPE_DIRECTIONS``,
+under a base motion, though (eq. 6: ``q_p'' = -U^-1 (B a + c)``): a short quintic of the
+base to rest (:func:`base_motion`, from the base's measured velocity) turns link 4 by
+tenths of a radian, and leaves the links nearly at rest. :func:`plan_escape` tries such motions (``ESCAPE_AMPLITUDES`` x ``ESCAPE_DIRECTIONS``,
 over ``ESCAPE_TIME``), integrating the controller's model under the motion (RK4), keeps
 the ones that end with ``cos q4`` of the goal's sign and at least ``ESCAPE_C34``, slowest
 links first, and plans the DFL motion from where each ends (:func:`.plan_from_state`:
@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uam_control.laws.computed_torque.rest_to_rest_quintic import rest_to_rest_quintic
 from uam_control.laws.control_law import ControlOutput
 
 from .plan import RestToRestPlan
@@ -31,7 +30,7 @@ from .plan_checks import C34_MIN
 from .plan_error import PlanError
 from .plan_search import plan_from_state
 
-__all__ = ["needs_escape", "plan_escape", "EscapePlan", "SingularityEscape"]
+__all__ = ["needs_escape", "near_singularity", "plan_escape", "base_motion", "EscapePlan", "SingularityEscape"]
 
 #: m: base displacements tried, in order (the smaller first: it disturbs least).
 ESCAPE_AMPLITUDES = (0.3, 0.6)
@@ -50,6 +49,41 @@ ESCAPE_STEP = 0.01
 ESCAPE_KP, ESCAPE_KD = 100.0, 20.0
 
 
+def base_motion(start, velocity, end, duration: float, start_time: float):
+    """``reference(t) -> (p, p', p'')`` of the base, shape (2,) each: a quintic from
+    ``start`` at ``velocity`` (and no acceleration) to rest at ``end`` over ``duration``
+    (m, m/s, s), held at ``end`` after it. From rest it is the usual rest-to-rest
+    quintic; from a moving base (a goal sent during a motion) it starts at its speed, so
+    that the prediction and the law follow the motion the base really makes."""
+    p0, v0 = np.asarray(start, dtype=float), np.asarray(velocity, dtype=float)
+    T = float(duration)
+    # p(s) = p0 + v0 T s + c3 s^3 + c4 s^4 + c5 s^5, s = (t - t0)/T, with p(1) = end and
+    # p'(1) = p''(1) = 0.
+    A = np.array([[1.0, 1.0, 1.0], [3.0, 4.0, 5.0], [6.0, 12.0, 20.0]])
+    rhs = np.array([np.asarray(end, dtype=float) - p0 - v0 * T, -v0 * T, np.zeros(2)])
+    c3, c4, c5 = np.linalg.solve(A, rhs)
+    end = np.asarray(end, dtype=float).copy()
+
+    def reference(t: float):
+        s = (float(t) - start_time) / T
+        if s >= 1.0:
+            return end, np.zeros(2), np.zeros(2)
+        s = max(s, 0.0)
+        p = p0 + v0 * T * s + c3 * s ** 3 + c4 * s ** 4 + c5 * s ** 5
+        v = v0 + (3 * c3 * s * s + 4 * c4 * s ** 3 + 5 * c5 * s ** 4) / T
+        a = (6 * c3 * s + 12 * c4 * s * s + 20 * c5 * s ** 3) / (T * T)
+        return p, v, a
+
+    return reference
+
+
+def near_singularity(q) -> bool:
+    """Within ``ESCAPE_C34`` of link 4 orthogonal to link 3, where a plan from a moving
+    state (a goal sent during the base motion) may find no margin: the escape is the
+    fallback there."""
+    return abs(math.cos(float(q[3]))) < ESCAPE_C34
+
+
 def needs_escape(q, goal, c34_min: float = C34_MIN) -> bool:
     """Whether no DFL motion can start at ``q`` for ``goal`` (rad, q4 relative, index 3)
     while a first motion could help: link 4 (nearly) orthogonal to link 3 at the start,
@@ -66,6 +100,8 @@ class EscapePlan:
     ----------
     base_start, base_end : ndarray, shape (2,)
         Base positions (m) at the start and end of the motion.
+    base_velocity : ndarray, shape (2,)
+        Base velocity (m/s) at the start (0 from rest).
     duration : float
         s, of the base motion.
     end_q, end_qdot : ndarray, shape (4,)
@@ -76,6 +112,7 @@ class EscapePlan:
 
     base_start: np.ndarray
     base_end: np.ndarray
+    base_velocity: np.ndarray
     duration: float
     end_q: np.ndarray
     end_qdot: np.ndarray
@@ -83,10 +120,10 @@ class EscapePlan:
 
 
 def _predict(model, q, qdot, base_end, duration, step=ESCAPE_STEP):
-    """The state at the end of the base motion: the base on its quintic (as the PD keeps
-    it), the passive links from their measured state integrated by RK4 under eq. (6)."""
-    # (from rest, or nearly: a base velocity left over is removed by the PD in ~0.2 s)
-    base = rest_to_rest_quintic(q[:2], base_end, duration, 0.0)
+    """The state at the end of the base motion: the base on :func:`base_motion` from its
+    measured state (as the PD keeps it), the passive links from theirs, integrated by RK4
+    under eq. (6)."""
+    base = base_motion(q[:2], qdot[:2], base_end, duration, 0.0)
 
     def f(t, p):
         qb, vb, ab = base(t)
@@ -118,7 +155,7 @@ def plan_escape(model, q, qdot, goal, duration: float, *, position_min=None,
     model : XYRRModel
         The controller's model.
     q, qdot : array_like, shape (4,)
-        The measured state (at rest, or nearly).
+        The measured state (at rest, or moving: a goal sent during a motion).
     goal : array_like, shape (4,)
         The rest goal (m, m, rad, rad).
     duration : float
@@ -162,8 +199,8 @@ def plan_escape(model, q, qdot, goal, duration: float, *, position_min=None,
                 except PlanError as error:
                     why[error.parameter] = why.get(error.parameter, 0) + 1
                     continue
-                return EscapePlan(q[:2].copy(), end_q[:2].copy(), ESCAPE_TIME, end_q,
-                                  end_qdot, plan)
+                return EscapePlan(q[:2].copy(), end_q[:2].copy(), qdot[:2].copy(),
+                                  ESCAPE_TIME, end_q, end_qdot, plan)
     detail = ", ".join(f"{k}: {n}x" for k, n in why.items()) or "none planned"
     raise PlanError("q_start", (
         f"cos(q4) = {math.cos(q[3]):.3g} at the start, {math.cos(goal[3]):.3g} at the goal: "
@@ -183,6 +220,11 @@ class SingularityEscape:
     dfl : ControlLaw
         The DFL law of ``escape.plan``, built with ``start_time = start_time +
         escape.duration``.
+
+    Attributes
+    ----------
+    plan : RestToRestPlan
+        The DFL motion after the base motion; ``plan_start_time`` (s) when it starts.
     start_time : float
         s, when the base motion starts.
     effort_limit : sequence of float
@@ -197,21 +239,25 @@ class SingularityEscape:
                  effort_limit, name: str = "dfl_tracking"):
         self.model, self.escape, self.dfl, self.name = model, escape, dfl, str(name)
         self.start_time = float(start_time)
-        self._reference = rest_to_rest_quintic(escape.base_start, escape.base_end,
-                                               escape.duration, self.start_time)
+        self._reference = base_motion(escape.base_start, escape.base_velocity,
+                                      escape.base_end, escape.duration, self.start_time)
+        # The DFL motion after it, for the controller node's /planned_trajectory.
+        self.plan = escape.plan
+        self.plan_start_time = self.start_time + escape.duration
         self._limit = [float(v) for v in effort_limit[:2]]
         self._noted = False
 
     def update(self, time: float, q, qdot) -> ControlOutput:
         """One control tick: PD + PFL on the base motion, then the DFL law's."""
         t = float(time)
+        if not (math.isfinite(t) and all(math.isfinite(float(x)) for x in q)
+                and all(math.isfinite(float(x)) for x in qdot)):
+            r, v, _ = self._reference(self.start_time)
+            return self._output([0.0, 0.0], [0.0, 0.0], r, v, "invalid time or state "
+                                "(non-finite): zero effort")
         if t >= self.start_time + self.escape.duration:
             return self.dfl.update(t, q, qdot)
         r, v, a_ref = self._reference(t)
-        if not (all(math.isfinite(float(x)) for x in q)
-                and all(math.isfinite(float(x)) for x in qdot)):
-            return self._output([0.0, 0.0], [0.0, 0.0], r, v, "invalid state "
-                                "(non-finite): zero effort")
         ax = float(a_ref[0] + ESCAPE_KP * (r[0] - q[0]) + ESCAPE_KD * (v[0] - qdot[0]))
         ay = float(a_ref[1] + ESCAPE_KP * (r[1] - q[1]) + ESCAPE_KD * (v[1] - qdot[1]))
         tx, ty = self.model.pfl_effort_xy(q[2], q[3], qdot[0], qdot[1], qdot[2], qdot[3],
