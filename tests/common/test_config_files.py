@@ -23,7 +23,9 @@ def test_the_four_robots_of_the_design_exist():
 def test_robot_file_validates(path):
     robot = load_robot(path)
     assert robot.n == len(robot.joint_names)
-    assert robot.structure in ("pr", "xyrr")
+    assert robot.structure in ("pr", "xyrr", "rr")
+    # gravity: none in the paper's horizontal plane, in the plane of the two-link arms
+    assert (robot.structure == "rr") == bool(np.any(robot.gravity != 0.0))
 
 
 def test_pr_robot_has_the_papers_constants():
@@ -42,12 +44,13 @@ def test_xyrr_link4_is_hinged_at_the_centre_of_percussion_of_link3():
     assert list(robot.actuated) == [True, True, False, False]
 
 
-@pytest.mark.parametrize("base", ["pr", "xyrr"])
+@pytest.mark.parametrize("base", ["pr", "xyrr", "pendubot", "acrobot"])
 def test_full_variant_differs_from_its_robot_only_in_actuation(base):
-    robot, full = load_robot(base), load_robot(base + "_full")
+    robot = load_robot(base)
+    full = load_robot("rr_full" if robot.structure == "rr" else base + "_full")
     assert full.actuated.all()
     assert full.joint_names == robot.joint_names
-    for field in ("link_mass", "link_com", "link_inertia", "link_length"):
+    for field in ("link_mass", "link_com", "link_inertia", "link_length", "gravity"):
         np.testing.assert_array_equal(getattr(full, field), getattr(robot, field))
 
 
@@ -57,6 +60,8 @@ def test_full_variant_differs_from_its_robot_only_in_actuation(base):
     ("robot.joint_types", ["slide_x", "ball"], "must be one of"),
     ("robot.effort_limit", [100.0, 5.0], "passive joint 'q2'"),
     ("robot.link_com", [0.0, 0.0], "centre of mass off the axis"),
+    ("robot.gravity", [9.81], "2 values"),
+    ("robot.gravity", [9.81, float("inf")], "finite"),
 ])
 def test_bad_robot_parameter_is_rejected_naming_the_field(field, value, needle):
     values = load_ros_parameters_file(str(CONFIG / "robots" / "pr.yaml"))

@@ -1,12 +1,14 @@
 """Physical description of a planar passive-joint robot (no rclpy).
 
-A robot is a serial chain in the horizontal plane. Each joint moves the body
-that follows it: ``slide_x`` / ``slide_y`` translate it along the world x / y
-axis, ``hinge`` rotates it about z relative to the previous body. Body ``i``
-has mass ``link_mass[i]``, its centre of mass at ``link_com[i]`` along its own
-x axis, centroidal inertia ``link_inertia[i]`` about z, and joint ``i+1`` sits
-at ``link_length[i]`` along its x axis. This covers the paper's P_a R_u and
-(XY)_a(RR)_u robots and their fully actuated variants.
+A robot is a serial chain in a plane, with gravity ``robot.gravity`` in that plane (0 for
+the paper's horizontal robots, along +x for the vertical two-link arms). Each joint moves
+the body that follows it: ``slide_x`` / ``slide_y`` translate it along the world x / y
+axis, ``hinge`` rotates it about z relative to the previous body. Body ``i`` has mass
+``link_mass[i]``, its centre of mass at ``link_com[i]`` along its own x axis, centroidal
+inertia ``link_inertia[i]`` about z, and joint ``i+1`` sits at ``link_length[i]`` along
+its x axis. This covers the paper's P_a R_u and (XY)_a(RR)_u
+robots, the Pendubot and the Acrobot (Table I, rows 3 and 4), and their fully actuated
+variants.
 
 The files in ``config/robots`` (installed to ``share/uam_common/robots``) hold these values as a ROS 2 parameters file
 (``robot.*`` under ``/**: ros__parameters``), so the nodes load them with
@@ -32,6 +34,7 @@ JOINT_TYPES = ("slide_x", "slide_y", "hinge")
 STRUCTURES = {
     ("slide_x", "hinge"): "pr",
     ("slide_x", "slide_y", "hinge", "hinge"): "xyrr",
+    ("hinge", "hinge"): "rr",
 }
 
 ROBOT_PARAMETERS: tuple[ParameterSpec, ...] = (
@@ -61,6 +64,8 @@ ROBOT_PARAMETERS: tuple[ParameterSpec, ...] = (
                   length="robot.joint_names"),
     ParameterSpec("robot.viscous_friction", "float_list", None, "N s/m or N m s/rad",
                   "viscous friction coefficient b_i", min=0.0, length="robot.joint_names"),
+    ParameterSpec("robot.gravity", "float_list", [0.0, 0.0], "m/s^2",
+                  "gravity (x, y) in the plane of the chain (0: horizontal plane)"),
 )
 
 #: Hinge limits at or beyond this magnitude mean "unlimited".
@@ -101,6 +106,7 @@ class RobotSpec:
     position_min: np.ndarray      # (n,) m or rad
     position_max: np.ndarray      # (n,) m or rad
     viscous_friction: np.ndarray  # (n,) N s/m or N m s/rad
+    gravity: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))  # (2,) m/s^2
 
     @property
     def n(self) -> int:
@@ -109,7 +115,7 @@ class RobotSpec:
 
     @property
     def structure(self) -> str:
-        """``"pr"`` or ``"xyrr"``: which of the paper's kinematic structures this is."""
+        """``"pr"``, ``"xyrr"`` or ``"rr"``: which of Table I's kinematic structures this is."""
         return STRUCTURES[self.joint_types]
 
     @property
@@ -189,6 +195,10 @@ def robot_from_parameters(values: Mapping[str, Any]) -> RobotSpec:
     hi = np.array(p["robot.position_max"], dtype=float)
     if np.any(lo >= hi):
         raise ParameterError("robot.position_min", "must be below robot.position_max")
+    gravity = np.array(p["robot.gravity"], dtype=float)
+    if gravity.shape != (2,):
+        raise ParameterError("robot.gravity", f"expected 2 values (x, y in m/s^2), got "
+                                              f"{gravity.tolist()}")
     com = np.array(p["robot.link_com"], dtype=float)
     for i, kind in enumerate(types):
         if kind == "hinge" and com[i] <= 0.0:
@@ -201,7 +211,8 @@ def robot_from_parameters(values: Mapping[str, Any]) -> RobotSpec:
         link_inertia=np.array(p["robot.link_inertia"], dtype=float),
         link_length=np.array(p["robot.link_length"], dtype=float), effort_limit=limit,
         position_min=lo, position_max=hi,
-        viscous_friction=np.array(p["robot.viscous_friction"], dtype=float))
+        viscous_friction=np.array(p["robot.viscous_friction"], dtype=float),
+        gravity=gravity)
 
 
 def robot_file(name_or_path: str) -> str:

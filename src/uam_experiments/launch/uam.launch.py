@@ -24,7 +24,8 @@ MODES = ("realtime", "lockstep")
 LAYOUTS = ("auto", "composed", "separate")
 ARGUMENTS = (
     # name, default, description
-    ("robot", "pr", "pr, pr_full, xyrr or xyrr_full (or a robot file)"),
+    ("robot", "pr", "pr, pr_full, xyrr, xyrr_full, pendubot, acrobot or rr_full "
+                    "(or a robot file)"),
     ("mode", "realtime", "realtime or lockstep"),
     ("layout", "auto", "composed (control_loop: simulator and controller in one process, "
                        "realtime only), separate (sim_node and controller_node apart) or "

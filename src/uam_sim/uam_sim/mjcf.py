@@ -2,8 +2,9 @@
 
 The XML is never hand-written: :func:`build_mjcf` turns a
 :class:`~uam_common.robot_spec.RobotSpec` into a serial chain of bodies whose
-dynamics are exactly the rigid-body model of the paper (eq. 1, no gravity, no
-contacts), plus viscous friction ``b_i qdot_i`` at every joint.
+dynamics are exactly the rigid-body model of the paper (eq. 1, no contacts), with the
+robot file's gravity (zero for the paper's horizontal-plane robots) and viscous friction
+``b_i qdot_i`` at every joint.
 
 Conventions
 -----------
@@ -21,7 +22,8 @@ Modelling choices (the reasons are in the comments of :func:`build_mjcf`)
 ------------------------------------------------------------------------
 * explicit ``<inertial>`` per body, ``inertiafromgeom="false"``: geoms are
   visual only and add no mass;
-* RK4 integrator, gravity off, contacts and auto-reset disabled;
+* RK4 integrator, gravity from ``spec.gravity`` (in the plane of the chain), contacts and
+  auto-reset disabled;
 * no armature, no friction loss; joint damping = viscous friction ``b_i``;
 * slide joints limited to ``[position_min, position_max]``; hinges unlimited
   unless both their bounds are finite and below
@@ -149,6 +151,7 @@ def build_mjcf(spec: RobotSpec, friction: np.ndarray | None = None,
         raise ValueError(f"physics_dt: must be a finite number > 0 s, got {physics_dt!r}")
     b, limit = resolve_overrides(spec, friction, effort_limit)
     n = spec.n
+    gx, gy = (float(v) for v in spec.gravity)
 
     seen_hinge = False
     for i, kind in enumerate(spec.joint_types):
@@ -169,7 +172,8 @@ def build_mjcf(spec: RobotSpec, friction: np.ndarray | None = None,
              # model. Under RK4 damping is the explicit force -b qdot, exactly
              # the paper's viscous friction, and ctrl is held over the step
              # (zero-order hold, as a digital controller applies it).
-             f'  <option timestep="{_num(physics_dt)}" gravity="0 0 0" integrator="RK4">',
+             f'  <option timestep="{_num(physics_dt)}" gravity="{_num(gx)} {_num(gy)} 0" '
+             'integrator="RK4">',
              # No contacts (nothing collides anyway), and no silent auto-reset
              # to qpos0 on a bad state: the engine reports divergence instead.
              '    <flag contact="disable" autoreset="disable"/>',

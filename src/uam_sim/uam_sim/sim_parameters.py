@@ -11,7 +11,8 @@ from uam_common.robot_spec import RobotSpec
 
 SIM_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("robot", "str", "pr", "",
-                  "robot name in config/robots (pr, pr_full, xyrr, xyrr_full) or a path"),
+                  "robot name in config/robots (pr, pr_full, xyrr, xyrr_full, pendubot, "
+                  "acrobot, rr_full) or a path"),
     ParameterSpec("physics_dt", "float", 0.001, "s", "MuJoCo integration step",
                   min=1e-6, max=0.01),
     ParameterSpec("publish_rate", "float", 1000.0, "Hz",

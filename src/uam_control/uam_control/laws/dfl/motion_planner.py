@@ -21,10 +21,16 @@ and it fits at every longer T. The planner therefore:
   time-scale, so there T is searched by growth and bisection);
 * otherwise tries the paper's values (``dfl.compensator_start`` / ``compensator_end``,
   ERRATA 9) first, so that the paper's examples are the paper's;
-* otherwise screens the shapes ``SHAPE_SIGMA`` (both signs: the turning direction of the
-  links) once, optimizes the shape terms of the best (Nelder-Mead, least shortest T,
-  irregular shapes refused), and plans with the shape of least peak effort, i.e. of
-  least shortest T (the two base joints share one limit);
+* otherwise the search of :func:`.plan_from_state` over absolute end values at T (the
+  least-effort regular candidate; measured on the goal breadth bench, these motions end
+  within the goal's tolerance, where the least-effort *shapes* below can be wiggly
+  motions, near the regularity limits, that miss it);
+* when nothing fits in T (and for ``duration: 0``): screens the shapes ``SHAPE_SIGMA``
+  (both signs: the turning direction of the links) once, optimizes the shape terms of
+  the best (Nelder-Mead, least shortest T, keeping its regularity margins: nearer c34 = 0
+  or xi1 = 0 the links turn faster and the motion is harder to track), and plans with
+  the shape of least peak effort, i.e. of least shortest T (the two base joints share one
+  limit);
 * refuses a T shorter than that shape's, naming it (``PlanError.shortest``), and plans
   ``duration: 0`` at it times ``FASTEST_MARGIN``.
 
@@ -40,7 +46,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import minimize
 
-from .plan_checks import SearchCandidate, XiChoice
+from .plan_checks import C34_MIN, XI1_MIN, SearchCandidate, XiChoice
 from .plan_construction import construct_plan, plan_rest_to_rest
 from .plan_error import PlanError, as_vector
 from .plan_search import plan_from_state
@@ -83,6 +89,7 @@ class Shape(NamedTuple):
     peak_effort: float           # N, max(|tau_x|, |tau_y|) at REFERENCE_T
     peak_acceleration: float     # m/s^2, max |a| at REFERENCE_T
     terms: np.ndarray | None = None   # (2, SHAPE_TERMS), m: the optimizer's shape terms
+    margin: float = math.inf     # distance to the regularity thresholds (1: at them)
 
 
 def _final(error: PlanError) -> bool:
@@ -150,23 +157,38 @@ def _screened(model, q0, qd, shape, limit, limits, samples) -> Shape:
     p = construct_plan(model, q0, np.zeros(4), qd, T, shape.sigma_start / T ** 2,
                        shape.sigma_goal / T ** 2, shape_terms=shape.terms,
                        **dict(limits, effort_limit=False, samples=samples))
-    peak = np.asarray(p.report.peak_effort, dtype=float)
+    r = p.report
+    peak = np.asarray(r.peak_effort, dtype=float)
     ratio = 0.0 if limit is None else max(
         (float(peak[j] / limit[j]) for j in range(2) if limit[j] > 0), default=0.0)
+    # Each regularity condition relative to its threshold (scale-invariant: xi1 and the
+    # psi factor scale as 1/T^2 with the end values they are measured against).
+    xi_end = min(abs(float(shape.sigma_start[0])), abs(float(shape.sigma_goal[0]))) / T ** 2
+    margin = min(r.min_c34 / C34_MIN, r.min_xi1 / (XI1_MIN * xi_end),
+                 r.min_psi_factor / (XI1_MIN * xi_end))
     return shape._replace(shortest=T * math.sqrt(ratio), peak_effort=float(peak.max()),
-                          peak_acceleration=p.report.peak_acceleration)
+                          peak_acceleration=r.peak_acceleration, margin=float(margin))
 
 
 def _optimized(model, q0, qd, shape, limit, limits) -> Shape | None:
     """``shape`` with the shape terms of least shortest T Nelder-Mead finds from none
-    (``OPTIMIZER_EVALUATIONS``), or None if they do not shorten it by 1 %."""
+    (``OPTIMIZER_EVALUATIONS``) without coming nearer the regularity thresholds than
+    ``shape`` itself, or None if they do not shorten it by 1 %."""
     def shortest(u):
         try:
-            return _screened(model, q0, qd, shape._replace(terms=u.reshape(2, SHAPE_TERMS)),
-                             limit, limits, OPTIMIZER_SAMPLES).shortest
+            candidate = _screened(model, q0, qd, shape._replace(
+                terms=u.reshape(2, SHAPE_TERMS)), limit, limits, OPTIMIZER_SAMPLES)
         except PlanError:
             return 1e9          # irregular or out of range: worse than any plan
+        # Less effort, not less regularity: a path nearer c34 = 0 or xi1 = 0 turns the
+        # links faster and is harder to track (its end misses the tolerance).
+        return candidate.shortest if candidate.margin >= floor else 1e9
     n = 2 * SHAPE_TERMS
+    floor = math.inf
+    try:
+        floor = _screened(model, q0, qd, shape, limit, limits, OPTIMIZER_SAMPLES).margin
+    except PlanError:
+        return None
     start = shortest(np.zeros(n))
     result = minimize(shortest, np.zeros(n), method="Nelder-Mead", options=dict(
         maxfev=OPTIMIZER_EVALUATIONS, initial_simplex=np.vstack(
@@ -352,6 +374,14 @@ def plan_motion(model, q_start, q_goal, duration: float, *, xi_start=(), xi_goal
             if _final(error):
                 raise
             why = error
+        # Then the search over absolute end values at T (plan_search): among plans that
+        # fit, its least-effort candidate keeps the most regularity margin, and its
+        # motions are the ones tracked to the goal's tolerance in one go.
+        try:
+            return plan_from_state(model, q0, np.zeros(4), qd, T, **limits)
+        except PlanError as error:
+            if _final(error):
+                raise
     shapes = shortest_shapes(model, q0, qd, **limits)
     if T == 0.0:
         if _base_limit(model, limits) is None:
