@@ -1,0 +1,1 @@
+"""Laws of the arms under gravity (issue 16): the balance upright."""
