@@ -184,12 +184,12 @@ def _optimized(model, q0, qd, shape, limit, limits) -> Shape | None:
         # links faster and is harder to track (its end misses the tolerance).
         return candidate.shortest if candidate.margin >= floor else 1e9
     n = 2 * SHAPE_TERMS
-    floor = math.inf
     try:
-        floor = _screened(model, q0, qd, shape, limit, limits, OPTIMIZER_SAMPLES).margin
+        # the shape without terms, on the optimizer's grid: its margin is the floor
+        first = _screened(model, q0, qd, shape, limit, limits, OPTIMIZER_SAMPLES)
     except PlanError:
         return None
-    start = shortest(np.zeros(n))
+    floor, start = first.margin, first.shortest
     result = minimize(shortest, np.zeros(n), method="Nelder-Mead", options=dict(
         maxfev=OPTIMIZER_EVALUATIONS, initial_simplex=np.vstack(
             [np.zeros(n), SHAPE_STEP * np.eye(n)])))
