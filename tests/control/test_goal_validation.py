@@ -148,3 +148,17 @@ def test_a_velocity_that_is_not_a_number_counts_as_moving():
     assert is_moving([0.0, math.nan, 0.0, 0.0])
     assert not is_moving([REST_SPEED, -REST_SPEED, 0.0, 0.0])
     assert is_moving([0.0, 0.0, 0.0, 1.01 * REST_SPEED])
+
+
+@pytest.mark.parametrize("robot_name", ["pendubot", "acrobot"])
+def test_a_gravity_arm_takes_the_upright_and_refuses_any_other_goal(robot_name):
+    robot = load_robot(robot_name)
+    kwargs = dict(joint_names=[], position_tolerance=0.0, velocity_tolerance=0.0,
+                  timeout=0.0, defaults=DEFAULTS, now=0.0, q_now=np.zeros(2),
+                  qdot_now=np.zeros(2))
+    for upright in ([math.pi, 0.0], [-math.pi, 2.0 * math.pi]):     # modulo 2 pi
+        assert validate_goal(robot, robot, "regulate", positions=upright, **kwargs)
+    message = check(robot_name, "regulate", "positions", positions=[1.0, 0.0])
+    assert "upright" in message
+    assert "no track controller" in check(robot_name, "track", "goal",
+                                          positions=[math.pi, 0.0], duration=2.0)

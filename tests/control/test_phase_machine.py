@@ -36,9 +36,37 @@ def finishes(actions):
     ("pr", "regulate", "iterative_steering"), ("pr", "track", None),
     ("pr_full", "regulate", "computed_torque"), ("xyrr", "track", "dfl_tracking"),
     ("xyrr", "regulate", "dfl_tracking"), ("xyrr_full", "track", "computed_torque"),
+    ("pendubot", "regulate", "swingup"), ("acrobot", "regulate", "swingup"),
+    ("pendubot", "track", None), ("rr_full", "regulate", "computed_torque"),
 ])
 def test_each_robot_gets_the_law_designed_for_it(robot, kind, expected):
     assert choose_law(kind, load_robot(robot)).law == expected
+
+
+@pytest.mark.parametrize("lost_joint", ["q1", "q2"])
+def test_the_vertical_arm_left_with_one_motor_gets_the_swing_up_and_balance(lost_joint):
+    # without q2: the Pendubot; without q1: the Acrobot
+    assert choose_law("regulate", load_robot("rr_full").with_passive([lost_joint])).law \
+        == "swingup"
+
+
+def test_a_swing_up_goal_mirrors_swingup_catch_and_balance():
+    m = PhaseMachine(load_robot("pendubot"))
+    (request,) = commands(m.start_goal(goal(position=(math.pi, 0.0)), 0.0))
+    assert request.law == "swingup" and request.goal == (math.pi, 0.0)
+    assert m.phase == Phase.SWINGUP
+    for phase in (Phase.CATCH, Phase.BALANCE, Phase.CATCH, Phase.SWINGUP):
+        m.on_controller_status("swingup", phase.value, 0, False, 1.0, request.sequence)
+        assert m.phase == phase
+
+
+def test_losing_the_elbow_motor_of_rr_full_switches_to_the_pendubots_law_to_the_goal():
+    m = PhaseMachine(load_robot("rr_full"))
+    m.start_goal(goal(position=(math.pi, 0.0)), 0.0)
+    assert m.active_law == "computed_torque"
+    (request,) = commands(m.on_fault(lost("q2"), 2.0))
+    assert request.law == "swingup" and request.goal == (math.pi, 0.0)
+    assert request.passive_joints == ("q2",)
 
 
 def test_pr_full_left_with_only_its_revolute_actuator_has_no_designed_law():

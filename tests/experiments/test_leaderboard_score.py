@@ -71,3 +71,19 @@ def test_the_v1_score_weighs_the_seven_criteria_linearly():
     assert score(values, "v1") == pytest.approx(1.0 - 0.19)
     with pytest.raises(ValueError, match="version"):
         score(values, "v9")
+
+
+def test_a_recorded_run_is_cut_to_the_scored_window_with_each_torque_on_its_step():
+    from uam_experiments.leaderboard_score import run_samples
+    t = np.arange(0, 13) * 0.5 + 1.0          # states at 1.0, 1.5, ... 7.0 s
+    position = np.column_stack([t, -t])
+    velocity = np.column_stack([2 * t, -2 * t])
+    held = np.column_stack([10 * t, 0 * t])   # the torque held from each state on
+    applied = np.vstack([[np.nan, np.nan], held[:-1]])   # a state reports the step before
+    T, X, U = run_samples(t, position, velocity, applied, start=2.0, horizon=3.0)
+    np.testing.assert_allclose(T, [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
+    np.testing.assert_allclose(X[:, 0], t[2:9])
+    np.testing.assert_allclose(X[:, 3], -2 * t[2:9])
+    np.testing.assert_allclose(U[:, 0], 10 * t[2:9])       # U[k] is held over [T[k], T[k+1]]
+    with pytest.raises(ValueError, match="t:"):
+        run_samples(t, position, velocity, applied, start=100.0)

@@ -17,6 +17,7 @@ import numpy as np
 
 from uam_experiments.bags import read_bag, stamp_seconds
 from uam_experiments.experiment_config import Experiment
+from uam_experiments.leaderboard_score import leaderboard_summary, run_samples
 from uam_control.supervisor.phase_machine import position_error
 from uam_control.models.xyrr_kinematics import cp4
 from uam_common.robot_spec import RobotSpec
@@ -253,6 +254,11 @@ def summarize(experiment: Experiment, run: RunData, outcome) -> dict:
         summary["link3_rotation_deg"] = float(np.degrees(
             np.unwrap(s["position"][:, 2])[-1] - s["position"][0, 2]))
         summary["link4_rotation_deg"] = _xyrr_rotation(s["position"])
+    if experiment["figures"] == "gravity" and robot.structure == "rr":
+        T, X, U = run_samples(s.t, s["position"], s["velocity"], eff,
+                              start=outcome.goal_accepted_sim_time or 0.0)
+        summary["leaderboard"] = leaderboard_summary(robot.name, T, X, U,
+                                                     *map(float, robot.link_length[:2]))
     # Criteria.
     checks = {}
     checks["final position error <= %g" % crit["final_position_error_max"]] = \
@@ -280,6 +286,10 @@ def summarize(experiment: Experiment, run: RunData, outcome) -> dict:
     checks["efforts finite and within limits"] = bool(
         np.all(np.isfinite(eff)) and np.all(np.abs(eff) <= robot.effort_limit + 1e-9))
     checks["all nodes exited 0"] = all(code == 0 for code in outcome.exit_codes.values())
+    if crit["leaderboard_score_min"] > 0:
+        board = summary.get("leaderboard", {})
+        checks[f"leaderboard score (v2) > {crit['leaderboard_score_min']}"] = \
+            board.get("score_v2", 0.0) > crit["leaderboard_score_min"]
     if crit["output_error_at_end_max"] > 0:
         err = output_error_at(run, experiment["goal.duration"])
         summary["output_error_at_T_m"] = err

@@ -54,6 +54,10 @@ EXPERIMENT_PARAMETERS: tuple[ParameterSpec, ...] = (
                   choices=LAYOUTS),
     ParameterSpec("experiment.duration", "float", None, "s",
                   "longest sim time the experiment may take", min=0.0, exclusive_min=True),
+    ParameterSpec("experiment.run_until", "float", 0.0, "s",
+                  "after the goal ends, keep the run (and the recording) going until this "
+                  "sim time (a leaderboard scores a fixed 10 s); 0: 0.5 s after the goal",
+                  min=0.0),
     ParameterSpec("experiment.wall_timeout", "float", 900.0, "s",
                   "longest wall time before the runner gives up", min=1.0),
     ParameterSpec("experiment.start.position", "float_list", None, "m or rad",
@@ -89,7 +93,7 @@ EXPERIMENT_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "delivered fraction of each partial fault (0 for the others)", min=0.0,
                   max=0.999999, length="experiment.faults.joints"),
     ParameterSpec("experiment.figures", "str", None, "", "which figure set to draw",
-                  choices=("pr", "xyrr")),
+                  choices=("pr", "xyrr", "gravity")),
     ParameterSpec("experiment.criteria.final_position_error_max", "float", 1e-3, "m or rad",
                   "largest final |goal - q| per joint (hinges modulo 2 pi)", min=0.0),
     ParameterSpec("experiment.criteria.final_velocity_max", "float", 1e-3, "m/s or rad/s",
@@ -104,6 +108,9 @@ EXPERIMENT_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "largest detection time - onset time", min=0.0),
     ParameterSpec("experiment.criteria.goal_must_succeed", "bool", True, "",
                   "the action must end with success"),
+    ParameterSpec("experiment.criteria.leaderboard_score_min", "float", 0.0, "",
+                  "gravity arms: the RealAI Gym score (v2) of the run's first 10 s must "
+                  "exceed this (0: not checked)", min=0.0, max=1.0),
     ParameterSpec("experiment.criteria.output_error_at_end_max", "float", 0.0, "m",
                   "track: largest |z_d - z| of CP4 at T (0: not checked)", min=0.0),
 )

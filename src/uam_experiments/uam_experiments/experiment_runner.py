@@ -506,9 +506,10 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
                                result.get_fields_and_field_types())}
             progress(f"[{experiment.name}] goal {'succeeded' if result.success else 'failed'}"
                      f" at t = {latest['t']:.2f} s: {result.message}")
-            # Let the robot hold for a moment so that the end state is on record.
-            t_end = latest["t"] + 0.5
-            spin_until(lambda: latest["t"] >= t_end, 30)
+            # Let the robot hold for a moment so that the end state is on record (or
+            # until the sim time the experiment is scored over).
+            t_end = max(latest["t"] + 0.5, experiment["run_until"])
+            spin_until(lambda: latest["t"] >= t_end, max(30.0, wall_budget))
         else:
             outcome.timed_out = True
             outcome.goal_message = (f"no result within the budget (sim t = {latest['t']:.1f} s,"

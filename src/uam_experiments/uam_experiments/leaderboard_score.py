@@ -26,7 +26,8 @@ import math
 import numpy as np
 
 __all__ = ["swingup_time", "criteria", "score", "V1_WEIGHTS", "V1_NORMALIZE",
-           "V2_NORMALIZE", "HEIGHT_FRACTION"]
+           "V2_NORMALIZE", "HEIGHT_FRACTION", "HORIZON", "PUBLISHED_BEST", "run_samples",
+           "leaderboard_summary"]
 
 #: The end effector must be above this fraction of the reach l1 + l2.
 HEIGHT_FRACTION = 0.9
@@ -88,3 +89,59 @@ def score(values: dict, version: str = "v1") -> float:
         return 1.0 - sum(math.tanh(math.pi * values[k] / n)
                          for k, n in V2_NORMALIZE.items()) / len(V2_NORMALIZE)
     raise ValueError(f"version: 'v1' or 'v2', got {version!r}")
+
+
+#: s: the leaderboard's run.
+HORIZON = 10.0
+
+#: The best published simulation scores (version -> (score, entry)). v2: the current
+#: tables on the model the robot files carry (design_C.1/model_1.0); History SAC's
+#: entries are in the repository's per-controller scores.csv, not yet in the tables.
+#: v1: the archived tables the issue quotes, on older models (pendubot design_A.0,
+#: acrobot design_C.0), so a v1 comparison is across models.
+PUBLISHED_BEST = {
+    "pendubot": {"v2": (0.6823779743749803, "History SAC"), "v1": (0.891, "MC-PILCO + LQR")},
+    "acrobot": {"v2": (0.6552699844147534, "History SAC"), "v1": (0.869, "MC-PILCO + LQR")},
+}
+
+
+def run_samples(t, position, velocity, applied, start: float = 0.0,
+                horizon: float = HORIZON):
+    """``(T, X, U)`` of a recorded run as the leaderboard samples it.
+
+    Parameters
+    ----------
+    t : array, shape (N,)
+        State times, s (one per control step).
+    position, velocity : arrays, shape (N, 2)
+    applied : array, shape (N, 2)
+        The effort a state reports as applied: the one held over the step *before* it
+        (the simulator publishes a state before its command arrives), so the leaderboard's
+        ``U[k]``, held over ``[T[k], T[k+1]]``, is ``applied[k + 1]``.
+    start, horizon : float
+        The scored window ``[start, start + horizon]``, s (from the goal's start).
+
+    Returns
+    -------
+    T (M,), X (M, 4), U (M, 2), with ``T`` from 0; the last sample's torque (unused by
+    every criterion but the peak) is the one after it, when recorded, else repeated.
+    """
+    t = np.asarray(t, dtype=float)
+    keep = np.flatnonzero((t >= start - 1e-9) & (t <= start + horizon + 1e-9))
+    if keep.size < 2:
+        raise ValueError(f"t: fewer than 2 states in [{start}, {start + horizon}] s")
+    X = np.column_stack([np.asarray(position, dtype=float)[keep],
+                         np.asarray(velocity, dtype=float)[keep]])
+    applied = np.asarray(applied, dtype=float)
+    after = np.minimum(keep + 1, len(t) - 1)
+    return t[keep] - t[keep[0]], X, applied[after]
+
+
+def leaderboard_summary(robot_name: str, T, X, U, l1: float, l2: float) -> dict:
+    """Criteria, both scores and the published bests (``summary.json["leaderboard"]``)."""
+    values = criteria(T, X, U, l1, l2)
+    best = PUBLISHED_BEST.get(robot_name, {})
+    return {"criteria": values, "score_v1": score(values, "v1"),
+            "score_v2": score(values, "v2"),
+            "published_best": {v: {"score": s, "entry": e} for v, (s, e) in best.items()},
+            "horizon_s": float(T[-1] - T[0]), "samples": int(len(T))}

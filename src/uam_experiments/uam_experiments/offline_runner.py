@@ -100,7 +100,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     record_every : int
         Keep every N-th state in the result.
     stop_after_goal : float
-        s of sim time simulated after the goal ended.
+        s of sim time simulated after the goal ended (at least until the experiment's
+        ``run_until``).
     then : sequence of (float, dict)
         Goals sent later, as a user would: ``(sim time s, goal)`` with the experiment's
         ``goal`` fields (``action``, ``positions``, ``duration``, tolerances). Each is
@@ -259,7 +260,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
         engine.step(steps)
         k += 1
         if (not schedule and not running[0]
-                and t >= result.goal_time + stop_after_goal):
+                and t >= max(result.goal_time + stop_after_goal,
+                             experiment["run_until"])):
             break
     result.wall_time = _time.perf_counter() - started
     result.t = np.array(times)

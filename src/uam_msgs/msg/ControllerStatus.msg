@@ -9,6 +9,7 @@ string LAW_COMPUTED_TORQUE=computed_torque   # fully actuated robots: set-point 
 string LAW_ITERATIVE_STEERING=iterative_steering   # P_a R_u robot: Sect. VII-A
 string LAW_DFL_TRACKING=dfl_tracking         # (XY)_a(RR)_u robot: Sect. VI-A, tracking law (18)
 string LAW_DFL_OPEN_LOOP=dfl_open_loop       # (XY)_a(RR)_u robot: the plan's input without feedback
+string LAW_SWINGUP=swingup                   # Pendubot, Acrobot: swing-up, LQR catch and balance upright
 
 std_msgs/Header header           # stamp: sim time of the joint state this tick used
 string law                       # one of LAW_*

@@ -15,10 +15,11 @@ import numpy as np
 from uam_common.robot_spec import RobotSpec
 
 LAWS = ("idle", "hold", "brake", "computed_torque", "iterative_steering", "dfl_tracking",
-        "dfl_open_loop")
+        "dfl_open_loop", "swingup")
 
 #: Laws that need a goal position.
-GOAL_LAWS = ("computed_torque", "iterative_steering", "dfl_tracking", "dfl_open_loop")
+GOAL_LAWS = ("computed_torque", "iterative_steering", "dfl_tracking", "dfl_open_loop",
+             "swingup")
 
 
 class LawError(ValueError):

@@ -26,6 +26,7 @@ from uam_control.laws.dfl.singularity_escape import (SingularityEscape, near_sin
                                                      needs_escape, plan_escape)
 from uam_control.laws.dfl.tracking import TrackingGains
 from uam_control.laws.dfl.tracking_law import DFLTracking
+from uam_control.laws.gravity.swingup_law import SWING_UPS, build_swingup
 from uam_control.laws.law_request import LAWS, LawError, LawRequest
 from uam_control.laws.safe.safe_laws import BrakeLaw, HoldLaw, IdleLaw
 from uam_control.laws.settings import LawSettings
@@ -237,10 +238,20 @@ def _escape(c: LawContext, mode: Mode, law_options: dict):
                              effort_limit=model.effort_limit, name=c.request.law)
 
 
+def _swingup(c: LawContext):
+    s = c.settings.swingup
+    if s.method not in SWING_UPS or "energy" not in SWING_UPS:
+        raise LawError("swingup.method", f"'{s.method}' is not built (have: "
+                                         f"{sorted(SWING_UPS)})")
+    return build_swingup(c.model, c.effective, c.goal, c.time, c.q, c.qdot, s,
+                         make_swing_up=SWING_UPS[s.method], make_recovery=SWING_UPS["energy"])
+
+
 #: Law name (``LawRequest.law``, ``ControllerStatus.law``) -> its builder.
 LAW_BUILDERS: dict[str, Callable[[LawContext], object]] = {
     "idle": _idle, "brake": _brake, "hold": _hold, "computed_torque": _computed_torque,
     "iterative_steering": _iterative_steering, "dfl_tracking": _dfl, "dfl_open_loop": _dfl,
+    "swingup": _swingup,
 }
 assert set(LAW_BUILDERS) == set(LAWS), "every law of law_request.LAWS has a builder"
 

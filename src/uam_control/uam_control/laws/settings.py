@@ -9,6 +9,7 @@ from uam_common.parameters import ParameterSpec
 from uam_common.settings import parameter_specs, settings_from
 from uam_control.laws.computed_torque.settings import ComputedTorqueSettings
 from uam_control.laws.dfl.settings import DflSettings
+from uam_control.laws.gravity.settings import SwingUpSettings
 from uam_control.laws.safe.settings import BrakeSettings, HoldSettings
 from uam_control.laws.steering.settings import SteeringSettings
 from uam_control.models.model_settings import ModelSettings
@@ -16,7 +17,7 @@ from uam_control.models.model_settings import ModelSettings
 #: Parameter prefix -> settings class of one family.
 FAMILIES = {"model.": ModelSettings, "hold.": HoldSettings, "brake.": BrakeSettings,
             "computed_torque.": ComputedTorqueSettings, "steering.": SteeringSettings,
-            "dfl.": DflSettings}
+            "dfl.": DflSettings, "swingup.": SwingUpSettings}
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,7 @@ class LawSettings:
     computed_torque: ComputedTorqueSettings = field(default_factory=ComputedTorqueSettings)
     steering: SteeringSettings = field(default_factory=SteeringSettings)
     dfl: DflSettings = field(default_factory=DflSettings)
+    swingup: SwingUpSettings = field(default_factory=SwingUpSettings)
 
 
 LAW_PARAMETERS: tuple[ParameterSpec, ...] = tuple(

@@ -24,6 +24,7 @@ from uam_control.laws.dfl.plan_checks import C34_MIN
 from uam_control.laws.dfl.plan_error import PlanError
 from uam_control.laws.dfl.singularity_escape import (near_singularity, needs_escape,
                                                      plan_escape)
+from uam_control.laws.gravity.swingup_balance import upright_goal_error
 from uam_control.laws.law_request import LawError, goal_in_robot_order
 from uam_control.laws.registry import (MOVING_START_STRETCH, is_moving,
                                        plan_from_moving_state, steering_approach)
@@ -102,6 +103,8 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
     if law is None:
         also = kind == "track" and choose_law("regulate", effective, stuck).law is not None
         raise LawError("goal", choice.reason + ("; use /regulate" if also else ""))
+    if law == "swingup" and upright_goal_error(position):
+        raise LawError("positions", upright_goal_error(position))
     if law == "iterative_steering" and q_now is not None and qdot_now is not None:
         _check_passive_can_move(effective, q_now, qdot_now, position, ptol, vtol)
     if law == "iterative_steering" and not (

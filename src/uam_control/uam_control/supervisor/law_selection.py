@@ -10,6 +10,8 @@ robot (as it remains)  /regulate               /track
 all joints actuated    computed_torque         computed_torque (*)
 P_a R_u (pr)           iterative_steering      refused
 (XY)_a (RR)_u (xyrr)   dfl_tracking (**)       dfl_tracking
+R_a R_u, R_u R_a (rr,  swingup (****)          refused
+under gravity)
 a designed pattern     its law, the spare      the same
 plus working spares    actuators idled (***)
 a stuck joint whose    refused (no rest        refused
@@ -24,6 +26,8 @@ derated actuator counts as actuated (the law sees its reduced limit).
 (***) e.g. ``xyrr_full`` without q3 (P_a P_a R_u R_a): ``dfl_tracking`` with q4
 treated as passive and commanded 0. An idled joint must be free: a stuck actuator
 delivers its effort whatever it is sent, so it is never idled into a pattern.
+(****) Pendubot, Acrobot: swing-up, LQR catch and balance, to the upright ``(pi, 0)``
+(mod 2 pi) only, the goal the law is designed for; other equilibria are refused.
 """
 
 from __future__ import annotations
@@ -43,6 +47,8 @@ DESIGNED = {
     "pr": [((True, False), {"regulate": "iterative_steering"})],
     "xyrr": [((True, True, False, False), {"regulate": "dfl_tracking",
                                            "track": "dfl_tracking"})],
+    # Pendubot (R_a R_u) and Acrobot (R_u R_a) under gravity: to the upright only
+    "rr": [((True, False), {"regulate": "swingup"}), ((False, True), {"regulate": "swingup"})],
 }
 
 

@@ -56,6 +56,9 @@ class Phase(enum.StrEnum):
     CONTRACTION = "contraction"
     REALIGNMENT = "realignment"
     TRACKING = "tracking"
+    SWINGUP = "swingup"
+    CATCH = "catch"
+    BALANCE = "balance"
     HOLD = "hold"
     DONE = "done"
     FAULT = "fault"
@@ -68,7 +71,8 @@ GAVE_UP = frozenset({"singular_hold", "tracking_lost"})
 _MIRRORED = {"alignment": Phase.ALIGNMENT, "transition": Phase.TRANSITION,
              "contraction": Phase.CONTRACTION, "realignment": Phase.REALIGNMENT,
              "tracking": Phase.TRACKING, "regulation": Phase.TRACKING,
-             "open_loop": Phase.TRACKING}
+             "open_loop": Phase.TRACKING, "swingup": Phase.SWINGUP, "catch": Phase.CATCH,
+             "balance": Phase.BALANCE}
 
 
 @dataclass(frozen=True)
@@ -272,7 +276,8 @@ class PhaseMachine:
         self._within_since = None
         self._corrections = 0
         self._off_since = None
-        self.phase = Phase.ALIGNMENT if law == "iterative_steering" else Phase.TRACKING
+        self.phase = {"iterative_steering": Phase.ALIGNMENT,
+                      "swingup": Phase.SWINGUP}.get(law, Phase.TRACKING)
         self._law_done = False
         self.message = f"{goal.kind} goal accepted: {law}" + (
             f" ({choice.reason})" if choice.idled else "")

@@ -6,6 +6,7 @@ import warnings
 from pathlib import Path
 
 import uam_experiments.figures.faults as faults
+import uam_experiments.figures.gravity as gravity
 import uam_experiments.figures.pr as pr
 import uam_experiments.figures.style as style
 import uam_experiments.figures.xyrr as xyrr
@@ -23,7 +24,13 @@ FIGURE_SETS = {
              ("stroboscopic_rrrr.png", xyrr.stroboscopic_rrrr),
              ("output_errors.png", xyrr.output_errors),
              ("residuals.png", faults.residuals)),
+    "gravity": (("joint_angles.png", gravity.joint_angles),
+                ("torque.png", gravity.torque),
+                ("energy.png", gravity.energy),
+                ("end_effector_height.png", gravity.end_effector),
+                ("residuals.png", faults.residuals)),
 }
+FIGURE_SETS["rr"] = FIGURE_SETS["gravity"]      # the set a gravity arm gets by default
 
 
 def draw_figures(experiment, run, summary, out, strict: bool = False) -> list[Path]:

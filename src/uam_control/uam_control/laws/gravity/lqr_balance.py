@@ -22,7 +22,7 @@ from scipy.linalg import solve_continuous_are
 
 from uam_control.laws.control_law import ControlOutput
 
-__all__ = ["UPRIGHT", "upright_linearization", "lqr_gain", "LQRBalance"]
+__all__ = ["UPRIGHT", "upright_linearization", "lqr_gain", "lqr_solution", "LQRBalance"]
 
 #: The upright rest state (rad, rad, rad/s, rad/s).
 UPRIGHT = np.array([math.pi, 0.0, 0.0, 0.0])
@@ -58,14 +58,21 @@ def upright_linearization(model, actuated: int):
     return A, B
 
 
-def lqr_gain(model, actuated: int, Q=(10.0, 10.0, 1.0, 1.0), R: float = 1.0) -> np.ndarray:
-    """``K``, shape (4,), of ``u = -K (x - x*)`` minimizing ``int (dx^T Q dx + R u^2) dt``
-    on the linearization (``Q`` diagonal: rad^-2, (rad/s)^-2; ``R``: (N m)^-2)."""
+def lqr_solution(model, actuated: int, Q=(10.0, 10.0, 1.0, 1.0), R: float = 1.0):
+    """``(K, P)``: the gain, shape (4,), of ``u = -K (x - x*)`` minimizing ``int (dx^T Q dx
+    + R u^2) dt`` on the linearization (``Q`` diagonal: rad^-2, (rad/s)^-2; ``R``: (N
+    m)^-2), and the Riccati solution ``P``, shape (4, 4), whose ``dx^T P dx`` is the
+    closed loop's Lyapunov function (the catch region's measure)."""
     A, B = upright_linearization(model, actuated)
     Qm = np.diag(np.asarray(Q, dtype=float))
     Rm = np.array([[float(R)]])
     P = solve_continuous_are(A, B, Qm, Rm)
-    return (np.linalg.solve(Rm, B.T @ P)).reshape(4)
+    return (np.linalg.solve(Rm, B.T @ P)).reshape(4), P
+
+
+def lqr_gain(model, actuated: int, Q=(10.0, 10.0, 1.0, 1.0), R: float = 1.0) -> np.ndarray:
+    """``K`` of :func:`lqr_solution`, shape (4,)."""
+    return lqr_solution(model, actuated, Q, R)[0]
 
 
 def _wrap(angle: float) -> float:
@@ -92,7 +99,7 @@ class LQRBalance:
                  R: float = 1.0):
         self.model, self.actuated = model, int(actuated)
         self.effort_limit = float(effort_limit)
-        self.K = lqr_gain(model, self.actuated, Q, R)
+        self.K, self.P = lqr_solution(model, self.actuated, Q, R)
 
     def error(self, q, qdot) -> np.ndarray:
         """``x - x*`` with the angles wrapped to the nearest upright, shape (4,)."""

@@ -1,0 +1,152 @@
+"""Where the upright LQR catches a swinging arm: an estimate of its region of attraction (no rclpy).
+
+A swing-up law brings the Pendubot or the Acrobot near the upright; the LQR balance of
+:mod:`~uam_control.laws.gravity.lqr_balance` takes over once the state is inside a region
+it is known to bring back. The region used here is a sublevel set of the LQR's own
+Lyapunov function,
+
+    Omega_rho = { dx : V(dx) = dx^T P dx <= rho },   dx = x - x* (angles wrapped),
+
+with ``P`` the continuous Riccati solution. On the linearization ``V`` decreases
+everywhere; on the arm (full nonlinear dynamics, the torque clipped to the motor's
+limit) it decreases in a neighbourhood only. :func:`estimate_catch_region` estimates
+the largest ``rho`` for which it decreases on all of ``Omega_rho`` by sampling (the
+sampling method of Tedrake's *Underactuated Robotics*, ch. "Lyapunov analysis"):
+
+    rho* = min { V(dx) : dV/dt(dx) >= 0 }  over samples dx,
+
+``dV/dt = 2 dx^T P f(x* + dx, clip(-K dx))``. A sublevel set on which ``V`` strictly
+decreases is invariant and every solution in it converges to the upright, so
+``Omega_rho*`` is (up to the sampling) inside the region of attraction. The estimate is
+conservative (the true region is larger: trajectories may leave a level set and come
+back); the tests check it against the second method, closed-loop simulation from the
+boundary of ``Omega_rho*``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["CatchRegion", "estimate_catch_region", "lyapunov_rate", "lyapunov_rates"]
+
+
+@dataclass(frozen=True)
+class CatchRegion:
+    """``{dx : dx^T P dx <= rho}``.
+
+    Attributes
+    ----------
+    P : ndarray, shape (4, 4)
+        Lyapunov matrix (rad^-2, (rad/s)^-2 blocks, scaled by the LQR cost).
+    rho : float
+        Level of the sublevel set.
+    samples : int
+        How many states the estimate looked at (0: given, not estimated).
+    """
+
+    P: np.ndarray
+    rho: float
+    samples: int = 0
+
+    def value(self, dx) -> float:
+        """``V(dx) = dx^T P dx`` of an error ``dx`` (shape (4,), wrapped angles)."""
+        dx = np.asarray(dx, dtype=float)
+        return float(dx @ self.P @ dx)
+
+    def contains(self, dx, fraction: float = 1.0) -> bool:
+        """Whether ``V(dx) <= fraction * rho`` (False for a non-finite ``dx``)."""
+        v = self.value(dx)
+        return bool(np.isfinite(v) and v <= fraction * self.rho)
+
+
+def lyapunov_rates(model, actuated: int, K, P, effort_limit: float, dx) -> np.ndarray:
+    """``dV/dt`` at ``x* + dx`` under ``u = clip(-K dx)`` on the nonlinear arm, for many
+    errors at once (``dx`` shape (N, 4) about the upright ``(pi, 0, 0, 0)``; returns
+    shape (N,)). The closed form of :class:`~uam_control.models.rr_model.RRModel`,
+    vectorized (its ``forward_dynamics`` one state at a time would take seconds)."""
+    dx = np.atleast_2d(np.asarray(dx, dtype=float))
+    u = np.clip(-dx @ np.asarray(K, dtype=float), -effort_limit, effort_limit)
+    q1, q2 = np.pi + dx[:, 0], dx[:, 1]
+    v1, v2 = dx[:, 2], dx[:, 3]
+    c2, s2 = np.cos(q2), np.sin(q2)
+    m11 = model.a1 + 2.0 * model.a3 * c2
+    m12 = model.a2 + model.a3 * c2
+    m22 = model.a2
+    h = model.a3 * s2
+    gx, gy = model.gravity
+    t2 = model.g2 * (gx * np.sin(q1 + q2) - gy * np.cos(q1 + q2))
+    b1, b2 = model.friction
+    r1 = -(-h * (2.0 * v1 * v2 + v2 * v2) + model.g1 * (gx * np.sin(q1) - gy * np.cos(q1))
+           + t2 + b1 * v1)
+    r2 = -(h * v1 * v1 + t2 + b2 * v2)
+    if int(actuated) == 0:
+        r1 = r1 + u
+    else:
+        r2 = r2 + u
+    det = m11 * m22 - m12 * m12
+    a1 = (m22 * r1 - m12 * r2) / det
+    a2 = (m11 * r2 - m12 * r1) / det
+    xdot = np.column_stack([v1, v2, a1, a2])
+    return 2.0 * np.einsum("ni,ij,nj->n", dx, P, xdot)
+
+
+def lyapunov_rate(model, actuated: int, K, P, effort_limit: float, dx) -> float:
+    """:func:`lyapunov_rates` of one error ``dx``, shape (4,)."""
+    return float(lyapunov_rates(model, actuated, K, P, effort_limit, dx)[0])
+
+
+def estimate_catch_region(model, actuated: int, K, P, effort_limit: float,
+                          directions: int = 20000, levels: int = 80,
+                          rho_max: float | None = None, seed: int = 0) -> CatchRegion:
+    """The sampled estimate ``rho*`` of the largest sublevel set of ``V`` on which it
+    decreases (module docstring).
+
+    Along each of ``directions`` rays from the upright (uniform on the ellipsoids of
+    ``V``), ``dV/dt`` is evaluated on ``levels`` log-spaced levels of ``V`` in
+    ``(1e-4 rho_max, rho_max]``; a ray is verified up to the level below its first
+    ``dV/dt >= 0``, and ``rho*`` is the least of those.
+
+    Parameters
+    ----------
+    model : RRModel
+        The controller's model of the arm.
+    actuated : {0, 1}
+    K : array, shape (4,)
+        LQR gain of ``u = -K dx``.
+    P : array, shape (4, 4)
+        Its Riccati solution.
+    effort_limit : float
+        N m, the motor's bound (the clipped law is the one analysed).
+    directions, levels : int
+        The sampling (the level resolution is ``1e4 ** (1 / levels)``, 12 % at 80).
+    rho_max : float, optional
+        Largest level looked at (default: the level of a 1 rad error in ``q1`` alone,
+        far beyond any region the LQR catches).
+    seed : int
+        Seed of the (deterministic) direction generator.
+    """
+    P = np.asarray(P, dtype=float)
+    L = np.linalg.cholesky(P)                       # P = L L^T
+    if rho_max is None:
+        rho_max = float(P[0, 0])
+    rng = np.random.default_rng(seed)
+    d = rng.standard_normal((directions, 4))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    rays = np.linalg.solve(L.T, d.T).T               # V(ray) = 1
+    grid = rho_max * np.logspace(-4.0, 0.0, levels)
+    verified = np.full(directions, rho_max)
+    open_rays = np.ones(directions, dtype=bool)
+    below = 0.0
+    for level in grid:
+        index = np.flatnonzero(open_rays)
+        if index.size == 0:
+            break
+        rates = lyapunov_rates(model, actuated, K, P, effort_limit,
+                               rays[index] * np.sqrt(level))
+        failed = index[rates >= 0.0]
+        verified[failed] = below
+        open_rays[failed] = False
+        below = level
+    return CatchRegion(P=P, rho=float(verified.min()), samples=int(directions * levels))
