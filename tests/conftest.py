@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import itertools
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -35,12 +37,24 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
 def pytest_configure(config):
+    # Computed plans (the gravity arms' swing-up) are kept in a directory of the test
+    # session's own, shared by the nodes it starts, and removed after it.
+    if "UAM_CACHE_DIR" not in os.environ:
+        config._uam_cache = tempfile.mkdtemp(prefix="uam-test-cache-")
+        os.environ["UAM_CACHE_DIR"] = config._uam_cache
     base = int(os.environ.get("UAM_TEST_DOMAIN_BASE", "40"))
     if not 0 <= base <= MAX_DOMAIN_ID - DOMAIN_BLOCK + 1:
         raise pytest.UsageError(
             f"UAM_TEST_DOMAIN_BASE={base}: the tests use ROS_DOMAIN_ID base .. base + "
             f"{DOMAIN_BLOCK - 1}, which must stay within 0 .. {MAX_DOMAIN_ID}; choose a base "
             f"of at most {MAX_DOMAIN_ID - DOMAIN_BLOCK + 1}")
+
+
+def pytest_unconfigure(config):
+    cache = getattr(config, "_uam_cache", None)
+    if cache:
+        shutil.rmtree(cache, ignore_errors=True)
+        os.environ.pop("UAM_CACHE_DIR", None)
 
 
 def executable(package: str, name: str) -> Path:

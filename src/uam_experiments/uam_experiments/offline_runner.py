@@ -34,7 +34,7 @@ from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_settings import fault_settings_from
 from uam_control.faults.fault_supervision import FaultSupervision
 from uam_control.supervisor.goal_validation import validate_goal
-from uam_control.laws.registry import make_law
+from uam_control.laws.registry import make_law, prepare_laws
 from uam_control.laws.settings import law_settings_from
 from uam_control.models.model_settings import ModelSettings
 from uam_common.settings import settings_from
@@ -128,6 +128,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     rng = np.random.default_rng(sim_p["noise_seed"] if noise_seed is None else noise_seed)
 
     law_settings = law_settings_from(ctl_p)
+    prepare_laws(robot, law_settings)
 
     builds = []
 

@@ -33,7 +33,7 @@ from uam_control.controller.controller_core import ControllerCore
 from uam_control.estimation.model_calibration import calibration_summary
 from uam_control.controller.controller_parameters import (CONTROLLER_PARAMETERS,
                                                          model_calibration_from)
-from uam_control.laws.registry import make_law
+from uam_control.laws.registry import make_law, prepare_laws
 from uam_control.laws.settings import law_settings_from
 from uam_control.laws.law_request import LawError, LawRequest, goal_in_robot_order
 from uam_msgs.msg import ControllerCommand, ControllerStatus
@@ -73,8 +73,10 @@ class ControllerNode(Node):
         self.robot = robot
         self.params = p
         period = 1.0 / p["control_rate"]
-        factory = functools.partial(self._build_law, settings=law_settings_from(p, validate=False),
-                                    control_period=period)
+        settings = law_settings_from(p, validate=False)
+        for prepared in prepare_laws(robot, settings):
+            self.get_logger().info(f"prepared: {prepared}")
+        factory = functools.partial(self._build_law, settings=settings, control_period=period)
         self.core = ControllerCore(robot, p["control_rate"], factory,
                                    brake_damping=p["brake.damping"],
                                    position_filter_bandwidth=p["position_filter_bandwidth"],

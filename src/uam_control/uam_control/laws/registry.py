@@ -26,7 +26,7 @@ from uam_control.laws.dfl.singularity_escape import (SingularityEscape, near_sin
                                                      needs_escape, plan_escape)
 from uam_control.laws.dfl.tracking import TrackingGains
 from uam_control.laws.dfl.tracking_law import DFLTracking
-from uam_control.laws.gravity.swingup_law import SWING_UPS, build_swingup
+from uam_control.laws.gravity.swingup_law import build_swingup, prepare_swingup
 from uam_control.laws.law_request import LAWS, LawError, LawRequest
 from uam_control.laws.safe.safe_laws import BrakeLaw, HoldLaw, IdleLaw
 from uam_control.laws.settings import LawSettings
@@ -239,12 +239,7 @@ def _escape(c: LawContext, mode: Mode, law_options: dict):
 
 
 def _swingup(c: LawContext):
-    s = c.settings.swingup
-    if s.method not in SWING_UPS or "energy" not in SWING_UPS:
-        raise LawError("swingup.method", f"'{s.method}' is not built (have: "
-                                         f"{sorted(SWING_UPS)})")
-    return build_swingup(c.model, c.effective, c.goal, c.time, c.q, c.qdot, s,
-                         make_swing_up=SWING_UPS[s.method], make_recovery=SWING_UPS["energy"])
+    return build_swingup(c.model, c.effective, c.goal, c.time, c.q, c.qdot, c.settings.swingup)
 
 
 #: Law name (``LawRequest.law``, ``ControllerStatus.law``) -> its builder.
@@ -285,3 +280,10 @@ def make_law(robot: RobotSpec, effective: RobotSpec, request: LawRequest, time: 
         raise LawError("law", f"unknown law '{request.law}'")
     return builder(LawContext(robot, effective, request, time, np.asarray(q, dtype=float),
                               np.asarray(qdot, dtype=float), settings, control_period))
+
+
+def prepare_laws(robot: RobotSpec, settings: LawSettings) -> list[str]:
+    """Compute, before the control loop starts, what a law would compute when it is
+    requested and takes seconds (the gravity arms' catch regions and swing-up plan);
+    returns what was prepared, for the log."""
+    return prepare_swingup(controller_model(robot, settings.model), robot, settings.swingup)

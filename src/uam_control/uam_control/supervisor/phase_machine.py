@@ -5,6 +5,8 @@ Phases (``uam_msgs/msg/SupervisorState.PHASE_*``)::
     idle --goal--> alignment -> transition -> contraction <-> realignment   (steering)
                    tracking                                                (CT, DFL)
          ... --goal reached--> done --> hold (holding the goal; the next goal may start)
+    idle --goal--> swingup -> catch -> balance (gravity arms) --goal reached--> done
+         --> balance (the law keeps balancing)
          ... --cancel / timeout / no law--> hold
          any --actuator fault--> fault --> (the law for the robot as it is) ...
          any --states or controller lost--> fault (goal aborted; safe state)
@@ -406,7 +408,8 @@ class PhaseMachine:
     def after_done(self) -> None:
         """The node calls this once it has reported ``done``: the robot holds the goal."""
         if self.phase == Phase.DONE:
-            self.phase = Phase.HOLD
+            # (a gravity arm's law keeps balancing: the upright has no other hold)
+            self.phase = Phase.BALANCE if self.active_law == "swingup" else Phase.HOLD
 
     def on_fault(self, reports, t: float) -> list[Action]:
         """Actuators failed: switch to the law for the robot as it now is.

@@ -29,7 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CatchRegion", "estimate_catch_region", "lyapunov_rate", "lyapunov_rates"]
+__all__ = ["CatchRegion", "estimate_catch_region", "simulate_catch_region", "caught",
+           "lyapunov_rate", "lyapunov_rates"]
 
 
 @dataclass(frozen=True)
@@ -61,15 +62,10 @@ class CatchRegion:
         return bool(np.isfinite(v) and v <= fraction * self.rho)
 
 
-def lyapunov_rates(model, actuated: int, K, P, effort_limit: float, dx) -> np.ndarray:
-    """``dV/dt`` at ``x* + dx`` under ``u = clip(-K dx)`` on the nonlinear arm, for many
-    errors at once (``dx`` shape (N, 4) about the upright ``(pi, 0, 0, 0)``; returns
-    shape (N,)). The closed form of :class:`~uam_control.models.rr_model.RRModel`,
-    vectorized (its ``forward_dynamics`` one state at a time would take seconds)."""
-    dx = np.atleast_2d(np.asarray(dx, dtype=float))
-    u = np.clip(-dx @ np.asarray(K, dtype=float), -effort_limit, effort_limit)
-    q1, q2 = np.pi + dx[:, 0], dx[:, 1]
-    v1, v2 = dx[:, 2], dx[:, 3]
+def _accelerations(model, actuated: int, q1, q2, v1, v2, u) -> tuple:
+    """``(q1'', q2'')`` of the arm for arrays of states and motor torques ``u`` (the
+    closed form of :class:`~uam_control.models.rr_model.RRModel`, vectorized: its
+    ``forward_dynamics`` one state at a time would take seconds here)."""
     c2, s2 = np.cos(q2), np.sin(q2)
     m11 = model.a1 + 2.0 * model.a3 * c2
     m12 = model.a2 + model.a3 * c2
@@ -86,10 +82,50 @@ def lyapunov_rates(model, actuated: int, K, P, effort_limit: float, dx) -> np.nd
     else:
         r2 = r2 + u
     det = m11 * m22 - m12 * m12
-    a1 = (m22 * r1 - m12 * r2) / det
-    a2 = (m11 * r2 - m12 * r1) / det
-    xdot = np.column_stack([v1, v2, a1, a2])
+    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+
+def lyapunov_rates(model, actuated: int, K, P, effort_limit: float, dx) -> np.ndarray:
+    """``dV/dt`` at ``x* + dx`` under ``u = clip(-K dx)`` on the nonlinear arm, for many
+    errors at once (``dx`` shape (N, 4) about the upright ``(pi, 0, 0, 0)``; returns
+    shape (N,))."""
+    dx = np.atleast_2d(np.asarray(dx, dtype=float))
+    u = np.clip(-dx @ np.asarray(K, dtype=float), -effort_limit, effort_limit)
+    a1, a2 = _accelerations(model, actuated, np.pi + dx[:, 0], dx[:, 1], dx[:, 2],
+                            dx[:, 3], u)
+    xdot = np.column_stack([dx[:, 2], dx[:, 3], a1, a2])
     return 2.0 * np.einsum("ni,ij,nj->n", dx, P, xdot)
+
+
+def caught(model, actuated: int, K, effort_limit: float, dx, horizon: float = 3.0,
+           dt: float = 0.002, tolerance: float = 1e-2) -> np.ndarray:
+    """Whether the clipped LQR brings each error ``dx`` (shape (N, 4)) back to the
+    upright: RK4 at ``dt`` (the torque held over each step, as the simulator does) for
+    ``horizon`` s, then every wrapped error within ``tolerance`` (rad, rad/s). Returns
+    shape (N,) bool."""
+    x = np.atleast_2d(np.asarray(dx, dtype=float)).copy()
+    K = np.asarray(K, dtype=float)
+
+    def wrapped(e):
+        e = e.copy()
+        e[:, :2] = (e[:, :2] + np.pi) % (2.0 * np.pi) - np.pi
+        return e
+
+    def rhs(e, u):
+        a1, a2 = _accelerations(model, actuated, np.pi + e[:, 0], e[:, 1], e[:, 2],
+                                e[:, 3], u)
+        return np.column_stack([e[:, 2], e[:, 3], a1, a2])
+
+    for _ in range(int(round(horizon / dt))):
+        u = np.clip(-wrapped(x) @ K, -effort_limit, effort_limit)
+        k1 = rhs(x, u)
+        k2 = rhs(x + 0.5 * dt * k1, u)
+        k3 = rhs(x + 0.5 * dt * k2, u)
+        k4 = rhs(x + dt * k3, u)
+        x = x + dt / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
+        x[~np.isfinite(x).all(axis=1)] = np.inf       # diverged: stays failed
+    e = wrapped(np.where(np.isfinite(x), x, 1e9))
+    return np.all(np.abs(e) <= tolerance, axis=1)
 
 
 def lyapunov_rate(model, actuated: int, K, P, effort_limit: float, dx) -> float:
@@ -98,15 +134,17 @@ def lyapunov_rate(model, actuated: int, K, P, effort_limit: float, dx) -> float:
 
 
 def estimate_catch_region(model, actuated: int, K, P, effort_limit: float,
-                          directions: int = 20000, levels: int = 80,
+                          directions: int = 20000, levels: int = 160, decades: float = 8.0,
                           rho_max: float | None = None, seed: int = 0) -> CatchRegion:
     """The sampled estimate ``rho*`` of the largest sublevel set of ``V`` on which it
     decreases (module docstring).
 
     Along each of ``directions`` rays from the upright (uniform on the ellipsoids of
-    ``V``), ``dV/dt`` is evaluated on ``levels`` log-spaced levels of ``V`` in
-    ``(1e-4 rho_max, rho_max]``; a ray is verified up to the level below its first
-    ``dV/dt >= 0``, and ``rho*`` is the least of those.
+    ``V``), ``dV/dt`` is evaluated on ``levels`` log-spaced levels of ``V`` over
+    ``decades`` below ``rho_max``; a ray is verified up to the level below its first
+    ``dV/dt >= 0``, and ``rho*`` is the least of those. (The decades are many because
+    ``P`` can be very anisotropic: with a large torque weight a level that is tiny in
+    ``q1`` still holds large velocity errors.)
 
     Parameters
     ----------
@@ -120,7 +158,10 @@ def estimate_catch_region(model, actuated: int, K, P, effort_limit: float,
     effort_limit : float
         N m, the motor's bound (the clipped law is the one analysed).
     directions, levels : int
-        The sampling (the level resolution is ``1e4 ** (1 / levels)``, 12 % at 80).
+        The sampling (the level resolution is ``10 ** (decades / levels)``, 12 % by
+        default).
+    decades : float
+        How far below ``rho_max`` the levels start (powers of ten).
     rho_max : float, optional
         Largest level looked at (default: the level of a 1 rad error in ``q1`` alone,
         far beyond any region the LQR catches).
@@ -135,7 +176,7 @@ def estimate_catch_region(model, actuated: int, K, P, effort_limit: float,
     d = rng.standard_normal((directions, 4))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     rays = np.linalg.solve(L.T, d.T).T               # V(ray) = 1
-    grid = rho_max * np.logspace(-4.0, 0.0, levels)
+    grid = rho_max * np.logspace(-float(decades), 0.0, levels)
     verified = np.full(directions, rho_max)
     open_rays = np.ones(directions, dtype=bool)
     below = 0.0
@@ -149,4 +190,37 @@ def estimate_catch_region(model, actuated: int, K, P, effort_limit: float,
         verified[failed] = below
         open_rays[failed] = False
         below = level
+    return CatchRegion(P=P, rho=float(verified.min()), samples=int(directions * levels))
+
+
+def simulate_catch_region(model, actuated: int, K, P, effort_limit: float,
+                          lower: float, directions: int = 128, levels: int = 24,
+                          decades: float = 2.0, horizon: float = 2.5, seed: int = 0,
+                          dt: float = 0.002) -> CatchRegion:
+    """The second estimate: the largest sublevel set of ``V`` all of whose sampled
+    states the clipped LQR is seen to bring back (:func:`caught`, on the nonlinear arm).
+
+    Along ``directions`` rays (uniform on the ellipsoids of ``V``), states on ``levels``
+    log-spaced levels from ``lower`` (a level known to be caught, e.g. the Lyapunov
+    estimate) up ``decades`` powers of ten are simulated; a ray holds up to the level
+    below its first miss, and the estimate is the least over the rays. Less conservative
+    than the Lyapunov estimate (a trajectory may leave a level set and come back), and
+    an estimate only: between the rays and levels sampled, states may be missed, so
+    the catch test takes a fraction of it.
+    """
+    P = np.asarray(P, dtype=float)
+    L = np.linalg.cholesky(P)
+    rng = np.random.default_rng(seed)
+    d = rng.standard_normal((directions, 4))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    rays = np.linalg.solve(L.T, d.T).T
+    grid = float(lower) * np.logspace(0.0, float(decades), levels)
+    states = (rays[:, None, :] * np.sqrt(grid)[None, :, None]).reshape(-1, 4)
+    ok = caught(model, actuated, K, effort_limit, states, horizon, dt).reshape(
+        directions, levels)
+    verified = np.full(directions, grid[-1])
+    for i in range(directions):
+        misses = np.flatnonzero(~ok[i])
+        if misses.size:
+            verified[i] = grid[misses[0] - 1] if misses[0] > 0 else 0.0
     return CatchRegion(P=P, rho=float(verified.min()), samples=int(directions * levels))

@@ -27,6 +27,12 @@ class SwingUpSettings:
                            min=0.0)
     lqr_r: float = setting("float", 1.0, "(N m)^-2", "balance LQR torque weight",
                            min=0.0, exclusive_min=True)
+    catch_estimate: str = setting("str", "simulation", "",
+                                  "the LQR's region of attraction: lyapunov = the sampled "
+                                  "sublevel set of V = dx^T P dx on which V decreases "
+                                  "(conservative); simulation = the larger one the clipped "
+                                  "LQR is seen to bring back on the nonlinear model",
+                                  choices=("simulation", "lyapunov"))
     catch_fraction: float = setting("float", 1.0, "",
                                     "catch when V = dx^T P dx is below this fraction of "
                                     "the estimated region of attraction's level rho*",

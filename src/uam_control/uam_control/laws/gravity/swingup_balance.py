@@ -4,9 +4,11 @@ One ``ControlLaw`` sequences three phases, reported as ``ControlOutput.phase`` (
 supervisor mirrors them on ``/supervisor/state``):
 
 ``swingup``
-    a swing-up law (an optimized trajectory tracked by TVLQR, or energy pumping) runs
-    until the state enters the catch region ``V(dx) <= catch_fraction * rho*`` of the
-    LQR balance (:mod:`~uam_control.laws.gravity.catch_region`);
+    a swing-up law runs until the state is in the catch region ``V(dx) <= catch_fraction
+    * rho*`` of the LQR balance (:mod:`~uam_control.laws.gravity.catch_region`): energy
+    pumping wherever it first enters it, an optimized plan tracked by TVLQR (a law with
+    ``hands_over_at_end``) where the plan ends (a plan that ends outside it is followed
+    by energy pumping);
 ``catch``
     the LQR balance runs; the arm converges inside a region it is known to converge in;
 ``balance``
@@ -80,6 +82,8 @@ class SwingUpBalance:
         self._active = swing_up
         #: (time, phase) at each change, s.
         self.transitions: list[tuple[float, str]] = [(math.nan, "swingup")]
+        #: Said with the first output (e.g. why the swing-up is not the one asked for).
+        self.build_note = ""
 
     def _enter(self, time: float, phase: str) -> None:
         self.phase = phase
@@ -92,23 +96,36 @@ class SwingUpBalance:
                 else self.balance.update(time, q, qdot)
             out.phase = self.phase
             return out
-        note = ""
+        note, self.build_note = self.build_note, ""
         v = self.region.value(dx)
-        if self.phase == "swingup" and v <= self.catch_fraction * self.region.rho:
-            self._enter(time, "catch")
-            note = f"caught: V = {v:.3g} <= {self.catch_fraction:g} rho* ({self.region.rho:.3g})"
-        elif self.phase != "swingup" and v > self.release_factor * self.region.rho:
+        inside = v <= self.catch_fraction * self.region.rho
+        out = None
+        if self.phase == "swingup":
+            out = self._active.update(time, q, qdot)
+            # A tracked plan is caught where it ends (the LQR earlier would leave the plan
+            # and its torque profile); energy pumping wherever it first enters the region.
+            planned = getattr(self._active, "hands_over_at_end", False)
+            if inside and (out.done or not planned):
+                self._enter(time, "catch")
+                note = (f"caught: V = {v:.3g} <= {self.catch_fraction:g} rho* "
+                        f"({self.region.rho:.3g})")
+                out = None
+            elif planned and out.done:
+                self._active = self.recovery
+                note = (f"the plan ended outside the catch region (V = {v:.3g}): energy "
+                        "swing-up")
+                out = self._active.update(time, q, qdot)
+        elif v > self.release_factor * self.region.rho:
             self._enter(time, "swingup")
             self._active = self.recovery
             note = (f"left the catch region (V = {v:.3g} > {self.release_factor:g} rho*): "
                     "swinging up again")
+            out = self._active.update(time, q, qdot)
         if self.phase == "catch" and np.max(np.abs(dx)) <= self.balance_tolerance:
             self._enter(time, "balance")
         elif self.phase == "balance" and np.max(np.abs(dx)) > 10.0 * self.balance_tolerance:
             self._enter(time, "catch")        # pushed: converging again, not yet there
-        if self.phase == "swingup":
-            out = self._active.update(time, q, qdot)
-        else:
+        if out is None:
             out = self.balance.update(time, q, qdot)
         out.phase = self.phase
         out.done = self.phase == "balance"

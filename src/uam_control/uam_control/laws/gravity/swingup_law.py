@@ -13,26 +13,62 @@ import functools
 
 import numpy as np
 
-from uam_control.laws.gravity.catch_region import CatchRegion, estimate_catch_region
+from uam_control.laws.gravity.energy_swingup import EnergySwingUp
+from uam_control.laws.gravity.swingup_plans import swingup_plan
+from uam_control.laws.gravity.tvlqr import TrajectoryTracking
+from uam_control.laws.gravity.catch_region import (CatchRegion, estimate_catch_region,
+                                                   simulate_catch_region)
 from uam_control.laws.gravity.lqr_balance import LQRBalance
 from uam_control.laws.gravity.settings import SwingUpSettings
 from uam_control.laws.gravity.swingup_balance import SwingUpBalance, upright_goal_error
 from uam_control.laws.law_request import LawError
 from uam_control.models.rr_model import RRModel
 
-__all__ = ["build_swingup", "balance_and_region", "SWING_UPS"]
+__all__ = ["build_swingup", "balance_and_region", "prepare_swingup", "SWING_UPS"]
 
-#: ``swingup.method`` -> ``(model, actuated, effort_limit, time, q, qdot) -> ControlLaw``.
-SWING_UPS: dict = {}
+
+#: rad, rad/s: how close to the hanging rest a start must be for the optimized plan.
+PLAN_START_TOLERANCE = 1e-3
+
+
+def _energy(model, actuated, effort_limit, time, q, qdot, settings, l2):
+    return EnergySwingUp(model, actuated, effort_limit)
+
+
+def _trajectory(model, actuated, effort_limit, time, q, qdot, settings, l2):
+    """The optimized plan from the hanging rest, tracked by TVLQR; from anywhere else
+    the energy swing-up (the plan is for that start; energy pumping starts anywhere)."""
+    x = np.concatenate([np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)])
+    hanging = np.remainder(x[:2] + np.pi, 2.0 * np.pi) - np.pi
+    if not (np.all(np.abs(hanging) <= PLAN_START_TOLERANCE)
+            and np.all(np.abs(x[2:]) <= PLAN_START_TOLERANCE)):
+        law = EnergySwingUp(model, actuated, effort_limit)
+        law.build_note = ("not at the hanging rest the optimized plan does not apply: "
+                          "energy swing-up")
+        return law
+    plan = swingup_plan(model, actuated, effort_limit, l2)
+    return TrajectoryTracking(model, plan, effort_limit=effort_limit, Q=settings.lqr_q,
+                              R=settings.lqr_r, start_time=time)
+
+
+#: ``swingup.method`` -> ``(model, actuated, effort_limit, time, q, qdot, settings, l2)
+#: -> ControlLaw``.
+SWING_UPS: dict = {"energy": _energy, "trajectory": _trajectory}
 
 
 @functools.lru_cache(maxsize=16)
 def balance_and_region(model: RRModel, actuated: int, effort_limit: float, Q: tuple,
-                       R: float) -> tuple[LQRBalance, CatchRegion]:
+                       R: float, estimate: str = "simulation") -> tuple[LQRBalance,
+                                                                      CatchRegion]:
     """The LQR balance and its estimated catch region (cached: both are pure functions
-    of their arguments)."""
+    of their arguments). ``estimate``: "lyapunov" (the sublevel set on which ``V``
+    decreases, sampled) or "simulation" (the larger one the clipped LQR is seen to bring
+    back, searched from the Lyapunov one up)."""
     balance = LQRBalance(model, actuated, effort_limit, Q, R)
     region = estimate_catch_region(model, actuated, balance.K, balance.P, effort_limit)
+    if estimate == "simulation":
+        region = simulate_catch_region(model, actuated, balance.K, balance.P, effort_limit,
+                                       lower=region.rho)
     return balance, region
 
 
@@ -49,7 +85,8 @@ def the_motor(effective) -> int:
 
 
 def build_swingup(model: RRModel, effective, goal, time: float, q, qdot,
-                  settings: SwingUpSettings, make_swing_up, make_recovery) -> SwingUpBalance:
+                  settings: SwingUpSettings, make_swing_up=None,
+                  make_recovery=None) -> SwingUpBalance:
     """The law for ``goal`` (must be the upright) from the state ``(q, qdot)`` at ``time``.
 
     Parameters
@@ -58,12 +95,15 @@ def build_swingup(model: RRModel, effective, goal, time: float, q, qdot,
         The controller's model.
     effective : RobotSpec
         The robot as the law treats it (one motor working).
-    make_swing_up, make_recovery : callable
-        ``(model, actuated, effort_limit, time, q, qdot) -> ControlLaw``: the first
-        swing-up and the one after a release. The first is not built when the arm is
-        already inside the catch region (a switch after a fault while balancing): the
-        LQR takes over at once.
+    make_swing_up, make_recovery : callable, optional
+        ``(model, actuated, effort_limit, time, q, qdot, settings, l2) -> ControlLaw``:
+        the first swing-up (default: ``SWING_UPS[settings.method]``) and the one after
+        a release (default: energy). The first is not built when the arm is already
+        inside the catch region (a switch after a fault while balancing): the LQR takes
+        over at once.
     """
+    make_swing_up = make_swing_up or SWING_UPS[settings.method]
+    make_recovery = make_recovery or SWING_UPS["energy"]
     why = upright_goal_error(goal)
     if why:
         raise LawError("goal", why)
@@ -72,11 +112,37 @@ def build_swingup(model: RRModel, effective, goal, time: float, q, qdot,
     if not limit > 0.0:
         raise LawError("effort_limit", f"the motor of joint {actuated} has no torque")
     balance, region = balance_and_region(model, actuated, limit, tuple(settings.lqr_q),
-                                         float(settings.lqr_r))
-    recovery = make_recovery(model, actuated, limit, time, q, qdot)
+                                         float(settings.lqr_r), settings.catch_estimate)
+    l2 = float(effective.link_length[1])
+    recovery = make_recovery(model, actuated, limit, time, q, qdot, settings, l2)
     caught = region.contains(balance.error(q, qdot), settings.catch_fraction)
-    swing_up = recovery if caught else make_swing_up(model, actuated, limit, time, q, qdot)
-    return SwingUpBalance(swing_up, balance, region, recovery=recovery,
-                          catch_fraction=settings.catch_fraction,
-                          release_factor=settings.release_factor,
-                          balance_tolerance=settings.balance_tolerance)
+    swing_up = recovery if caught else make_swing_up(model, actuated, limit, time, q, qdot,
+                                                     settings, l2)
+    law = SwingUpBalance(swing_up, balance, region, recovery=recovery,
+                         catch_fraction=settings.catch_fraction,
+                         release_factor=settings.release_factor,
+                         balance_tolerance=settings.balance_tolerance)
+    law.build_note = getattr(swing_up, "build_note", "")
+    return law
+
+
+def prepare_swingup(model: RRModel, robot, settings: SwingUpSettings) -> list[str]:
+    """Compute ahead what a ``swingup`` request would otherwise compute when it arrives
+    (seconds: a simulator waiting for the command would brake meanwhile): the balance
+    and catch region for each motor the arm may be left with, and, for an arm with one
+    motor and ``method = trajectory``, the optimized plan from the hanging rest. Returns
+    what was prepared, for the log."""
+    if robot.structure != "rr":
+        return []
+    done = []
+    motors = np.flatnonzero(np.asarray(robot.actuated, dtype=bool))
+    for j in motors:
+        limit = float(robot.effort_limit[j])
+        _, region = balance_and_region(model, int(j), limit, tuple(settings.lqr_q),
+                                       float(settings.lqr_r), settings.catch_estimate)
+        done.append(f"catch region of the LQR on joint {int(j)} (rho* = {region.rho:.3g})")
+    if motors.size == 1 and settings.method == "trajectory":
+        plan = swingup_plan(model, int(motors[0]), float(robot.effort_limit[motors[0]]),
+                            float(robot.link_length[1]))
+        done.append(f"swing-up plan of {plan.duration:.3f} s")
+    return done
