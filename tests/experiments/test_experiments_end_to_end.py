@@ -169,3 +169,35 @@ def test_pr_fault_in_realtime_with_the_controller_in_the_simulators_process(
     assert stamps[0] <= summary["goal_accepted_sim_time_s"]
     assert np.max(np.diff(stamps)) <= 1.5e-3, np.max(np.diff(stamps))
     assert len(stamps) == counts["/joint_states"] >= 1000 * (stamps[-1] - stamps[0])
+
+
+@pytest.mark.timeout(1500)
+def test_pendubot_swingup_through_the_nodes_beats_the_leaderboards_best_score(
+        tmp_path, ros_domain):
+    out = tmp_path / "pendubot_swingup"
+    proc, summary = run_experiment("pendubot_swingup", out)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert summary["criteria_met"], summary["criteria"]
+    board = summary["leaderboard"]
+    assert board["samples"] == 5001 and board["horizon_s"] == pytest.approx(10.0)
+    assert board["criteria"]["success"]
+    assert board["score_v2"] > board["published_best"]["v2"]["score"]
+    assert board["criteria"]["max_tau"] <= 6.0
+    phases = [iv["phase"] for iv in summary["supervisor_phases"]]
+    assert phases.index("swingup") < phases.index("balance")
+    for figure in ("joint_angles.png", "torque.png", "energy.png", "end_effector_height.png"):
+        assert (out / figure).stat().st_size > 10_000
+
+
+@pytest.mark.timeout(1500)
+def test_rr_full_losing_its_elbow_motor_near_the_upright_is_caught_by_the_pendubots_lqr(
+        tmp_path, ros_domain):
+    proc, summary = run_experiment("rr_fault_balance", tmp_path / "rr_fault_balance")
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert summary["criteria_met"], summary["criteria"]
+    fault, last = the_one_faulty_joint(summary["detected_faults"], "q2", "torque_loss")
+    assert 0.0 <= fault["detection_delay_s"] <= 0.05
+    assert last["new_law"] == "swingup"
+    phases = [iv["phase"] for iv in summary["supervisor_phases"]]
+    assert phases.index("fault") < phases.index("catch") < phases.index("balance")
+    assert "swingup" not in phases        # caught where it was: no swing-up needed

@@ -17,7 +17,7 @@ import numpy as np
 
 from uam_experiments.bags import read_bag, stamp_seconds
 from uam_experiments.experiment_config import Experiment
-from uam_experiments.leaderboard_score import leaderboard_summary, run_samples
+from uam_experiments.leaderboard_score import PUBLISHED_BEST, leaderboard_summary, run_samples
 from uam_control.supervisor.phase_machine import position_error
 from uam_control.models.xyrr_kinematics import cp4
 from uam_common.robot_spec import RobotSpec
@@ -254,7 +254,7 @@ def summarize(experiment: Experiment, run: RunData, outcome) -> dict:
         summary["link3_rotation_deg"] = float(np.degrees(
             np.unwrap(s["position"][:, 2])[-1] - s["position"][0, 2]))
         summary["link4_rotation_deg"] = _xyrr_rotation(s["position"])
-    if experiment["figures"] == "gravity" and robot.structure == "rr":
+    if experiment["figures"] == "gravity" and robot.name in PUBLISHED_BEST:
         T, X, U = run_samples(s.t, s["position"], s["velocity"], eff,
                               start=outcome.goal_accepted_sim_time or 0.0)
         summary["leaderboard"] = leaderboard_summary(robot.name, T, X, U,
