@@ -6,7 +6,7 @@ cd "$ROOT"
 source env.sh
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export MPLBACKEND=Agg
-EXPERIMENTS=${UAM_DEMO_EXPERIMENTS:-"pr_setpoint xyrr_dfl pr_fault"}
+EXPERIMENTS=${UAM_DEMO_EXPERIMENTS:-"pr_setpoint xyrr_dfl pr_fault pendubot_swingup acrobot_swingup rr_fault_balance"}
 status=0
 mkdir -p runs
 for name in $EXPERIMENTS; do
