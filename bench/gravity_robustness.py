@@ -16,7 +16,9 @@ supervisor):
   the leaderboard delays the measured position and velocity, ``delay_mode="posvel"``,
   which for a feedback loop is the same round-trip delay).
 
-Not modelled by the simulator, so not swept: torque noise, torque response and random
+The supervisor's fault detection is off (the leaderboard measures the controller alone;
+a one-motor arm has no law to switch to, and a command delay beyond the monitor's cover
+reads as a lost motor). Not modelled by the simulator, so not swept: torque noise, torque response and random
 perturbations. A case succeeds as in the leaderboard's robustness benchmark: the state
 at t = 10 s is within ``(0.35, 0.35, 1.0, 1.0)`` (rad, rad/s) of the upright; the stricter
 "goal reached" of our supervisor is reported beside it. The score of a category is the
@@ -64,7 +66,10 @@ def final_error(position, velocity) -> np.ndarray:
 def run_case(robot: str, category: str, case: dict) -> dict:
     """One case (a process of its own when run in parallel)."""
     experiment = load_experiment(str(CONFIG / "experiments" / f"{robot}_swingup.yaml"))
-    overrides = {k: v for k, v in case.items() if not k.startswith("_")}
+    overrides = {k: dict(v) for k, v in case.items() if not k.startswith("_")}
+    # The controller alone, as the leaderboard measures it: a one-motor arm has no law to
+    # switch to, and a command delay beyond the monitor's cover reads as a fault.
+    overrides.setdefault("supervisor_node", {})["fault_detection.enabled"] = False
     delay = int(round(case.get("_delay_s", 0.0) / 0.002))
     began = time.perf_counter()
     result = run_offline(experiment, overrides=overrides, delay_steps=delay)

@@ -60,6 +60,21 @@ def test_a_swing_up_goal_mirrors_swingup_catch_and_balance():
         assert m.phase == phase
 
 
+def test_after_its_goal_a_balancing_arm_still_reports_a_swing_up_after_a_push():
+    m = PhaseMachine(load_robot("acrobot"))
+    (request,) = commands(m.start_goal(goal(position=(math.pi, 0.0)), 0.0))
+    m.on_controller_status("swingup", "balance", 0, True, 1.0, request.sequence)
+    for k in range(200):                    # within tolerance for the settle time
+        m.on_state(1.0 + 0.002 * k, np.array([math.pi, 0.0]), np.zeros(2))
+    assert m.goal is None
+    m.after_done()
+    assert m.phase == Phase.BALANCE
+    m.on_controller_status("swingup", "swingup", 0, False, 2.0, request.sequence)
+    assert m.phase == Phase.SWINGUP
+    m.on_controller_status("swingup", "catch", 0, False, 3.0, request.sequence)
+    assert m.phase == Phase.CATCH
+
+
 def test_losing_the_elbow_motor_of_rr_full_switches_to_the_pendubots_law_to_the_goal():
     m = PhaseMachine(load_robot("rr_full"))
     m.start_goal(goal(position=(math.pi, 0.0)), 0.0)

@@ -70,6 +70,7 @@ def test_inside_the_catch_region_the_lqr_takes_over_at_once_and_no_plan_is_made(
 
 def test_from_hanging_at_rest_the_plan_is_tracked_caught_where_it_ends_and_balanced():
     spec, model = arm("pendubot")
+    prepare_swingup(model, spec, SwingUpSettings())      # as the controller does at start
     law = build(spec, model, np.zeros(4))
     plan_end = law.swing_up.trajectory.duration
     run = rollout(model, law, np.zeros(4), 6.0, effort_limit=spec.effort_limit)
@@ -78,6 +79,16 @@ def test_from_hanging_at_rest_the_plan_is_tracked_caught_where_it_ends_and_balan
     caught_at = next(t for t, p in law.transitions[1:] if p == "catch")
     assert caught_at == pytest.approx(plan_end, abs=0.003)   # the plan's end, not before
     assert np.max(np.abs(run.U)) <= 6.0 and np.all(run.U[:, 1] == 0.0)
+
+
+def test_a_start_a_noisy_sensor_away_from_the_hanging_rest_still_tracks_the_plan():
+    spec, model = arm("pendubot")
+    prepare_swingup(model, spec, SwingUpSettings())
+    x0 = np.array([0.01, -0.01, 0.05, -0.05])
+    law = build(spec, model, x0)
+    assert type(law.swing_up).__name__ == "TrajectoryTracking"
+    run = rollout(model, law, x0, 6.0, effort_limit=spec.effort_limit)
+    assert run.phases[-1] == "balance"
 
 
 def test_a_push_out_of_the_catch_region_swings_up_again_with_energy_pumping():
@@ -107,6 +118,16 @@ def test_a_plan_is_kept_on_disk_and_a_damaged_one_is_not_used(tmp_path, monkeypa
     data["u"] = data["u"] * 1.01                                  # no longer ends upright
     np.savez(path, **data)
     assert swingup_plans._load(path, model) is None
+
+
+def test_a_law_built_in_the_loop_computes_no_plan_and_swings_up_by_energy_saying_so():
+    spec, model = arm("acrobot")
+    import dataclasses
+    heavier = dataclasses.replace(model, m2=model.m2 * 1.001)   # a model never prepared
+    law = build(spec, heavier, np.zeros(4))
+    assert type(law.swing_up).__name__ == "EnergySwingUp"
+    out = law.update(0.0, np.zeros(2), np.zeros(2))
+    assert "no optimized plan prepared" in out.note
 
 
 def test_preparing_an_arm_computes_a_region_for_each_motor_and_the_plan_for_one_motor():

@@ -255,10 +255,15 @@ def summarize(experiment: Experiment, run: RunData, outcome) -> dict:
             np.unwrap(s["position"][:, 2])[-1] - s["position"][0, 2]))
         summary["link4_rotation_deg"] = _xyrr_rotation(s["position"])
     if experiment["figures"] == "gravity" and robot.name in PUBLISHED_BEST:
-        T, X, U = run_samples(s.t, s["position"], s["velocity"], eff,
-                              start=outcome.goal_accepted_sim_time or 0.0)
-        summary["leaderboard"] = leaderboard_summary(robot.name, T, X, U,
-                                                     *map(float, robot.link_length[:2]))
+        # Scored from the first command (the goal's start: a lockstep simulator waits
+        # for it at its start), not from the runner's view of /clock, which lags.
+        start = float(run.commands.t[0]) if len(run.commands) else 0.0
+        try:
+            T, X, U = run_samples(s.t, s["position"], s["velocity"], eff, start=start)
+            summary["leaderboard"] = leaderboard_summary(robot.name, T, X, U,
+                                                         *map(float, robot.link_length[:2]))
+        except ValueError as error:
+            summary["leaderboard"] = {"error": str(error)}
     # Criteria.
     checks = {}
     checks["final position error <= %g" % crit["final_position_error_max"]] = \

@@ -275,7 +275,9 @@ class Processes(ChildProcesses):
         child = self.by_name(name)
         return child.output() if child is not None else ""
 
-    def wait_up(self, names, timeout: float = 60.0) -> None:
+    def wait_up(self, names, timeout: float = 240.0) -> None:
+        # (a gravity arm's controller optimizes its swing-up plan before it is up: up to
+        # ~30 s on this machine the first time, ~100 s on one 3.4x slower)
         deadline = time.monotonic() + timeout
         pending = list(names)
         while pending and time.monotonic() < deadline:

@@ -316,6 +316,12 @@ class PhaseMachine:
             if self.failed:
                 self.phase = Phase.FAULT
             return actions + [Action("log", message=self.message, level="error")]
+        if (self.goal is None and law == "swingup" == self.active_law
+                and self.phase in (Phase.SWINGUP, Phase.CATCH, Phase.BALANCE)):
+            # After its goal a gravity arm's law keeps balancing, and swings up again
+            # when pushed out: the phase still says which.
+            self.phase = _MIRRORED.get(phase, self.phase)
+            return []
         # Until the controller reports the law the supervisor asked for, its phases belong
         # to the previous law (the switch after a fault takes a few ticks to land).
         if self.goal is None or law != self.active_law or self.phase == Phase.DONE:

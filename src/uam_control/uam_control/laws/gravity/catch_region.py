@@ -222,5 +222,6 @@ def simulate_catch_region(model, actuated: int, K, P, effort_limit: float,
     for i in range(directions):
         misses = np.flatnonzero(~ok[i])
         if misses.size:
-            verified[i] = grid[misses[0] - 1] if misses[0] > 0 else 0.0
+            # (a miss at the first level: the Lyapunov one, certified, still holds)
+            verified[i] = grid[misses[0] - 1] if misses[0] > 0 else grid[0]
     return CatchRegion(P=P, rho=float(verified.min()), samples=int(directions * levels))

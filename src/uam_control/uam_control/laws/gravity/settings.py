@@ -24,7 +24,7 @@ class SwingUpSettings:
                           "falls out of the catch region)", choices=SWINGUP_METHODS)
     lqr_q: tuple = setting("float_list", [10.0, 10.0, 1.0, 1.0], "rad^-2, (rad/s)^-2",
                            "balance LQR state weights (q1, q2, q1', q2')", length=4,
-                           min=0.0)
+                           min=0.0, exclusive_min=True)
     lqr_r: float = setting("float", 1.0, "(N m)^-2", "balance LQR torque weight",
                            min=0.0, exclusive_min=True)
     catch_estimate: str = setting("str", "simulation", "",
@@ -37,7 +37,8 @@ class SwingUpSettings:
                                     "catch when V = dx^T P dx is below this fraction of "
                                     "the estimated region of attraction's level rho*",
                                     min=0.0, exclusive_min=True, max=1.0)
-    release_factor: float = setting("float", 4.0, "",
+    # (the simulated region's caught trajectories rise up to ~6.4 rho* on the way back)
+    release_factor: float = setting("float", 10.0, "",
                                     "while balancing, swing up again (energy) once V "
                                     "exceeds this multiple of rho*", min=1.0)
     balance_tolerance: float = setting("float", 0.01, "rad, rad/s",

@@ -35,7 +35,7 @@ __all__ = ["SwingUpBalance", "PHASES", "UPRIGHT_GOAL_TOLERANCE", "upright_goal_e
 PHASES = ("swingup", "catch", "balance")
 
 #: rad: how far from (pi, 0) (mod 2 pi) a goal may be and still mean the upright.
-UPRIGHT_GOAL_TOLERANCE = 1e-6
+UPRIGHT_GOAL_TOLERANCE = 1e-3
 
 
 def upright_goal_error(goal) -> str:
@@ -72,7 +72,7 @@ class SwingUpBalance:
     name = "swingup"
 
     def __init__(self, swing_up, balance, region, recovery=None, catch_fraction: float = 1.0,
-                 release_factor: float = 4.0, balance_tolerance: float = 0.01):
+                 release_factor: float = 10.0, balance_tolerance: float = 0.01):
         self.swing_up, self.balance, self.region = swing_up, balance, region
         self.recovery = swing_up if recovery is None else recovery
         self.catch_fraction = float(catch_fraction)

@@ -3,13 +3,17 @@
 The registry's builder for ``swingup``: the robot must be a two-link arm under gravity
 with one working motor (the Pendubot, the Acrobot, or a fully actuated arm after a
 fault), and the goal the upright. The LQR balance and its catch region depend only on
-the model, the motor's limit and the LQR weights, so they are computed once per such
-combination (the region's estimate takes ~0.2 s) and shared by every law built after.
+the model, the motor's limit and the LQR weights, the optimized plan on the model, the
+motor and its limit: each is computed once per such combination and shared by every
+law built after. Both take seconds (the simulated region ~3 s, a plan 5-25 s), so the
+controller computes its robot's when it starts (:func:`prepare_swingup`); a law built
+in the control loop never computes them: it takes the Lyapunov region (~0.5 s) and, with
+no plan prepared, swings up by energy pumping, saying so.
 """
 
 from __future__ import annotations
 
-import functools
+import threading
 
 import numpy as np
 
@@ -27,8 +31,9 @@ from uam_control.models.rr_model import RRModel
 __all__ = ["build_swingup", "balance_and_region", "prepare_swingup", "SWING_UPS"]
 
 
-#: rad, rad/s: how close to the hanging rest a start must be for the optimized plan.
-PLAN_START_TOLERANCE = 1e-3
+#: rad, rad/s: how close to the hanging rest a start must be for the optimized plan (the
+#: TVLQR corrects a start this far off the plan's; a sensor's noise is far below it).
+PLAN_START_TOLERANCE = (0.05, 0.5)
 
 
 def _energy(model, actuated, effort_limit, time, q, qdot, settings, l2):
@@ -40,15 +45,23 @@ def _trajectory(model, actuated, effort_limit, time, q, qdot, settings, l2):
     the energy swing-up (the plan is for that start; energy pumping starts anywhere)."""
     x = np.concatenate([np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)])
     hanging = np.remainder(x[:2] + np.pi, 2.0 * np.pi) - np.pi
-    if not (np.all(np.abs(hanging) <= PLAN_START_TOLERANCE)
-            and np.all(np.abs(x[2:]) <= PLAN_START_TOLERANCE)):
+    if not (np.all(np.abs(hanging) <= PLAN_START_TOLERANCE[0])
+            and np.all(np.abs(x[2:]) <= PLAN_START_TOLERANCE[1])):
         law = EnergySwingUp(model, actuated, effort_limit)
         law.build_note = ("not at the hanging rest the optimized plan does not apply: "
                           "energy swing-up")
         return law
-    plan = swingup_plan(model, actuated, effort_limit, l2)
+    # A plan not prepared (another believed model: a calibration, a derated motor) takes
+    # seconds to optimize, too long for the control loop: energy pumping meanwhile.
+    plan = swingup_plan(model, actuated, effort_limit, l2, compute=False)
+    if plan is None:
+        law = EnergySwingUp(model, actuated, effort_limit)
+        law.build_note = ("no optimized plan prepared for this model and limit (the "
+                          "controller prepares its robot's at start): energy swing-up")
+        return law
+    # (anchored at its first evaluation: a law built in the background starts late)
     return TrajectoryTracking(model, plan, effort_limit=effort_limit, Q=settings.lqr_q,
-                              R=settings.lqr_r, start_time=time)
+                              R=settings.lqr_r, start_time=None)
 
 
 #: ``swingup.method`` -> ``(model, actuated, effort_limit, time, q, qdot, settings, l2)
@@ -56,20 +69,35 @@ def _trajectory(model, actuated, effort_limit, time, q, qdot, settings, l2):
 SWING_UPS: dict = {"energy": _energy, "trajectory": _trajectory}
 
 
-@functools.lru_cache(maxsize=16)
+_regions: dict = {}
+_regions_lock = threading.Lock()
+
+
 def balance_and_region(model: RRModel, actuated: int, effort_limit: float, Q: tuple,
-                       R: float, estimate: str = "simulation") -> tuple[LQRBalance,
-                                                                      CatchRegion]:
-    """The LQR balance and its estimated catch region (cached: both are pure functions
-    of their arguments). ``estimate``: "lyapunov" (the sublevel set on which ``V``
-    decreases, sampled) or "simulation" (the larger one the clipped LQR is seen to bring
-    back, searched from the Lyapunov one up)."""
-    balance = LQRBalance(model, actuated, effort_limit, Q, R)
-    region = estimate_catch_region(model, actuated, balance.K, balance.P, effort_limit)
-    if estimate == "simulation":
+                       R: float, estimate: str = "simulation",
+                       compute: bool = True) -> tuple[LQRBalance, CatchRegion]:
+    """The LQR balance and its estimated catch region, kept per arguments (both are pure
+    functions of them). ``estimate``: "lyapunov" (the sampled sublevel set on which ``V``
+    decreases, ~0.5 s) or "simulation" (the larger one the clipped LQR is seen to bring
+    back, searched from the Lyapunov one up, ~3 s). With ``compute`` false a simulation
+    estimate not kept yet is not computed (a law built in the control loop must not take
+    seconds): the Lyapunov one stands in."""
+    key = (model, int(actuated), float(effort_limit), tuple(map(float, Q)), float(R))
+    with _regions_lock:
+        if (key, estimate) in _regions:
+            return _regions[key, estimate]
+        if (key, "lyapunov") not in _regions:
+            balance = LQRBalance(model, actuated, effort_limit, Q, R)
+            region = estimate_catch_region(model, actuated, balance.K, balance.P,
+                                           effort_limit)
+            _regions[key, "lyapunov"] = (balance, region)
+        balance, lower = _regions[key, "lyapunov"]
+        if estimate == "lyapunov" or not compute:
+            return balance, lower
         region = simulate_catch_region(model, actuated, balance.K, balance.P, effort_limit,
-                                       lower=region.rho)
-    return balance, region
+                                       lower=lower.rho)
+        _regions[key, estimate] = (balance, region)
+        return balance, region
 
 
 def the_motor(effective) -> int:
@@ -112,7 +140,8 @@ def build_swingup(model: RRModel, effective, goal, time: float, q, qdot,
     if not limit > 0.0:
         raise LawError("effort_limit", f"the motor of joint {actuated} has no torque")
     balance, region = balance_and_region(model, actuated, limit, tuple(settings.lqr_q),
-                                         float(settings.lqr_r), settings.catch_estimate)
+                                         float(settings.lqr_r), settings.catch_estimate,
+                                         compute=False)
     l2 = float(effective.link_length[1])
     recovery = make_recovery(model, actuated, limit, time, q, qdot, settings, l2)
     caught = region.contains(balance.error(q, qdot), settings.catch_fraction)
@@ -134,6 +163,14 @@ def prepare_swingup(model: RRModel, robot, settings: SwingUpSettings) -> list[st
     what was prepared, for the log."""
     if robot.structure != "rr":
         return []
+    try:
+        return _prepare(model, robot, settings)
+    except (ValueError, RuntimeError, np.linalg.LinAlgError) as error:
+        # The laws then compute what they need when requested (or swing up by energy).
+        return [f"nothing ({type(error).__name__}: {error})"]
+
+
+def _prepare(model: RRModel, robot, settings: SwingUpSettings) -> list[str]:
     done = []
     motors = np.flatnonzero(np.asarray(robot.actuated, dtype=bool))
     for j in motors:

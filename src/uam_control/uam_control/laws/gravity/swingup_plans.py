@@ -38,17 +38,31 @@ _lock = threading.Lock()
 
 
 def cache_dir() -> Path:
-    """Where plans are kept: ``$UAM_CACHE_DIR/swingup`` or ``~/.cache/uam/swingup``."""
-    root = os.environ.get("UAM_CACHE_DIR") or Path.home() / ".cache" / "uam"
+    """Where plans are kept: ``$UAM_CACHE_DIR/swingup`` or ``~/.cache/uam/swingup``
+    (the temp directory's when there is no home)."""
+    root = os.environ.get("UAM_CACHE_DIR")
+    if not root:
+        try:
+            root = Path.home() / ".cache" / "uam"
+        except RuntimeError:
+            root = Path(tempfile.gettempdir()) / "uam-cache"
     return Path(root) / "swingup"
 
 
+def _optimizer_source() -> bytes:
+    """The optimizer's and its simulator's code: a changed optimizer is a new key."""
+    import uam_control.laws.gravity.swingup_trajectory as optimizer
+    import uam_control.laws.gravity.tvlqr as simulator
+    return b"".join(Path(m.__file__).read_bytes() for m in (optimizer, simulator))
+
+
 def plan_key(model: RRModel, actuated: int, effort_limit: float, l2: float) -> str:
-    """A hash of everything the plan depends on (hex, 16 characters)."""
+    """A hash of everything the plan depends on (hex, 16 characters): the model, the
+    motor, its limit, the link length, and the optimizer's code."""
     fields = {k: v for k, v in asdict(model).items()}
     text = json.dumps([PLAN_VERSION, fields, int(actuated), float(effort_limit), float(l2)],
                       sort_keys=True, default=list)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    return hashlib.sha256(text.encode() + _optimizer_source()).hexdigest()[:16]
 
 
 def _save(path: Path, plan: SwingUpTrajectory) -> None:
@@ -58,8 +72,12 @@ def _save(path: Path, plan: SwingUpTrajectory) -> None:
             "duration": plan.duration, "elapsed": plan.elapsed}
     # Written next to its place and renamed: a reader never sees half a file.
     with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz", delete=False) as f:
-        np.savez(f, t=plan.t, x=plan.x, u=plan.u, coefficients=plan.coefficients,
-                 meta=json.dumps(meta))
+        try:
+            np.savez(f, t=plan.t, x=plan.x, u=plan.u, coefficients=plan.coefficients,
+                     meta=json.dumps(meta))
+        except BaseException:
+            os.unlink(f.name)
+            raise
     os.replace(f.name, path)
 
 
@@ -75,7 +93,9 @@ def _load(path: Path, model: RRModel) -> SwingUpTrajectory | None:
                                      terminal_error=meta["terminal_error"],
                                      duration=meta["duration"], elapsed=meta["elapsed"],
                                      history=[{"read_from": str(path)}])
-    except (OSError, ValueError, KeyError):
+    except Exception:  # noqa: BLE001 - a damaged file of any kind is computed again
+        return None
+    if len(plan.t) < 2:
         return None
     dt = float(plan.t[1] - plan.t[0])
     end = simulate(model, np.zeros(4), plan.u[:-1], dt, plan.actuated)[-1]
@@ -84,17 +104,23 @@ def _load(path: Path, model: RRModel) -> SwingUpTrajectory | None:
     return plan if float(np.abs(off).max()) <= STORED_PLAN_TOLERANCE else None
 
 
-def swingup_plan(model: RRModel, actuated: int, effort_limit: float,
-                 l2: float) -> SwingUpTrajectory:
+def swingup_plan(model: RRModel, actuated: int, effort_limit: float, l2: float,
+                 compute: bool = True) -> SwingUpTrajectory | None:
     """The optimized swing-up from hanging at rest: from memory, from disk, or computed
-    (and kept). Thread-safe: a second caller waits for the first's computation."""
+    (and kept); None when it is neither kept nor ``compute``. Thread-safe: a second
+    caller waits for the first's computation."""
     key = plan_key(model, actuated, effort_limit, l2)
     with _lock:
         plan = _plans.get(key)
         if plan is not None:
             return plan
         path = cache_dir() / f"{key}.npz"
-        plan = _load(path, model) if path.exists() else None
+        try:
+            plan = _load(path, model) if path.exists() else None
+        except OSError:
+            plan = None
+        if plan is None and not compute:
+            return None
         if plan is None:
             plan = optimize_swingup(model, int(actuated), effort_limit=float(effort_limit),
                                     l2=float(l2))

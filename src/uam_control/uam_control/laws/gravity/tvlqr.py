@@ -330,8 +330,9 @@ class TrajectoryTracking:
         N m.
     Q, R
         Continuous-time weights, as for :func:`lqr_gain` (scaled by ``dt`` per step).
-    start_time : float
-        s, the controller time of the trajectory's ``t[0]``.
+    start_time : float or None
+        s, the controller time of the trajectory's ``t[0]``; None: the time of the first
+        :meth:`update` (a law built in the background starts when it is first asked).
     balance : ControlLaw, optional
         Takes over after the trajectory.
 
@@ -353,7 +354,8 @@ class TrajectoryTracking:
         self.model, self.trajectory = model, trajectory
         self.actuated = int(trajectory.actuated)
         self.effort_limit = float(effort_limit)
-        self.start_time, self.balance = float(start_time), balance
+        self.start_time = None if start_time is None else float(start_time)
+        self.balance = balance
         t = np.asarray(trajectory.t, dtype=float)
         self.dt = float(t[1] - t[0])
         self.x_ref = np.asarray(trajectory.x, dtype=float)
@@ -387,6 +389,8 @@ class TrajectoryTracking:
                                  reference_position=np.full(2, np.nan),
                                  reference_velocity=np.full(2, np.nan), phase="swingup",
                                  note="invalid time (non-finite): zero effort")
+        if self.start_time is None:
+            self.start_time = float(time)
         k = self.index(time)
         done = k >= self.n_steps
         if done and self.balance is not None:
