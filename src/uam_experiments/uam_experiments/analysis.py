@@ -260,8 +260,8 @@ def summarize(experiment: Experiment, run: RunData, outcome) -> dict:
         start = float(run.commands.t[0]) if len(run.commands) else 0.0
         try:
             T, X, U = run_samples(s.t, s["position"], s["velocity"], eff, start=start)
-            summary["leaderboard"] = leaderboard_summary(robot.name, T, X, U,
-                                                         *map(float, robot.link_length[:2]))
+            summary["leaderboard"] = dict(leaderboard_summary(
+                robot.name, T, X, U, *map(float, robot.link_length[:2])), start_s=start)
         except ValueError as error:
             summary["leaderboard"] = {"error": str(error)}
     # Criteria.

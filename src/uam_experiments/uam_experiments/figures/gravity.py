@@ -29,6 +29,18 @@ def _score_line(ctx: FigureContext) -> str:
             f"{board['score_v2']:.3f} (v1 {board['score_v1']:.3f})")
 
 
+def _finish(ctx: FigureContext, fig, ax, ylabel: str, what: str, legend="lower right"):
+    """Label, grid and legend of a one-axis figure, phases shaded, titled; returns it."""
+    ax.set_ylabel(ylabel)
+    ax.set_xlabel("time t [s]")
+    ax.grid(alpha=0.3)
+    ax.legend(loc=legend, fontsize=8)
+    handles = decorate(ctx, [ax])
+    fig.suptitle(ctx.title(f"Swing-up and balance: {what}", _PAPER, _score_line(ctx)))
+    phase_legend(fig, handles)
+    return fig
+
+
 def joint_angles(ctx: FigureContext):
     """q1, q2 (unwrapped) with the upright levels pi + 2 pi k and 2 pi k."""
     s, robot = ctx.run.states, ctx.robot
@@ -73,14 +85,7 @@ def torque(ctx: FigureContext):
                    label=None if sign < 0 else f"limit \u00b1{limit:g} N m")
     peak = float(np.nanmax(np.abs(s["effort"][:, j]))) if len(s) else 0.0
     ax.set_title(f"peak |\u03c4| = {peak:.3g} N m", fontsize=9)
-    ax.set_ylabel("\u03c4 [N m]")
-    ax.set_xlabel("time t [s]")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
-    handles = decorate(ctx, [ax])
-    fig.suptitle(ctx.title("Swing-up and balance: motor torque", _PAPER, _score_line(ctx)))
-    phase_legend(fig, handles)
-    return fig
+    return _finish(ctx, fig, ax, "\u03c4 [N m]", "motor torque", legend="upper right")
 
 
 def energy(ctx: FigureContext):
@@ -93,15 +98,7 @@ def energy(ctx: FigureContext):
     ax = axes[0, 0]
     ax.plot(s.t, E, color="C2", lw=1.2, label="E = T + V (robot file's model)")
     ax.axhline(E_up, color="k", ls=":", lw=0.9, label=f"upright at rest: {E_up:.3f} J")
-    ax.set_ylabel("E [J]")
-    ax.set_xlabel("time t [s]")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
-    handles = decorate(ctx, [ax])
-    fig.suptitle(ctx.title("Swing-up and balance: mechanical energy", _PAPER,
-                           _score_line(ctx)))
-    phase_legend(fig, handles)
-    return fig
+    return _finish(ctx, fig, ax, "E [J]", "mechanical energy")
 
 
 def end_effector(ctx: FigureContext):
@@ -118,14 +115,7 @@ def end_effector(ctx: FigureContext):
     ax.axhline(l1 + l2, color="k", ls=":", lw=0.8, label="upright")
     board = ctx.summary.get("leaderboard") or {}
     if board and board["criteria"]["success"]:
-        ax.axvline(board["criteria"]["swingup_time"], color="C3", lw=0.9,
+        ax.axvline(board.get("start_s", 0.0) + board["criteria"]["swingup_time"], color="C3",
+                   lw=0.9,
                    label="swing-up time (above for good)")
-    ax.set_ylabel("height [m]")
-    ax.set_xlabel("time t [s]")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
-    handles = decorate(ctx, [ax])
-    fig.suptitle(ctx.title("Swing-up and balance: end-effector height", _PAPER,
-                           _score_line(ctx)))
-    phase_legend(fig, handles)
-    return fig
+    return _finish(ctx, fig, ax, "height [m]", "end-effector height")

@@ -22,7 +22,8 @@ from scipy.linalg import solve_continuous_are
 
 from uam_control.laws.control_law import ControlOutput
 
-__all__ = ["UPRIGHT", "upright_linearization", "lqr_gain", "lqr_solution", "LQRBalance"]
+__all__ = ["UPRIGHT", "upright_linearization", "lqr_gain", "lqr_solution", "LQRBalance",
+           "motor_effort"]
 
 #: The upright rest state (rad, rad, rad/s, rad/s).
 UPRIGHT = np.array([math.pi, 0.0, 0.0, 0.0])
@@ -75,6 +76,18 @@ def lqr_gain(model, actuated: int, Q=(10.0, 10.0, 1.0, 1.0), R: float = 1.0) -> 
     return lqr_solution(model, actuated, Q, R)[0]
 
 
+def motor_effort(u: float, actuated: int, effort_limit: float) -> tuple[np.ndarray, str]:
+    """``(effort, note)``: the torque ``u`` (N m) of the one motor clipped to its limit, in
+    an effort vector of shape (2,) that is 0 on the passive joint; a non-finite ``u``
+    (a non-finite state) gives zero effort and says so."""
+    note = ""
+    if not math.isfinite(u):
+        u, note = 0.0, "invalid state (non-finite): zero effort"
+    effort = np.zeros(2)
+    effort[int(actuated)] = max(-effort_limit, min(effort_limit, u))
+    return effort, note
+
+
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -108,13 +121,7 @@ class LQRBalance:
 
     def update(self, time: float, q, qdot) -> ControlOutput:
         dx = self.error(q, qdot)
-        u = -float(self.K @ dx)
-        note = ""
-        if not math.isfinite(u):
-            u, note = 0.0, "invalid state (non-finite): zero effort"
-        u = max(-self.effort_limit, min(self.effort_limit, u))
-        effort = np.zeros(2)
-        effort[self.actuated] = u
+        effort, note = motor_effort(-float(self.K @ dx), self.actuated, self.effort_limit)
         return ControlOutput(effort=effort, acceleration=np.zeros(0),
                              reference_position=UPRIGHT[:2].copy(), reference_velocity=np.zeros(2),
                              phase="balance", done=bool(np.abs(dx).max() < 1e-3), note=note)

@@ -32,7 +32,7 @@ import numpy as np
 from scipy.linalg import solve_discrete_are
 
 from uam_control.laws.control_law import ControlOutput
-from uam_control.laws.gravity.lqr_balance import UPRIGHT
+from uam_control.laws.gravity.lqr_balance import UPRIGHT, motor_effort
 
 __all__ = ["dynamics", "dynamics_jacobians", "rk4_stages", "rk4_jacobians", "simulate",
            "upright_dare", "tvlqr_gains", "TrajectoryTracking"]
@@ -398,13 +398,8 @@ class TrajectoryTracking:
             out.done = True
             return out
         dx = self.error(k, q, qdot)
-        u = float(self.u_ref[k]) - float(self.K[k] @ dx)
-        note = ""
-        if not math.isfinite(u):
-            u, note = 0.0, "invalid state (non-finite): zero effort"
-        u = max(-self.effort_limit, min(self.effort_limit, u))
-        effort = np.zeros(2)
-        effort[self.actuated] = u
+        effort, note = motor_effort(float(self.u_ref[k]) - float(self.K[k] @ dx),
+                                    self.actuated, self.effort_limit)
         return ControlOutput(effort=effort, acceleration=np.zeros(0),
                              reference_position=self.x_ref[k, :2].copy(),
                              reference_velocity=self.x_ref[k, 2:].copy(),
