@@ -198,6 +198,7 @@ def test_rr_full_losing_its_elbow_motor_near_the_upright_is_caught_by_the_pendub
     fault, last = the_one_faulty_joint(summary["detected_faults"], "q2", "torque_loss")
     assert 0.0 <= fault["detection_delay_s"] <= 0.05
     assert last["new_law"] == "swingup"
+    # (/supervisor/state at 50 Hz may miss the few ms of the fault phase)
     phases = [iv["phase"] for iv in summary["supervisor_phases"]]
-    assert phases.index("fault") < phases.index("catch") < phases.index("balance")
+    assert phases.index("tracking") < phases.index("catch") < phases.index("balance")
     assert "swingup" not in phases        # caught where it was: no swing-up needed

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+import uam_control.laws.gravity.swingup_trajectory as _optimizer
+import uam_control.laws.gravity.tvlqr as _simulator
 from uam_control.laws.gravity.swingup_trajectory import SwingUpTrajectory, optimize_swingup
 from uam_control.laws.gravity.tvlqr import simulate
 from uam_control.models.rr_model import RRModel
@@ -51,9 +53,7 @@ def cache_dir() -> Path:
 
 def _optimizer_source() -> bytes:
     """The optimizer's and its simulator's code: a changed optimizer is a new key."""
-    import uam_control.laws.gravity.swingup_trajectory as optimizer
-    import uam_control.laws.gravity.tvlqr as simulator
-    return b"".join(Path(m.__file__).read_bytes() for m in (optimizer, simulator))
+    return b"".join(Path(m.__file__).read_bytes() for m in (_optimizer, _simulator))
 
 
 def plan_key(model: RRModel, actuated: int, effort_limit: float, l2: float) -> str:
