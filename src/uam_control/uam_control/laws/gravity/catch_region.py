@@ -29,6 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uam_common.angles import wrap_angles
+from uam_control.laws.gravity.tvlqr import dynamics
+
 __all__ = ["CatchRegion", "estimate_catch_region", "simulate_catch_region", "caught",
            "lyapunov_rate", "lyapunov_rates"]
 
@@ -62,27 +65,12 @@ class CatchRegion:
         return bool(np.isfinite(v) and v <= fraction * self.rho)
 
 
-def _accelerations(model, actuated: int, q1, q2, v1, v2, u) -> tuple:
-    """``(q1'', q2'')`` of the arm for arrays of states and motor torques ``u`` (the
-    closed form of :class:`~uam_control.models.rr_model.RRModel`, vectorized: its
-    ``forward_dynamics`` one state at a time would take seconds here)."""
-    c2, s2 = np.cos(q2), np.sin(q2)
-    m11 = model.a1 + 2.0 * model.a3 * c2
-    m12 = model.a2 + model.a3 * c2
-    m22 = model.a2
-    h = model.a3 * s2
-    gx, gy = model.gravity
-    t2 = model.g2 * (gx * np.sin(q1 + q2) - gy * np.cos(q1 + q2))
-    b1, b2 = model.friction
-    r1 = -(-h * (2.0 * v1 * v2 + v2 * v2) + model.g1 * (gx * np.sin(q1) - gy * np.cos(q1))
-           + t2 + b1 * v1)
-    r2 = -(h * v1 * v1 + t2 + b2 * v2)
-    if int(actuated) == 0:
-        r1 = r1 + u
-    else:
-        r2 = r2 + u
-    det = m11 * m22 - m12 * m12
-    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+def _closed_loop_rates(model, actuated: int, dx, u) -> np.ndarray:
+    """``d(dx)/dt`` at ``x* + dx`` (shape (N, 4)) under motor torques ``u`` (N,), from
+    :func:`~uam_control.laws.gravity.tvlqr.dynamics` (the closed form, vectorized)."""
+    tau = np.zeros((len(dx), 2))
+    tau[:, int(actuated)] = u
+    return dynamics(model, dx + np.array([np.pi, 0.0, 0.0, 0.0]), tau)
 
 
 def lyapunov_rates(model, actuated: int, K, P, effort_limit: float, dx) -> np.ndarray:
@@ -91,9 +79,7 @@ def lyapunov_rates(model, actuated: int, K, P, effort_limit: float, dx) -> np.nd
     shape (N,))."""
     dx = np.atleast_2d(np.asarray(dx, dtype=float))
     u = np.clip(-dx @ np.asarray(K, dtype=float), -effort_limit, effort_limit)
-    a1, a2 = _accelerations(model, actuated, np.pi + dx[:, 0], dx[:, 1], dx[:, 2],
-                            dx[:, 3], u)
-    xdot = np.column_stack([dx[:, 2], dx[:, 3], a1, a2])
+    xdot = _closed_loop_rates(model, actuated, dx, u)
     return 2.0 * np.einsum("ni,ij,nj->n", dx, P, xdot)
 
 
@@ -108,13 +94,11 @@ def caught(model, actuated: int, K, effort_limit: float, dx, horizon: float = 3.
 
     def wrapped(e):
         e = e.copy()
-        e[:, :2] = (e[:, :2] + np.pi) % (2.0 * np.pi) - np.pi
+        e[:, :2] = wrap_angles(e[:, :2])
         return e
 
     def rhs(e, u):
-        a1, a2 = _accelerations(model, actuated, np.pi + e[:, 0], e[:, 1], e[:, 2],
-                                e[:, 3], u)
-        return np.column_stack([e[:, 2], e[:, 3], a1, a2])
+        return _closed_loop_rates(model, actuated, e, u)
 
     for _ in range(int(round(horizon / dt))):
         u = np.clip(-wrapped(x) @ K, -effort_limit, effort_limit)

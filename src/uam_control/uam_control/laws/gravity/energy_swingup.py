@@ -95,6 +95,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uam_common.angles import wrap_angle
 from uam_control.laws.control_law import ControlOutput
 from uam_control.laws.pfl.pfl import pfl_effort
 
@@ -107,9 +108,6 @@ LAWS = ("lyapunov", "spong")
 # the sampled maximum misses the true one by O(spacing^2), about 1e-6 of it here.
 _Q2_SAMPLES = np.linspace(-math.pi, math.pi, 4001)
 
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -300,7 +298,7 @@ class EnergySwingUp:
             return -(g.lyapunov_kv * float(qdot[a]) + g.lyapunov_kp * math.sin(e_a)
                      + phi * h_bar) / denominator
         pump = g.pump_saturation * math.tanh(e_tilde * float(qdot[u]) / g.pump_saturation)
-        return -g.pd_kp * _wrap(e_a) - g.pd_kd * float(qdot[a]) + g.pump_gain * pump
+        return -g.pd_kp * wrap_angle(e_a) - g.pd_kd * float(qdot[a]) + g.pump_gain * pump
 
     # ------------------------------------------------------------------ the law
     def update(self, time: float, q, qdot) -> ControlOutput:

@@ -20,6 +20,7 @@ import math
 import numpy as np
 from scipy.linalg import solve_continuous_are
 
+from uam_common.angles import wrap_angle
 from uam_control.laws.control_law import ControlOutput
 
 __all__ = ["UPRIGHT", "upright_linearization", "lqr_gain", "lqr_solution", "LQRBalance",
@@ -88,9 +89,6 @@ def motor_effort(u: float, actuated: int, effort_limit: float) -> tuple[np.ndarr
     return effort, note
 
 
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
 
 class LQRBalance:
     """``u = -K (x - x*)`` on the actuated joint, clipped to ``effort_limit`` (a
@@ -116,7 +114,7 @@ class LQRBalance:
 
     def error(self, q, qdot) -> np.ndarray:
         """``x - x*`` with the angles wrapped to the nearest upright, shape (4,)."""
-        return np.array([_wrap(float(q[0]) - math.pi), _wrap(float(q[1])),
+        return np.array([wrap_angle(float(q[0]) - math.pi), wrap_angle(float(q[1])),
                          float(qdot[0]), float(qdot[1])])
 
     def update(self, time: float, q, qdot) -> ControlOutput:

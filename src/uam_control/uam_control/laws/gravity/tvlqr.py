@@ -31,6 +31,7 @@ import math
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
+from uam_common.angles import wrap_angle
 from uam_control.laws.control_law import ControlOutput
 from uam_control.laws.gravity.lqr_balance import UPRIGHT, motor_effort
 
@@ -303,9 +304,6 @@ def tvlqr_gains(A, B, Q, R, P_final):
     return K, P
 
 
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
 
 class TrajectoryTracking:
     """TVLQR tracking of a :class:`SwingUpTrajectory` (a ``ControlLaw``, phase "swingup").
@@ -378,7 +376,7 @@ class TrajectoryTracking:
     def error(self, k: int, q, qdot) -> np.ndarray:
         """``x - x_ref,k`` with the angles wrapped, shape (4,)."""
         r = self.x_ref[k]
-        return np.array([_wrap(float(q[0]) - r[0]), _wrap(float(q[1]) - r[1]),
+        return np.array([wrap_angle(float(q[0]) - r[0]), wrap_angle(float(q[1]) - r[1]),
                          float(qdot[0]) - r[2], float(qdot[1]) - r[3]])
 
     def update(self, time: float, q, qdot) -> ControlOutput:
