@@ -23,9 +23,12 @@ def test_the_four_robots_of_the_design_exist():
 def test_robot_file_validates(path):
     robot = load_robot(path)
     assert robot.n == len(robot.joint_names)
-    assert robot.structure in ("pr", "xyrr", "rr")
-    # gravity: none in the paper's horizontal plane, in the plane of the two-link arms
-    assert (robot.structure == "rr") == bool(np.any(robot.gravity != 0.0))
+    assert robot.structure in ("pr", "xyrr", "rr", "xyr", "xyrrr")
+    # gravity: none in the horizontal plane, in the plane of the vertical arms and the
+    # two-link arms of the leaderboard
+    name = os.path.basename(path)[:-5]
+    vertical = name.endswith("_vertical") or name in ("pendubot", "acrobot", "rr_full")
+    assert vertical == bool(np.any(robot.gravity != 0.0))
 
 
 def test_pr_robot_has_the_papers_constants():
@@ -44,10 +47,19 @@ def test_xyrr_link4_is_hinged_at_the_centre_of_percussion_of_link3():
     assert list(robot.actuated) == [True, True, False, False]
 
 
-@pytest.mark.parametrize("base", ["pr", "xyrr", "pendubot", "acrobot"])
+def test_the_cp_hinged_chain_has_each_link_at_the_centre_of_percussion_of_the_previous():
+    robot = load_robot("xyrrr")
+    assert robot.link_length[2] == pytest.approx(robot.centre_of_percussion(2), abs=1e-15)
+    assert robot.link_length[3] == pytest.approx(robot.centre_of_percussion(3), abs=1e-15)
+    assert robot.centre_of_percussion(2) == pytest.approx(1.0, abs=1e-12)
+    assert robot.centre_of_percussion(4) == pytest.approx(2 / 3, abs=1e-12)
+
+
+@pytest.mark.parametrize("base", ["pr", "xyrr", "pendubot", "acrobot", "xyr", "xyrrr",
+                                  "rr_horizontal"])
 def test_full_variant_differs_from_its_robot_only_in_actuation(base):
-    robot = load_robot(base)
-    full = load_robot("rr_full" if robot.structure == "rr" else base + "_full")
+    full_name = "rr_full" if base in ("pendubot", "acrobot") else base + "_full"
+    robot, full = load_robot(base), load_robot(full_name)
     assert full.actuated.all()
     assert full.joint_names == robot.joint_names
     for field in ("link_mass", "link_com", "link_inertia", "link_length", "gravity"):
@@ -69,6 +81,20 @@ def test_bad_robot_parameter_is_rejected_naming_the_field(field, value, needle):
     with pytest.raises(ParameterError) as error:
         robot_from_parameters(values)
     assert error.value.name.startswith(field)
+    assert needle in str(error.value)
+
+
+@pytest.mark.parametrize("field,value,needle", [
+    ("robot.hinged_at_cp", [False, False, True], "expected 5 values"),
+    ("robot.hinged_at_cp", [False, False, True, False, False], "as a hinge on a hinge body"),
+    ("robot.link_length", [0.0, 0.0, 0.9, 0.0, 1.0], "centre of percussion of body 'q3'"),
+])
+def test_a_cp_hinge_that_is_not_one_is_rejected_naming_the_field(field, value, needle):
+    values = load_ros_parameters_file(str(CONFIG / "robots" / "xyrrr.yaml"))
+    values[field] = value
+    with pytest.raises(ParameterError) as error:
+        robot_from_parameters(values)
+    assert error.value.name == field
     assert needle in str(error.value)
 
 

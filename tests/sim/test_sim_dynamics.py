@@ -328,5 +328,3 @@ def test_build_mjcf_rejects_bad_arguments_naming_them():
         mjcf.build_mjcf(spec, effort_limit=np.array([10.0, 5.0]))  # passive q2
     with pytest.raises(ValueError, match="^effort_limit"):
         mjcf.build_mjcf(spec, effort_limit=np.array([np.inf, 0.0]))
-    with pytest.raises(ValueError, match="^joint_types"):
-        mjcf.build_mjcf(spec.with_changes(joint_types=("hinge", "slide_x")))

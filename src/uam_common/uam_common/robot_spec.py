@@ -1,14 +1,18 @@
 """Physical description of a planar passive-joint robot (no rclpy).
 
 A robot is a serial chain in a plane, with gravity ``robot.gravity`` in that plane (0 for
-the paper's horizontal robots, along +x for the vertical two-link arms). Each joint moves
-the body that follows it: ``slide_x`` / ``slide_y`` translate it along the world x / y
-axis, ``hinge`` rotates it about z relative to the previous body. Body ``i`` has mass
+the paper's horizontal robots, along +x for the vertical two-link arms, along -y for the
+vertical-plane XY chains). Each joint moves the body that follows it: ``slide_x`` /
+``slide_y`` translate it along the x / y axis of the previous body (the world for the
+first joint; after a hinge, along or across that link, as in Table I's R P robots),
+``hinge`` rotates it about z relative to the previous body. Body ``i`` has mass
 ``link_mass[i]``, its centre of mass at ``link_com[i]`` along its own x axis, centroidal
 inertia ``link_inertia[i]`` about z, and joint ``i+1`` sits at ``link_length[i]`` along
-its x axis. This covers the paper's P_a R_u and (XY)_a(RR)_u
-robots, the Pendubot and the Acrobot (Table I, rows 3 and 4), and their fully actuated
-variants.
+its x axis, or at body ``i``'s centre of percussion when ``hinged_at_cp[i+1]`` is true
+(the CP-hinged chains of Sect. VI-A). Any such chain is valid: the paper's P_a R_u and
+(XY)_a(RR)_u robots, the Pendubot and the Acrobot, the rest of Table I (R_u P_a,
+(XY)_a R_u, (XY)_a (RRR)_u, ...), and the fully actuated variants of each.
+:attr:`RobotSpec.structure` names the chain by its joints.
 
 The files in ``config/robots`` (installed to ``share/uam_common/robots``) hold these values as a ROS 2 parameters file
 (``robot.*`` under ``/**: ros__parameters``), so the nodes load them with
@@ -30,12 +34,23 @@ from uam_common.parameters import ParameterError, ParameterSpec, load_ros_parame
 
 JOINT_TYPES = ("slide_x", "slide_y", "hinge")
 
-#: Kinematic structures the control laws know, keyed by their joint types.
+#: Names of the structures of the paper's printed examples and the two-link arms, keyed by
+#: their joint types; any other chain is named by :func:`structure_name`.
 STRUCTURES = {
     ("slide_x", "hinge"): "pr",
     ("slide_x", "slide_y", "hinge", "hinge"): "xyrr",
     ("hinge", "hinge"): "rr",
 }
+
+_LETTER = {"slide_x": "x", "slide_y": "y", "hinge": "r"}
+
+
+def structure_name(joint_types) -> str:
+    """The name of a chain: ``"pr"``, ``"xyrr"``, ``"rr"`` for the known ones, otherwise
+    one letter per joint, ``x`` / ``y`` for the slides and ``r`` for a hinge (``"xyr"``,
+    ``"xyrrr"``, ``"rx"`` for R P, ...)."""
+    types = tuple(joint_types)
+    return STRUCTURES.get(types) or "".join(_LETTER[t] for t in types)
 
 ROBOT_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("robot.name", "str", None, "", "robot name (file stem)"),
@@ -66,7 +81,14 @@ ROBOT_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "viscous friction coefficient b_i", min=0.0, length="robot.joint_names"),
     ParameterSpec("robot.gravity", "float_list", [0.0, 0.0], "m/s^2",
                   "gravity (x, y) in the plane of the chain (0: horizontal plane)"),
+    ParameterSpec("robot.hinged_at_cp", "bool_list", [], "",
+                  "joint i sits at the centre of percussion of body i-1 (a hinge after a "
+                  "hinge): link_length[i-1] is then k_{i-1}, written as 0 or as its value; "
+                  "empty: none"),
 )
+
+#: Relative tolerance of a written ``link_length`` that must equal a centre of percussion.
+CP_TOLERANCE = 1e-9
 
 #: Hinge limits at or beyond this magnitude mean "unlimited".
 UNLIMITED = 1.0e8
@@ -115,8 +137,9 @@ class RobotSpec:
 
     @property
     def structure(self) -> str:
-        """``"pr"``, ``"xyrr"`` or ``"rr"``: which of Table I's kinematic structures this is."""
-        return STRUCTURES[self.joint_types]
+        """The chain's name, e.g. ``"pr"``, ``"xyrr"``, ``"rr"``, ``"xyrrr"`` (see
+        :func:`structure_name`)."""
+        return structure_name(self.joint_types)
 
     @property
     def actuated_indices(self) -> np.ndarray:
@@ -175,10 +198,6 @@ def robot_from_parameters(values: Mapping[str, Any]) -> RobotSpec:
     robot_values = {k: v for k, v in values.items() if k.startswith("robot.")}
     p = validate_parameters(ROBOT_PARAMETERS, robot_values)
     types = tuple(p["robot.joint_types"])
-    if types not in STRUCTURES:
-        raise ParameterError("robot.joint_types",
-                             f"structure {list(types)} is not one of "
-                             f"{[list(k) for k in STRUCTURES]}")
     names = tuple(p["robot.joint_names"])
     if len(set(names)) != len(names):
         raise ParameterError("robot.joint_names", f"names must be unique, got {list(names)}")
@@ -205,14 +224,43 @@ def robot_from_parameters(values: Mapping[str, Any]) -> RobotSpec:
             raise ParameterError("robot.link_com",
                                  f"hinge body '{names[i]}' needs its centre of mass off the "
                                  f"axis (d > 0), got {com[i]}")
+    mass = np.array(p["robot.link_mass"], dtype=float)
+    inertia = np.array(p["robot.link_inertia"], dtype=float)
+    length = _lengths_with_cp_hinges(p, names, types, mass, com, inertia)
     return RobotSpec(
         name=p["robot.name"], joint_names=names, joint_types=types, actuated=actuated,
-        link_mass=np.array(p["robot.link_mass"], dtype=float), link_com=com,
-        link_inertia=np.array(p["robot.link_inertia"], dtype=float),
-        link_length=np.array(p["robot.link_length"], dtype=float), effort_limit=limit,
+        link_mass=mass, link_com=com, link_inertia=inertia,
+        link_length=length, effort_limit=limit,
         position_min=lo, position_max=hi,
         viscous_friction=np.array(p["robot.viscous_friction"], dtype=float),
         gravity=gravity)
+
+
+def _lengths_with_cp_hinges(p, names, types, mass, com, inertia) -> np.ndarray:
+    """``link_length`` with each CP hinge's entry set to the previous body's k (m)."""
+    length = np.array(p["robot.link_length"], dtype=float)
+    at_cp = list(p["robot.hinged_at_cp"])
+    if not at_cp:
+        return length
+    if len(at_cp) != len(names):
+        raise ParameterError("robot.hinged_at_cp", f"expected {len(names)} values (one per "
+                                                   f"joint) or none, got {len(at_cp)}")
+    for i, flag in enumerate(at_cp):
+        if not flag:
+            continue
+        if i == 0 or types[i] != "hinge" or types[i - 1] != "hinge":
+            raise ParameterError("robot.hinged_at_cp",
+                                 f"joint '{names[i]}' can sit at a centre of percussion only "
+                                 f"as a hinge on a hinge body")
+        k = (inertia[i - 1] + mass[i - 1] * com[i - 1] ** 2) / (mass[i - 1] * com[i - 1])
+        written = length[i - 1]
+        if written != 0.0 and abs(written - k) > CP_TOLERANCE * k:
+            raise ParameterError("robot.link_length",
+                                 f"'{names[i]}' is hinged at the centre of percussion of body "
+                                 f"'{names[i - 1]}', k = {k:.12g} m, but link_length is "
+                                 f"{written:.12g} m (write 0 or k)")
+        length[i - 1] = k
+    return length
 
 
 def robot_file(name_or_path: str) -> str:

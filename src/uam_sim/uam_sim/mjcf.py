@@ -10,8 +10,9 @@ Conventions
 -----------
 * Joint ``i`` moves body ``i``; body ``i`` is the child of body ``i-1`` and
   its origin sits at ``link_length[i-1]`` along body ``i-1``'s x axis.
-* ``slide_x`` / ``slide_y``: slide joint along the world x / y axis (the
-  parent is never rotated, see :func:`build_mjcf`); ``hinge``: rotation about
+* ``slide_x`` / ``slide_y``: slide joint along the x / y axis of the parent
+  body's frame (the world for the first joint; along or across the link after a
+  hinge, since MuJoCo's joint axis is in the body frame); ``hinge``: rotation about
   z relative to the parent body, so a hinge angle is *relative* (an encoder
   reading), e.g. the paper's absolute angle of XYRR link 4 is ``q3 + q4``.
 * MuJoCo's joint, qpos and dof order is the order of ``spec.joint_names``,
@@ -143,8 +144,7 @@ def build_mjcf(spec: RobotSpec, friction: np.ndarray | None = None,
     ------
     ValueError
         Naming the argument: bad ``physics_dt``, bad override (see
-        :func:`resolve_overrides`), or ``joint_types`` with a slide after a
-        hinge (its axis would rotate, so it would not be a world axis).
+        :func:`resolve_overrides`).
     """
     if isinstance(physics_dt, bool) or not isinstance(physics_dt, (int, float, np.floating)) \
             or not math.isfinite(physics_dt) or physics_dt <= 0.0:
@@ -152,14 +152,6 @@ def build_mjcf(spec: RobotSpec, friction: np.ndarray | None = None,
     b, limit = resolve_overrides(spec, friction, effort_limit)
     n = spec.n
     gx, gy = (float(v) for v in spec.gravity)
-
-    seen_hinge = False
-    for i, kind in enumerate(spec.joint_types):
-        if kind == "hinge":
-            seen_hinge = True
-        elif seen_hinge:
-            raise ValueError(f"joint_types: slide joint '{spec.joint_names[i]}' follows a hinge; "
-                             "its axis would not be a world axis")
 
     lines = [f'<mujoco model={quoteattr(spec.name)}>',
              # inertiafromgeom="false": masses come from <inertial> only; the

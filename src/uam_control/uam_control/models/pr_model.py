@@ -109,6 +109,9 @@ class PRModel:
         """
         if spec.structure != "pr":
             raise ValueError(f"PRModel needs a pr robot, got structure '{spec.structure}'")
+        if any(spec.gravity):
+            raise ValueError(f"PRModel is the horizontal-plane model, got gravity "
+                             f"{list(spec.gravity)} m/s^2 (PlanarChainModel has it)")
         fr = spec.viscous_friction if friction is None else friction
         return cls(m1=float(spec.link_mass[0]), m2=float(spec.link_mass[1]),
                    I2=float(spec.link_inertia[1]), d2=float(spec.link_com[1]),

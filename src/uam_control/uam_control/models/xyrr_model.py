@@ -158,6 +158,9 @@ class XYRRModel:
         """
         if spec.structure != "xyrr":
             raise ValueError(f"XYRRModel needs an xyrr robot, got structure '{spec.structure}'")
+        if any(spec.gravity):
+            raise ValueError(f"XYRRModel is the horizontal-plane model, got gravity "
+                             f"{list(spec.gravity)} m/s^2 (PlanarChainModel has it)")
         m, d, inertia, length = (spec.link_mass, spec.link_com, spec.link_inertia,
                                  spec.link_length)
         return cls(m_x=float(m[0]), m_y=float(m[1]), m3=float(m[2]), d3=float(d[2]),
