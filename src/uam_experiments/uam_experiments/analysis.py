@@ -19,7 +19,7 @@ from uam_experiments.bags import read_bag, stamp_seconds
 from uam_experiments.experiment_config import Experiment
 from uam_experiments.leaderboard_score import PUBLISHED_BEST, leaderboard_summary, run_samples
 from uam_control.supervisor.phase_machine import position_error
-from uam_control.models.xyrr_kinematics import cp4
+from uam_control.models.chain_kinematics import last_centre_of_percussion
 from uam_common.robot_spec import RobotSpec
 
 KIND_NAMES = {0: "unknown", 1: "torque_loss", 2: "partial", 3: "stuck"}
@@ -312,7 +312,8 @@ def _xyrr_rotation(position: np.ndarray) -> float:
 
 
 def output_errors(run: RunData):
-    """``(t, e)``: CP4 plan minus measured, at the state times within the plan (m)."""
+    """``(t, e)``: the flat output (CP of the last link: CP4 of the XYRR robot) of the plan
+    minus the measured one, at the state times within the plan (m)."""
     if run.plan is None or len(run.states) == 0:
         return None
     plan = run.plan
@@ -322,8 +323,8 @@ def output_errors(run: RunData):
     # plan's sampling does not show up in errors of 1e-4 m.
     from scipy.interpolate import CubicHermiteSpline
     spline = CubicHermiteSpline(plan["t"], plan["position"], plan["velocity"], axis=0)
-    zd = cp4(run.robot, spline(t[inside]))
-    z = cp4(run.robot, run.states["position"][inside])
+    zd = last_centre_of_percussion(run.robot, spline(t[inside]))
+    z = last_centre_of_percussion(run.robot, run.states["position"][inside])
     return t[inside], zd - z
 
 

@@ -93,7 +93,7 @@ EXPERIMENT_PARAMETERS: tuple[ParameterSpec, ...] = (
                   "delivered fraction of each partial fault (0 for the others)", min=0.0,
                   max=0.999999, length="experiment.faults.joints"),
     ParameterSpec("experiment.figures", "str", None, "", "which figure set to draw",
-                  choices=("pr", "xyrr", "gravity")),
+                  choices=("pr", "xyrr", "gravity", "chain")),
     ParameterSpec("experiment.criteria.final_position_error_max", "float", 1e-3, "m or rad",
                   "largest final |goal - q| per joint (hinges modulo 2 pi)", min=0.0),
     ParameterSpec("experiment.criteria.final_velocity_max", "float", 1e-3, "m/s or rad/s",

@@ -7,8 +7,9 @@ string LAW_HOLD=hold                         # PD hold of the actuated joints at
 string LAW_BRAKE=brake                       # damping of the actuated joints (safe state)
 string LAW_COMPUTED_TORQUE=computed_torque   # fully actuated robots: set-point regulation
 string LAW_ITERATIVE_STEERING=iterative_steering   # P_a R_u robot: Sect. VII-A
-string LAW_DFL_TRACKING=dfl_tracking         # (XY)_a(RR)_u robot: Sect. VI-A, tracking law (18)
+string LAW_DFL_TRACKING=dfl_tracking         # (XY)_a(nR)_u CP-hinged chains, n = 1..3, with or without gravity: Sect. VI-A, tracking law (18)
 string LAW_DFL_OPEN_LOOP=dfl_open_loop       # (XY)_a(RR)_u robot: the plan's input without feedback
+string LAW_ELBOW_STEERING=elbow_steering     # R_a R_u horizontal 2R (passive elbow): iterative steering, ref [19]
 string LAW_SWINGUP=swingup                   # Pendubot, Acrobot: swing-up, LQR catch and balance upright
 
 std_msgs/Header header           # stamp: sim time of the joint state this tick used

@@ -14,12 +14,12 @@ import numpy as np
 
 from uam_common.robot_spec import RobotSpec
 
-LAWS = ("idle", "hold", "brake", "computed_torque", "iterative_steering", "dfl_tracking",
-        "dfl_open_loop", "swingup")
+LAWS = ("idle", "hold", "brake", "computed_torque", "iterative_steering",
+        "dfl_tracking", "dfl_open_loop", "swingup")
 
 #: Laws that need a goal position.
-GOAL_LAWS = ("computed_torque", "iterative_steering", "dfl_tracking", "dfl_open_loop",
-             "swingup")
+GOAL_LAWS = ("computed_torque", "iterative_steering", "dfl_tracking",
+             "dfl_open_loop", "swingup")
 
 
 class LawError(ValueError):

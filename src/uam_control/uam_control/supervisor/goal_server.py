@@ -20,7 +20,7 @@ from rclpy.task import Future
 
 from uam_common.robot_spec import RobotSpec
 from uam_control.laws.law_request import LawError
-from uam_control.models.xyrr_kinematics import cp4
+from uam_control.models.chain_kinematics import last_centre_of_percussion
 from uam_control.supervisor.goal_validation import validate_goal
 from uam_control.supervisor.phase_machine import PhaseMachine
 from uam_msgs.action import Regulate, TrackTrajectory
@@ -38,7 +38,8 @@ class LatestState:
 
 
 def output_error(robot: RobotSpec, status) -> np.ndarray | None:
-    """``z_d - z`` of the flat outputs (CP4 of the XYRR robot, eq. 12), shape (2,), m.
+    """``z_d - z`` of the flat outputs (the last link's CP of an (XY)_a (nR)_u chain: CP4
+    of the XYRR robot, eq. 12), shape (2,), m.
 
     For other robots the error of the first two joints. None when ``status`` (a
     ControllerStatus) carries no reference.
@@ -47,8 +48,8 @@ def output_error(robot: RobotSpec, status) -> np.ndarray | None:
     q = np.asarray(status.feedback_position, dtype=float)
     if ref.shape != (robot.n,) or q.shape != ref.shape or not np.all(np.isfinite(ref)):
         return None
-    if robot.structure == "xyrr":
-        z = cp4(robot, np.vstack([ref, q]))
+    if robot.structure.startswith("xyr"):
+        z = last_centre_of_percussion(robot, np.vstack([ref, q]))
         return z[0] - z[1]
     return (ref - q)[:2]
 

@@ -1,7 +1,7 @@
 """The paper's figures for one experiment, from its :class:`RunData` (no rclpy, no display).
 
 :func:`draw_figures` writes PNGs into the experiment's output directory and returns their
-paths. Two figure sets, chosen by the experiment's ``figures`` field:
+paths. Four figure sets, chosen by the experiment's ``figures`` field:
 
 ``"pr"`` (P_a R_u set-point regulation, paper Figs. 9-11, and 12-14 with friction;
 :mod:`.pr`)
@@ -21,6 +21,17 @@ paths. Two figure sets, chosen by the experiment's ``figures`` field:
     ``output_errors.png``      e = z_d - z of CP4 (linear and log magnitude), Fig. 7;
     ``residuals.png``          (fault experiments) as above.
 
+``"chain"`` ((XY)_a(nR)_u CP-hinged chains, n = 1..3, with or without gravity;
+:mod:`.chain`)
+    ``flat_outputs.png``       z1, z2 of the last link's CP, planned and measured;
+    ``cartesian_motion.png``   paths of the carriage, of every hinge and of z;
+    ``stroboscopic.png``       the whole chain at regular instants;
+    ``output_errors.png``      e = z_d - z (linear and log magnitude);
+    ``residuals.png``          (fault experiments) as above.
+
+``"gravity"`` (Pendubot, Acrobot; :mod:`.gravity`): joint angles, torque, energy, end
+effector height, residuals.
+
 ``residuals.png`` (:mod:`.faults`) is drawn when a fault was injected or one was detected
 (a false alarm shows there too), with zooms on the clusters of fault events.
 
@@ -36,8 +47,8 @@ runner uses) an unexpected error in one figure skips that figure only (a warning
 why), so the others and the summary are never lost.
 
 Modules, each importing only those listed before it: :mod:`.style` (resolution, colours,
-units), :mod:`.context`, :mod:`.time_axes`, the sets :mod:`.pr`, :mod:`.xyrr`,
-:mod:`.faults`, and :mod:`.dispatch` (the sets by name, :func:`draw_figures`).
+units), :mod:`.context`, :mod:`.time_axes`, :mod:`.motion_window`, the sets :mod:`.pr`,
+:mod:`.xyrr`, :mod:`.chain`, :mod:`.gravity`, :mod:`.faults`, and :mod:`.dispatch` (the sets by name, :func:`draw_figures`).
 
 Conventions (``RunData``): robot joint order, SI units, sim time in s.
 """

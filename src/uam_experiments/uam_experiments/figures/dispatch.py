@@ -5,6 +5,7 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
+import uam_experiments.figures.chain as chain
 import uam_experiments.figures.faults as faults
 import uam_experiments.figures.gravity as gravity
 import uam_experiments.figures.pr as pr
@@ -29,6 +30,11 @@ FIGURE_SETS = {
                 ("energy.png", gravity.energy),
                 ("end_effector_height.png", gravity.end_effector),
                 ("residuals.png", faults.residuals)),
+    "chain": (("flat_outputs.png", chain.flat_outputs),
+              ("cartesian_motion.png", chain.cartesian_motion),
+              ("stroboscopic.png", chain.stroboscopic),
+              ("output_errors.png", chain.output_errors),
+              ("residuals.png", faults.residuals)),
 }
 FIGURE_SETS["rr"] = FIGURE_SETS["gravity"]      # the set a gravity arm gets by default
 

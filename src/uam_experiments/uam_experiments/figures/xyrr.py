@@ -16,32 +16,13 @@ import numpy as np
 from uam_control.models.xyrr_kinematics import link_points
 from uam_experiments.analysis import output_errors as cp4_output_errors
 from uam_experiments.figures.context import FigureContext
+from uam_experiments.figures.motion_window import finish_plane, motion_window, plan_times, \
+    regular_instants, sample
 from uam_experiments.figures.style import finite_rows, new_figure, phase_legend, \
     time_colorbar, time_colours
 from uam_experiments.figures.time_axes import decorate
 from uam_experiments.rr_kinematics import choose_rr_arm, rr_forward_kinematics, \
     rr_inverse_kinematics
-
-
-def _plan_times(ctx: FigureContext):
-    """Sim times (p,) of the plan's points, or None without a plan."""
-    plan = ctx.run.plan
-    if plan is None or len(plan.get("t", [])) == 0:
-        return None
-    return plan["start_time"] + np.asarray(plan["t"], dtype=float)
-
-
-def _motion_window(ctx: FigureContext):
-    """(t0, t1) of the motion to draw: the start up to the plan's end (or the last motion)."""
-    s = ctx.run.states
-    t0 = float(s.t[0])
-    tp = _plan_times(ctx)
-    if tp is not None:
-        return t0, float(min(tp[-1], s.t[-1]))
-    speed = np.nanmax(np.abs(s["velocity"]), axis=1)
-    moving = np.flatnonzero(speed > 1e-3)
-    t1 = float(s.t[moving[-1]]) if moving.size else float(s.t[-1])
-    return t0, max(t1, t0)
 
 
 def _paper(ctx: FigureContext, fig_no):
@@ -58,31 +39,6 @@ def _rotation_text(ctx: FigureContext):
     return f"link 3 turns {r3:+.0f}\u00b0, link 4 {r4:+.0f}\u00b0 (+: counterclockwise)"
 
 
-def _instants(t0, t1, frames=40):
-    """Regular instants t0..t1 (s) a round step apart (1, 2, 2.5, 5 x 10^k), about
-    ``frames`` of them; returns (instants, step)."""
-    span = max(t1 - t0, 1e-9)
-    raw = span / frames
-    steps = [1, 2, 2.5, 5]
-    exp = 10 ** math.floor(math.log10(raw))
-    step = min((m * exp for m in steps + [10]), key=lambda v: abs(v - raw))
-    return np.arange(t0, t1 + 1e-9, step), step
-
-
-def _sample(t, values, instants):
-    """The rows of ``values`` at the first sample times at or after ``instants``."""
-    idx = np.clip(np.searchsorted(t, instants), 0, len(t) - 1)
-    return values[idx], t[idx]
-
-
-def _finish_plane(ax):
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-
-
 def cp4_outputs(ctx: FigureContext):
     """z1, z2 of CP4, planned and measured, against time (Fig. 3)."""
     run, robot = ctx.run, ctx.robot
@@ -90,7 +46,7 @@ def cp4_outputs(ctx: FigureContext):
     _, _, z = link_points(robot, s["position"])
     fig, axes = new_figure(1, 1, size=(10.0, 5.8))
     ax = axes[0, 0]
-    tp = _plan_times(ctx)
+    tp = plan_times(ctx)
     if tp is not None:
         _, _, zp = link_points(robot, run.plan["position"])
         ax.plot(tp, zp[:, 0], color="0.55", lw=4.0, alpha=0.6, label="z_d1 planned")
@@ -114,7 +70,7 @@ def cartesian_motion(ctx: FigureContext):
     """Paths of the base of link 3, of CP3 and of CP4 in the plane (Fig. 4)."""
     run, robot = ctx.run, ctx.robot
     s = run.states
-    t0, t1 = _motion_window(ctx)
+    t0, t1 = motion_window(ctx)
     inside = (s.t >= t0) & (s.t <= t1)
     q = s["position"][inside]
     q = q[finite_rows(q)]
@@ -126,7 +82,7 @@ def cartesian_motion(ctx: FigureContext):
     ax.plot(base[:, 0], base[:, 1], color="C0", lw=1.5, label="base of link 3 (x, y)")
     ax.plot(cp3[:, 0], cp3[:, 1], color="C2", lw=1.2, label="CP3 (joint of link 4)")
     ax.plot(cp4[:, 0], cp4[:, 1], color="C3", lw=1.5, label="CP4 (linearizing output z)")
-    tp = _plan_times(ctx)
+    tp = plan_times(ctx)
     if tp is not None:
         _, _, zp = link_points(robot, run.plan["position"])
         ax.plot(zp[:, 0], zp[:, 1], color="k", ls=":", lw=1.0, label="CP4 planned")
@@ -137,7 +93,7 @@ def cartesian_motion(ctx: FigureContext):
                 color="k", lw=2.2, alpha=0.8, solid_capstyle="round")
     ax.plot([], [], "ko-", mfc="white", label="links 3-4 at the start (o)")
     ax.plot([], [], "ks-", label="links 3-4 at the end (\u25a0)")
-    _finish_plane(ax)
+    finish_plane(ax)
     fig.suptitle(ctx.title("Cartesian motion of the last two links", _paper(ctx, 4),
                            f"t in [{t0:.1f}, {t1:.1f}] s; {_rotation_text(ctx)}"))
     return fig
@@ -147,9 +103,9 @@ def stroboscopic(ctx: FigureContext):
     """Links 3 and 4 at regular instants, coloured by time (Fig. 5)."""
     run, robot = ctx.run, ctx.robot
     s = run.states
-    t0, t1 = _motion_window(ctx)
-    instants, step = _instants(t0, t1)
-    q, tq = _sample(s.t, s["position"], instants)
+    t0, t1 = motion_window(ctx)
+    instants, step = regular_instants(t0, t1)
+    q, tq = sample(s.t, s["position"], instants)
     ok = finite_rows(q)
     q, tq = q[ok], tq[ok]
     if len(q) < 2:
@@ -171,7 +127,7 @@ def stroboscopic(ctx: FigureContext):
     ax.plot([], [], color="k", lw=1.8, label="link 3 (base \u2192 CP3)")
     ax.plot([], [], color="k", lw=1.1, label="link 4 up to CP4 (k4)")
     time_colorbar(fig, ax, cmap, norm)
-    _finish_plane(ax)
+    finish_plane(ax)
     fig.suptitle(ctx.title("Stroboscopic motion of the last two links", _paper(ctx, 5),
                            f"every {step:g} s, t in [{t0:.1f}, {t1:.1f}] s; "
                            f"{_rotation_text(ctx)}"))
@@ -187,7 +143,7 @@ def stroboscopic_rrrr(ctx: FigureContext):
     """
     run, robot = ctx.run, ctx.robot
     s = run.states
-    t0, t1 = _motion_window(ctx)
+    t0, t1 = motion_window(ctx)
     inside = (s.t >= t0) & (s.t <= t1)
     q_all = s["position"][inside]
     q_all = q_all[finite_rows(q_all)]
@@ -195,8 +151,8 @@ def stroboscopic_rrrr(ctx: FigureContext):
         return None
     o, l1, l2 = choose_rr_arm(q_all[:, :2], min_reach=max(robot.link_length[2], 0.1))
     elbow = +1
-    instants, step = _instants(t0, t1, frames=25)
-    q, tq = _sample(s.t, s["position"], instants)
+    instants, step = regular_instants(t0, t1, frames=25)
+    q, tq = sample(s.t, s["position"], instants)
     ok = finite_rows(q)
     q, tq = q[ok], tq[ok]
     base, cp3, cp4 = link_points(robot, q)
@@ -222,7 +178,7 @@ def stroboscopic_rrrr(ctx: FigureContext):
     ax.plot([], [], color="k", lw=1.8, label="passive link 3")
     ax.plot([], [], color="k", lw=1.1, label="passive link 4 up to CP4")
     time_colorbar(fig, ax, cmap, norm)
-    _finish_plane(ax)
+    finish_plane(ax)
     branch = "elbow angle q2 > 0 (ccw from link 1)" if elbow > 0 else \
         "elbow angle q2 < 0 (cw from link 1)"
     fig.suptitle(ctx.title(
