@@ -24,6 +24,7 @@ setup(
             'supervisor_node = uam_control.supervisor.supervisor_node:main',
             'recorder_node = uam_experiments.recorder_node:main',
             'experiment = uam_experiments.experiment:main',
+            'analyze_robot = uam_control.analysis.analyze_robot:main',
         ],
     },
 )
