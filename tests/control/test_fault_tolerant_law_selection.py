@@ -11,6 +11,8 @@ from uam_common.robot_spec import load_robot
 from uam_control.supervisor.law_selection import choose_law
 from uam_control.supervisor.phase_machine import Goal, Phase, PhaseMachine
 
+from conftest import CONFIG
+
 GOAL_PR = (0.0, math.pi / 4)
 GOAL_XYRR = (2.0, 2.0, 1.0, 0.5)
 
@@ -218,3 +220,41 @@ def test_a_stuck_fault_without_a_goal_says_why_no_goal_can_be_reached():
     m = PhaseMachine(load_robot("pr_full"))
     (hold,) = commands(m.on_fault([report("q2", "stuck", stuck=-3.0)], 1.0))
     assert hold.law == "hold" and "q2 is stuck at -3 N m" in m.message
+
+
+# -- the Table I analysis behind the choice --------------------------------------------
+def test_the_xyrrr_arm_losing_its_three_revolute_actuators_gets_the_chains_dfl():
+    effective = load_robot("xyrrr_full").with_passive(["q3", "q4", "q5"])
+    for kind in ("regulate", "track"):
+        assert choose_law(kind, effective).law == "dfl_tracking"
+
+
+def test_a_vertical_chain_gets_the_dfl_of_its_family():
+    for name in ("xyr_vertical", "xyrr_vertical", "xyrrr_vertical", "xyr"):
+        assert choose_law("track", load_robot(name)).law == "dfl_tracking", name
+
+
+def test_a_robot_with_an_integrable_constraint_is_refused_with_the_reason():
+    choice = choose_law("regulate", load_robot(_table_one("ru_ra")))
+    assert choice.law is None
+    assert "R_u R_a" in choice.reason and "integrable" in choice.reason
+
+
+def test_an_arm_whose_gravity_is_not_the_swingups_convention_is_refused_naming_it():
+    choice = choose_law("regulate", load_robot(_table_one("ru_ra_gravity")))
+    assert choice.law is None and "gravity along +x" in choice.reason
+
+
+def test_the_gravity_arms_keep_their_swingup():
+    assert choose_law("regulate", load_robot("pendubot")).law == "swingup"
+    assert choose_law("regulate", load_robot("rr_full").with_passive(["q1"])).law == "swingup"
+
+
+def test_a_chain_not_hinged_at_the_centre_of_percussion_has_no_law_and_says_why():
+    robot = load_robot("xyrr").with_changes(link_length=np.array([0.0, 0.0, 0.8, 1.0]))
+    choice = choose_law("track", robot)
+    assert choice.law is None and "centre of percussion" in choice.reason
+
+
+def _table_one(name):
+    return str(CONFIG / "robots" / "table_one" / f"{name}.yaml")

@@ -48,9 +48,15 @@ LAW_RULES = (
             and p.has_gravity and p.n_passive == 1, {},
             "the swing-up is designed with gravity along +x (q = 0 hanging, (pi, 0) "
             "upright), this arm has gravity {p.gravity} m/s^2"),
+    # dfl_tracking's chains: the x, y slides at the base drive n passive hinges
     LawRule("CP-hinged (XY)_a (nR)_u, n <= 3",
-            lambda p: p.flat_output.cp_hinged and 1 <= p.flat_output.n <= 3,
+            lambda p: p.flat_output.cp_hinged and 1 <= p.flat_output.n <= 3
+            and p.joint_types[:2] == ("slide_x", "slide_y") and sum(p.actuated) == 2,
             {"regulate": "dfl_tracking", "track": "dfl_tracking"}),
+    LawRule("CP-hinged, other actuated base", lambda p: p.flat_output.cp_hinged
+            and 1 <= p.flat_output.n <= 3, {},
+            "{p.flat_output.description} is a flat output, but dfl_tracking is designed "
+            "for an x, y slide base driving the passive hinges"),
     LawRule("CP-hinged, n > 3", lambda p: p.flat_output.cp_hinged, {},
             "a CP-hinged chain of {p.flat_output.n} passive hinges: the flat output is known, "
             "but dfl_tracking is designed for n <= 3"),

@@ -1,55 +1,88 @@
 """Which law fits a goal on a robot with a given set of working actuators (no rclpy).
 
-This is the paper's conclusion made into a table: a fully actuated robot runs
-computed torque; when actuators fail, the robot that remains is one of the
-paper's underactuated robots and gets the controller designed for it.
+This is the paper's conclusion made into a rule: a fully actuated robot runs computed
+torque; when actuators fail, the robot that remains is analyzed as Table I does
+(:func:`uam_control.analysis.structural_properties.analyze`: integrability of the passive
+joints' constraint, gravity, a CP-hinged chain with a known flat output) and gets the law
+designed for it (:data:`uam_control.analysis.designed_laws.LAW_RULES`):
 
-=====================  ======================  ====================
-robot (as it remains)  /regulate               /track
-=====================  ======================  ====================
-all joints actuated    computed_torque         computed_torque (*)
-P_a R_u (pr)           iterative_steering      refused
-(XY)_a (RR)_u (xyrr)   dfl_tracking (**)       dfl_tracking
-R_a R_u, R_u R_a (rr,  swingup (****)          refused
-under gravity)
-a designed pattern     its law, the spare      the same
-plus working spares    actuators idled (***)
-a stuck joint whose    refused (no rest        refused
-effort nothing         configuration)
-balances
-anything else          hold (no law designed)  hold
-=====================  ======================  ====================
+=========================================  ======================  ====================
+robot (as it remains)                      /regulate               /track
+=========================================  ======================  ====================
+all joints actuated                        computed_torque         computed_torque (*)
+P_a R_u, horizontal (pr)                   iterative_steering      refused
+R_a R_u, horizontal (rr_horizontal)        elbow_steering          refused
+(XY)_a (nR)_u CP-hinged, n = 1..3, with    dfl_tracking (**)       dfl_tracking
+or without gravity (xyr, xyrr, xyrrr, ...)
+R_a R_u, R_u R_a under gravity along +x    swingup (****)          refused
+integrable constraint (R_u R_a, P_u R_a,   refused (the robot      refused
+R_u P_a, horizontal)                       stays on a submanifold)
+a designed robot plus working spares       its law, the spare      the same
+                                           actuators idled (***)
+a stuck joint whose effort nothing         refused (no rest        refused
+balances                                   configuration)
+anything else                              hold, with the reason   hold
+=========================================  ======================  ====================
 
 (*) along a rest-to-rest quintic in joint space of the requested duration; a
 derated actuator counts as actuated (the law sees its reduced limit).
 (**) a planned rest-to-rest motion of ``regulate_duration`` seconds.
 (***) e.g. ``xyrr_full`` without q3 (P_a P_a R_u R_a): ``dfl_tracking`` with q4
-treated as passive and commanded 0. An idled joint must be free: a stuck actuator
-delivers its effort whatever it is sent, so it is never idled into a pattern.
+treated as passive and commanded 0. The working actuators are tried as a whole, then
+every subset by decreasing size (joint order breaks ties): the first for which a law
+is designed wins. An idled joint must be free: a stuck actuator delivers its effort
+whatever it is sent, so it is never idled into a pattern.
 (****) Pendubot, Acrobot: swing-up, LQR catch and balance, to the upright ``(pi, 0)``
 (mod 2 pi) only, the goal the law is designed for; other equilibria are refused.
+
+A law the registry does not know (:data:`uam_control.laws.law_request.LAWS`) is never
+chosen: the rule table may name laws ahead of their implementation.
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 
 from uam_common.robot_spec import RobotSpec
+from uam_control.analysis.structural_properties import analyze
+from uam_control.laws.law_request import LAWS
 from uam_control.supervisor.actuator_health import rest_balances
 
-__all__ = ["LawChoice", "choose_law", "describe", "unbalanced_stuck"]
+__all__ = ["LawChoice", "choose_law", "designed_for", "actuation_patterns", "describe",
+           "unbalanced_stuck"]
 
-#: Underactuated robots a law is designed for: structure -> [(actuated, {goal kind: law})].
-DESIGNED = {
-    "pr": [((True, False), {"regulate": "iterative_steering"})],
-    "xyrr": [((True, True, False, False), {"regulate": "dfl_tracking",
-                                           "track": "dfl_tracking"})],
-    # Pendubot (R_a R_u) and Acrobot (R_u R_a) under gravity: to the upright only
-    "rr": [((True, False), {"regulate": "swingup"}), ((False, True), {"regulate": "swingup"})],
-}
+#: Analyses of robots by their actuation (law selection runs in the supervisor's loop).
+_ANALYSES: dict = {}
+
+
+def designed_for(spec: RobotSpec) -> tuple[dict, str]:
+    """Goal kind -> law designed for ``spec`` as it is, and why there is none (cached)."""
+    key = (spec.joint_types, tuple(bool(a) for a in spec.actuated),
+           tuple(float(g) for g in spec.gravity),
+           *(tuple(float(v) for v in getattr(spec, f)) for f in
+             ("link_mass", "link_com", "link_inertia", "link_length", "viscous_friction")))
+    if key not in _ANALYSES:
+        props = analyze(spec, linearize=False)
+        laws = {kind: law for kind, law in props.designed_laws.items() if law in LAWS}
+        missing = sorted(set(props.designed_laws.values()) - set(laws.values()))
+        reason = props.reason or (f"{', '.join(missing)} is not implemented" if missing else "")
+        _ANALYSES[key] = (laws, reason)
+    laws, reason = _ANALYSES[key]
+    return dict(laws), reason
+
+
+def actuation_patterns(working: np.ndarray):
+    """The working actuators as a whole, then every non-empty subset, by decreasing size."""
+    indices = np.flatnonzero(working)
+    for size in range(len(indices), 0, -1):
+        for subset in itertools.combinations(indices, size):
+            pattern = np.zeros(len(working), dtype=bool)
+            pattern[list(subset)] = True
+            yield pattern
 
 
 @dataclass(frozen=True)
@@ -89,12 +122,11 @@ def choose_law(goal_kind: str, effective: RobotSpec,
     working = np.asarray(effective.actuated, dtype=bool)
     if working.all():
         return LawChoice("computed_torque")
-    no_law = LawChoice(None, reason=f"no {goal_kind} controller is designed for the "
-                                    f"{describe(effective)} robot")
-    for pattern, laws in DESIGNED.get(effective.structure, ()):
-        pattern = np.array(pattern, dtype=bool)
-        if np.any(pattern & ~working):
-            continue   # the pattern needs an actuator that does not work
+    why_not = ""
+    for pattern in actuation_patterns(working):
+        laws, reason = designed_for(effective.with_changes(actuated=pattern))
+        if pattern.sum() == working.sum() and not why_not:
+            why_not = reason
         law = laws.get(goal_kind)
         if law is None:
             continue
@@ -104,7 +136,9 @@ def choose_law(goal_kind: str, effective: RobotSpec,
         works = "its actuator works" if len(idled) == 1 else "their actuators work"
         return LawChoice(law, idled, f"{', '.join(idled)} idled: {works} but no law is "
                                      f"designed for {describe(effective)}")
-    return no_law
+    return LawChoice(None, reason=f"no {goal_kind} controller is designed for the "
+                                  f"{describe(effective)} robot" +
+                                  (f": {why_not}" if why_not else ""))
 
 
 def unbalanced_stuck(effective: RobotSpec, stuck: Mapping[str, float] | None) -> str:
