@@ -217,7 +217,8 @@ def summarize(experiment: Experiment, run: RunData, outcome) -> dict:
     summary["law_phases"] = law_phases
     summary["supervisor_phases"] = phase_intervals(run.supervisor.t, run.supervisor["phase"]) \
         if len(run.supervisor) else []
-    steering = [iv for iv in law_phases if iv["phase"].startswith("iterative_steering:")]
+    steering = [iv for iv in law_phases
+                if iv["phase"].split(":", 1)[0] in ("iterative_steering", "elbow_steering")]
     phase_ends = {}
     for iv in steering:
         phase_ends[iv["phase"].split(":", 1)[1]] = iv["end"]

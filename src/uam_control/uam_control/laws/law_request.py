@@ -14,11 +14,11 @@ import numpy as np
 
 from uam_common.robot_spec import RobotSpec
 
-LAWS = ("idle", "hold", "brake", "computed_torque", "iterative_steering",
+LAWS = ("idle", "hold", "brake", "computed_torque", "iterative_steering", "elbow_steering",
         "dfl_tracking", "dfl_open_loop", "swingup")
 
 #: Laws that need a goal position.
-GOAL_LAWS = ("computed_torque", "iterative_steering", "dfl_tracking",
+GOAL_LAWS = ("computed_torque", "iterative_steering", "elbow_steering", "dfl_tracking",
              "dfl_open_loop", "swingup")
 
 
@@ -192,6 +192,11 @@ def validate_request(robot: RobotSpec, request: LawRequest) -> RobotSpec:
             structure == "pr" and list(effective.actuated) == [True, False]):
         raise LawError("law", "iterative_steering is designed for the P_a R_u robot "
                               "(prism actuated, revolute joint passive)")
+    if request.law == "elbow_steering" and not (
+            structure == "rr" and list(effective.actuated) == [True, False]
+            and not np.any(effective.gravity)):
+        raise LawError("law", "elbow_steering is designed for the horizontal R_a R_u arm "
+                              "(shoulder actuated, elbow passive, no gravity)")
     if request.law in ("dfl_tracking", "dfl_open_loop"):
         if not (structure == "xyrr" and list(effective.actuated) == [True, True, False, False]):
             raise LawError("law", f"{request.law} is designed for the (XY)_a(RR)_u robot "

@@ -33,6 +33,7 @@ from uam_control.laws.settings import LawSettings
 from uam_control.laws.steering.boundary_approach import (BoundaryApproachSteering,
                                                          on_invariant_set,
                                                          plan_boundary_approach)
+from uam_control.laws.steering.elbow.elbow_steering import ElbowSteering
 from uam_control.laws.steering.iterative_steering import IterativeSteering
 from uam_control.laws.steering.tuning import SteeringTuning
 from uam_control.models.closed_form import closed_form_model
@@ -122,6 +123,17 @@ def _iterative_steering(c: LawContext):
         return IterativeSteering(c.model, c.goal, s, **common)
     except ValueError as error:
         raise LawError("steering", str(error)) from error
+
+
+def _elbow_steering(c: LawContext):
+    try:
+        return ElbowSteering(c.model, c.goal, c.settings.elbow_steering,
+                             effort_limit=float(c.effective.effort_limit[0]),
+                             control_period=c.control_period)
+    except ValueError as error:
+        field, _, why = str(error).partition(": ")
+        raise LawError("goal" if field == "goal" else "elbow_steering",
+                       why if field == "goal" else str(error)) from error
 
 
 def steering_approach(model, goal, settings, q1_limits):
@@ -245,7 +257,8 @@ def _swingup(c: LawContext):
 #: Law name (``LawRequest.law``, ``ControllerStatus.law``) -> its builder.
 LAW_BUILDERS: dict[str, Callable[[LawContext], object]] = {
     "idle": _idle, "brake": _brake, "hold": _hold, "computed_torque": _computed_torque,
-    "iterative_steering": _iterative_steering, "dfl_tracking": _dfl, "dfl_open_loop": _dfl,
+    "iterative_steering": _iterative_steering, "elbow_steering": _elbow_steering,
+    "dfl_tracking": _dfl, "dfl_open_loop": _dfl,
     "swingup": _swingup,
 }
 assert set(LAW_BUILDERS) == set(LAWS), "every law of law_request.LAWS has a builder"

@@ -11,13 +11,15 @@ from uam_control.laws.computed_torque.settings import ComputedTorqueSettings
 from uam_control.laws.dfl.settings import DflSettings
 from uam_control.laws.gravity.settings import SwingUpSettings
 from uam_control.laws.safe.settings import BrakeSettings, HoldSettings
+from uam_control.laws.steering.elbow.settings import ElbowSteeringSettings
 from uam_control.laws.steering.settings import SteeringSettings
 from uam_control.models.model_settings import ModelSettings
 
 #: Parameter prefix -> settings class of one family.
 FAMILIES = {"model.": ModelSettings, "hold.": HoldSettings, "brake.": BrakeSettings,
             "computed_torque.": ComputedTorqueSettings, "steering.": SteeringSettings,
-            "dfl.": DflSettings, "swingup.": SwingUpSettings}
+            "elbow_steering.": ElbowSteeringSettings, "dfl.": DflSettings,
+            "swingup.": SwingUpSettings}
 
 
 @dataclass(frozen=True)
@@ -29,6 +31,7 @@ class LawSettings:
     brake: BrakeSettings = field(default_factory=BrakeSettings)
     computed_torque: ComputedTorqueSettings = field(default_factory=ComputedTorqueSettings)
     steering: SteeringSettings = field(default_factory=SteeringSettings)
+    elbow_steering: ElbowSteeringSettings = field(default_factory=ElbowSteeringSettings)
     dfl: DflSettings = field(default_factory=DflSettings)
     swingup: SwingUpSettings = field(default_factory=SwingUpSettings)
 

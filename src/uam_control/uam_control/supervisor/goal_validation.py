@@ -29,6 +29,7 @@ from uam_control.laws.law_request import LawError, goal_in_robot_order
 from uam_control.laws.registry import (MOVING_START_STRETCH, is_moving,
                                        plan_from_moving_state, steering_approach)
 from uam_control.laws.steering.boundary_approach import INVARIANT_SIN, on_invariant_set
+from uam_control.laws.steering.elbow.nilpotent import DEGENERATE_SIN2
 from uam_control.laws.steering.settings import SteeringSettings
 from uam_control.models.pr_model import PRModel
 from uam_control.models.xyrr_model import XYRRModel
@@ -105,6 +106,11 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
         raise LawError("goal", choice.reason + ("; use /regulate" if also else ""))
     if law == "swingup" and upright_goal_error(position):
         raise LawError("positions", upright_goal_error(position))
+    if law == "elbow_steering" and abs(math.sin(2.0 * position[1])) < DEGENERATE_SIN2:
+        raise LawError("positions", f"elbow goal {position[1]:.6g} rad: the elbow straight, "
+                                    f"folded or at a right angle (sin 2 q2 = 0) is where the "
+                                    f"nilpotent approximation of elbow_steering loses rank; "
+                                    f"the arm cannot be steered to it")
     if law == "iterative_steering" and q_now is not None and qdot_now is not None:
         _check_passive_can_move(effective, q_now, qdot_now, position, ptol, vtol)
     if law == "iterative_steering" and not (

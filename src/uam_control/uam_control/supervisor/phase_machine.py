@@ -279,6 +279,7 @@ class PhaseMachine:
         self._corrections = 0
         self._off_since = None
         self.phase = {"iterative_steering": Phase.ALIGNMENT,
+                      "elbow_steering": Phase.ALIGNMENT,
                       "swingup": Phase.SWINGUP}.get(law, Phase.TRACKING)
         self._law_done = False
         self.message = f"{goal.kind} goal accepted: {law}" + (
