@@ -202,3 +202,19 @@ def test_rr_full_losing_its_elbow_motor_near_the_upright_is_caught_by_the_pendub
     phases = [iv["phase"] for iv in summary["supervisor_phases"]]
     assert phases.index("tracking") < phases.index("catch") < phases.index("balance")
     assert "swingup" not in phases        # caught where it was: no swing-up needed
+
+
+@pytest.mark.timeout(1500)
+def test_rr_horizontal_full_losing_its_elbow_is_steered_to_the_goal_by_elbow_steering(
+        tmp_path, ros_domain):
+    proc, summary = run_experiment("rr_elbow_fault", tmp_path / "rr_elbow_fault")
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert summary["criteria_met"], summary["criteria"]
+    fault, last = the_one_faulty_joint(summary["detected_faults"], "q2", "torque_loss")
+    assert 0.0 <= fault["detection_delay_s"] <= 0.05
+    assert last["new_law"] == "elbow_steering"
+    assert summary["contraction_iterations"] >= 3
+    assert {"alignment", "transition", "contraction"} <= set(summary["phase_end_times_s"])
+    assert summary["final"]["max_abs_position_error"] < 1e-3
+    for figure in ("joint_positions.png", "residuals.png"):
+        assert (tmp_path / "rr_elbow_fault" / figure).stat().st_size > 10_000
