@@ -29,7 +29,7 @@ from uam_control.analysis.designed_laws import designed_laws
 from uam_control.models.planar_chain import PlanarChainModel
 
 __all__ = ["Equilibrium", "Integrability", "FlatOutput", "StructuralProperties",
-           "TABLE_ONE", "COLUMNS", "analyze", "table_one_label"]
+           "TABLE_ONE", "COLUMNS", "analyze", "quick_analysis", "table_one_label"]
 
 #: A singular value of the (time-scaled) Kalman matrix counts above this fraction of the
 #: largest: A is accurate to ~1e-12 (five-point dG/dq), and the 10-state Kalman matrix of
@@ -316,6 +316,21 @@ def analyze(spec: RobotSpec, q_equilibrium=None, linearize: bool = True
                     "cp (relative)": CP_TOLERANCE, "finite-difference step (m or rad)": STEP})
     laws, reason = designed_laws(props)
     return dataclasses.replace(props, designed_laws=laws, reason=reason)
+
+
+_QUICK: dict = {}
+
+
+def quick_analysis(spec: RobotSpec) -> StructuralProperties:
+    """``analyze(spec, linearize=False)``, cached by the robot's numbers and actuation (the
+    law choice reads it in the supervisor's and the controller's loops)."""
+    key = (tuple(spec.joint_types), tuple(bool(a) for a in spec.actuated),
+           *(tuple(float(v) for v in getattr(spec, f)) for f in
+             ("gravity", "link_mass", "link_com", "link_inertia", "link_length",
+              "viscous_friction")))
+    if key not in _QUICK:
+        _QUICK[key] = analyze(spec, linearize=False)
+    return _QUICK[key]
 
 
 def table_one_label(spec: RobotSpec, flat: FlatOutput | None = None) -> str:

@@ -157,7 +157,8 @@ class ControllerNode(Node):
         law = make_law(robot, effective, request, time, q, qdot, settings, control_period)
         self.get_logger().info(f"law '{request.law}' (#{request.sequence}) starts at "
                                f"t = {time:.3f} s")
-        plan = getattr(law, "plan", None)
+        # (a law whose own plan object is not the published form says which one is)
+        plan = getattr(law, "published_plan", None) or getattr(law, "plan", None)
         if plan is not None:
             # (a plan after a first motion starts later: plan_start_time)
             self._publish_plan(plan, float(getattr(law, "plan_start_time", time)))

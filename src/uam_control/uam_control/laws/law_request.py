@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from uam_control.analysis.structural_properties import quick_analysis
+
 from uam_common.robot_spec import RobotSpec
 
 LAWS = ("idle", "hold", "brake", "computed_torque", "iterative_steering", "elbow_steering",
@@ -198,9 +200,12 @@ def validate_request(robot: RobotSpec, request: LawRequest) -> RobotSpec:
         raise LawError("law", "elbow_steering is designed for the horizontal R_a R_u arm "
                               "(shoulder actuated, elbow passive, no gravity)")
     if request.law in ("dfl_tracking", "dfl_open_loop"):
-        if not (structure == "xyrr" and list(effective.actuated) == [True, True, False, False]):
-            raise LawError("law", f"{request.law} is designed for the (XY)_a(RR)_u robot "
-                                  "(x, y actuated, q3, q4 passive)")
+        paper = structure == "xyrr" and list(effective.actuated) == [True, True, False, False]
+        if not (paper or quick_analysis(effective).designed_laws.get("track")
+                == "dfl_tracking"):
+            raise LawError("law", f"{request.law} is designed for the (XY)_a (nR)_u chains "
+                                  "hinged at the centres of percussion (x, y actuated, the "
+                                  "hinges passive), n = 1..3")
         if not (math.isfinite(request.duration) and request.duration > 0.0):
             raise LawError("duration", f"must be > 0 s, got {request.duration}")
         if len(request.plan_start) not in (0, robot.n) or \

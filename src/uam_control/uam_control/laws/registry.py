@@ -18,6 +18,8 @@ import numpy as np
 from uam_common.robot_spec import RobotSpec
 from uam_control.laws.computed_torque.computed_torque import ComputedTorque
 from uam_control.laws.computed_torque.rest_to_rest_quintic import rest_to_rest_quintic
+from uam_control.laws.dfl.chain_law import build_chain_dfl, is_paper_xyrr
+from uam_control.laws.dfl.chain_plan import ChainPlanError
 from uam_control.laws.dfl.modes import Mode
 from uam_control.laws.dfl.motion_planner import plan_motion
 from uam_control.laws.dfl.plan_error import PlanError
@@ -189,8 +191,24 @@ def plan_from_moving_state(spec: RobotSpec, q, qdot, goal, duration: float, xi_s
     raise first
 
 
+def _chain_dfl(c: LawContext):
+    """dfl_tracking of the other CP-hinged chains (:mod:`uam_control.laws.dfl.chain_law`)."""
+    if c.request.law == "dfl_open_loop":
+        raise LawError("law", "dfl_open_loop is the paper's XYRR experiment only; this "
+                              "chain runs dfl_tracking")
+    spec = c.settings.model.believed(c.effective)
+    try:
+        return build_chain_dfl(spec, c.q, c.qdot, c.goal, c.request.duration, c.time,
+                               c.control_period, c.settings.dfl.pole, name=c.request.law)
+    except ChainPlanError as error:
+        field = {"q_goal": "goal", "q_start": "state"}.get(error.field, error.field)
+        raise LawError(field, str(error).partition(": ")[2] or str(error)) from error
+
+
 def _dfl(c: LawContext):
     request, s = c.request, c.settings.dfl
+    if not is_paper_xyrr(c.effective):
+        return _chain_dfl(c)
     moving = not request.plan_start and is_moving(c.qdot)
     mode = Mode.OPEN_LOOP if request.law == "dfl_open_loop" else Mode.TRACKING
     law_options = dict(mode=mode, period=c.control_period, start_time=c.time,

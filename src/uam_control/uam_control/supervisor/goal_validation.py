@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from uam_control.laws.dfl.chain_law import chain_plan, is_paper_xyrr
+from uam_control.laws.dfl.chain_plan import ChainPlanError
 from uam_control.laws.dfl.motion_planner import plan_motion
 from uam_control.laws.dfl.plan_checks import C34_MIN
 from uam_control.laws.dfl.plan_error import PlanError
@@ -118,10 +120,19 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
             and on_invariant_set(q_now[1], qdot_now, vtol)):
         # (from the invariant set a goal that keeps q2 is a q1 motion: no approach)
         _check_boundary_approach(effective, position)
-    if kind == "track" and duration == 0.0 and law != "dfl_tracking":
+    chain = law == "dfl_tracking" and not is_paper_xyrr(effective)
+    if kind == "track" and duration == 0.0 and (law != "dfl_tracking" or chain):
         raise LawError("duration", f"must be > 0 s for {law} (0, as fast as the limits "
                                    f"allow, is for DFL motions)")
-    if law == "dfl_tracking" and q_now is not None and not plan_start \
+    if chain and (plan_start or compensator_start or compensator_end):
+        raise LawError("plan_start" if plan_start else "compensator_start",
+                       "plan_start and the compensator's end values are for the paper's XYRR "
+                       "robot; the other chains plan from the measured rest")
+    if chain and q_now is not None:
+        if kind != "track":
+            duration = defaults["regulate_duration"]
+        _chain_trial(effective, q_now, qdot_now, position, duration, defaults)
+    elif law == "dfl_tracking" and q_now is not None and not plan_start \
             and needs_escape(q_now, position):
         # Link 4 orthogonal to link 3 at the start, or the goal across that: one DFL
         # motion cannot do it; /regulate moves the base out of it first.
@@ -230,6 +241,23 @@ def _moving_trial(effective, q_now, qdot_now, goal, duration, xi_start, xi_end,
     except PlanError as error:
         raise LawError(error.parameter, f"the planner refuses this motion from the moving "
                        f"state: {error}") from error
+
+
+def _chain_trial(effective, q_now, qdot_now, goal, duration, defaults) -> None:
+    """The chain's rest-to-rest plan as the controller will build it, or LawError naming
+    the field (``positions`` for a goal that is no rest configuration or is on another
+    branch, ``duration`` for a motion the slides cannot drive, ``state`` when moving)."""
+    settings = defaults.get("model")
+    spec = settings.believed(effective) if settings is not None else effective
+    qdot = np.zeros(effective.n) if qdot_now is None else qdot_now
+    try:
+        chain_plan(spec, q_now, qdot, goal, duration)
+    except ChainPlanError as error:
+        field = {"q_goal": "positions", "q_start": "state", "effort_limit": "duration",
+                 "xi_start": "positions", "xi_goal": "positions"}.get(error.field,
+                                                                     error.field)
+        raise LawError(field, f"no regular DFL plan of {duration:g} s: "
+                              f"{str(error).partition(': ')[2] or error}") from error
 
 
 def _controller_model(effective, defaults):

@@ -48,31 +48,21 @@ from typing import Mapping
 import numpy as np
 
 from uam_common.robot_spec import RobotSpec
-from uam_control.analysis.structural_properties import analyze
+from uam_control.analysis.structural_properties import quick_analysis
 from uam_control.laws.law_request import LAWS
 from uam_control.supervisor.actuator_health import rest_balances
 
 __all__ = ["LawChoice", "choose_law", "designed_for", "actuation_patterns", "describe",
            "unbalanced_stuck"]
 
-#: Analyses of robots by their actuation (law selection runs in the supervisor's loop).
-_ANALYSES: dict = {}
-
-
 def designed_for(spec: RobotSpec) -> tuple[dict, str]:
-    """Goal kind -> law designed for ``spec`` as it is, and why there is none (cached)."""
-    key = (spec.joint_types, tuple(bool(a) for a in spec.actuated),
-           tuple(float(g) for g in spec.gravity),
-           *(tuple(float(v) for v in getattr(spec, f)) for f in
-             ("link_mass", "link_com", "link_inertia", "link_length", "viscous_friction")))
-    if key not in _ANALYSES:
-        props = analyze(spec, linearize=False)
-        laws = {kind: law for kind, law in props.designed_laws.items() if law in LAWS}
-        missing = sorted(set(props.designed_laws.values()) - set(laws.values()))
-        reason = props.reason or (f"{', '.join(missing)} is not implemented" if missing else "")
-        _ANALYSES[key] = (laws, reason)
-    laws, reason = _ANALYSES[key]
-    return dict(laws), reason
+    """Goal kind -> law designed for ``spec`` as it is and implemented, and why there is
+    none (the analysis is cached: this runs in the supervisor's loop)."""
+    props = quick_analysis(spec)
+    laws = {kind: law for kind, law in props.designed_laws.items() if law in LAWS}
+    missing = sorted(set(props.designed_laws.values()) - set(laws.values()))
+    return laws, props.reason or (f"{', '.join(missing)} is not implemented" if missing
+                                  else "")
 
 
 def actuation_patterns(working: np.ndarray):
