@@ -218,3 +218,18 @@ def test_rr_horizontal_full_losing_its_elbow_is_steered_to_the_goal_by_elbow_ste
     assert summary["final"]["max_abs_position_error"] < 1e-3
     for figure in ("joint_positions.png", "residuals.png"):
         assert (tmp_path / "rr_elbow_fault" / figure).stat().st_size > 10_000
+
+
+@pytest.mark.timeout(1500)
+def test_the_three_link_chain_under_gravity_moves_rest_to_rest_through_the_nodes(
+        tmp_path, ros_domain):
+    proc, summary = run_experiment("xyrrr_vertical_dfl", tmp_path / "xyrrr_vertical_dfl")
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert summary["criteria_met"], summary["criteria"]
+    assert summary["output_error_at_T_m"] < 1e-4
+    assert summary["final"]["max_abs_position_error"] < 1e-4
+    counts = check_bag(tmp_path / "xyrrr_vertical_dfl", summary, summary["final"]["time_s"])
+    assert counts["/planned_trajectory"] == 1
+    for figure in ("flat_outputs.png", "cartesian_motion.png", "stroboscopic.png",
+                   "output_errors.png"):
+        assert (tmp_path / "xyrrr_vertical_dfl" / figure).stat().st_size > 10_000

@@ -299,7 +299,7 @@ def summarize(experiment: Experiment, run: RunData, outcome) -> dict:
     if crit["output_error_at_end_max"] > 0:
         err = output_error_at(run, experiment["goal.duration"])
         summary["output_error_at_T_m"] = err
-        checks[f"CP4 output error at T <= {crit['output_error_at_end_max']}"] = \
+        checks[f"flat output (CP) error at T <= {crit['output_error_at_end_max']}"] = \
             err is not None and err <= crit["output_error_at_end_max"]
     summary["criteria"] = checks
     summary["criteria_met"] = all(checks.values())
