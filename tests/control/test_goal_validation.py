@@ -162,3 +162,55 @@ def test_a_gravity_arm_takes_the_upright_and_refuses_any_other_goal(robot_name):
     assert "upright" in message
     assert "no track controller" in check(robot_name, "track", "goal",
                                           positions=[math.pi, 0.0], duration=2.0)
+
+
+# -- the CP-hinged chains (issue 15) ---------------------------------------------------
+HANGING = (0.0, 0.0, -math.pi / 2, 0.0, 0.0)
+
+
+def chain_goal(robot, effective, kind="track", q_now=HANGING, **fields):
+    base = dict(joint_names=[], positions=[1.0, 0.5, -math.pi / 2, 0.0, 0.0],
+                position_tolerance=0.0, velocity_tolerance=0.0, timeout=0.0, duration=5.0,
+                q_now=np.array(q_now, dtype=float), qdot_now=np.zeros(robot.n))
+    base.update(fields)
+    return validate_goal(robot, effective, kind, defaults=DEFAULTS, now=0.0, **base)
+
+
+def test_a_chain_goal_at_hanging_rest_is_accepted_with_its_motion_time():
+    robot = load_robot("xyrrr_vertical")
+    assert chain_goal(robot, robot).duration == 5.0
+    assert chain_goal(robot, robot, kind="regulate").duration == DEFAULTS["regulate_duration"]
+
+
+@pytest.mark.parametrize("fields,field,needle", [
+    (dict(positions=[1.0, 0.5, -1.0, 0.0, 0.0]), "positions", "not a rest configuration"),
+    (dict(duration=0.0), "duration", "paper's XYRR robot only"),
+    (dict(open_loop=True), "open_loop", "dfl_tracking"),
+    (dict(compensator_end=[0.2, 0.0, 0.0, 0.0]), "compensator_end", "XYRR"),
+    (dict(duration=0.05), "duration", "no regular DFL plan of 0.05 s"),
+])
+def test_a_chain_goal_it_cannot_run_is_refused_naming_the_field(fields, field, needle):
+    robot = load_robot("xyrrr_vertical")
+    with pytest.raises(LawError) as error:
+        chain_goal(robot, robot, **fields)
+    assert error.value.field == field and needle in str(error.value), error.value
+
+
+def test_a_chain_goal_with_idled_spare_actuators_is_planned_on_the_chain_the_law_runs():
+    robot = load_robot("xyrrr_full")
+    effective = robot.with_passive(["q5"])      # q3, q4 idled into (XY)_a (RRR)_u
+    goal = chain_goal(robot, effective, q_now=(1.0, 1.0, 0.0, 0.3, 0.2),
+                      positions=[2.0, 2.0, 1.0, 0.5, -0.3], duration=10.0)
+    assert goal.duration == 10.0
+
+
+def test_a_believed_model_that_is_no_cp_hinged_chain_is_refused_naming_the_model():
+    from uam_control.models.model_settings import ModelSettings
+    robot = load_robot("xyrrr_vertical")
+    defaults = dict(DEFAULTS, model=ModelSettings(mass_scale=1.02))
+    with pytest.raises(LawError) as error:
+        validate_goal(robot, robot, "track", defaults=defaults, now=0.0, joint_names=[],
+                      positions=[1.0, 0.5, -math.pi / 2, 0.0, 0.0], position_tolerance=0.0,
+                      velocity_tolerance=0.0, timeout=0.0, duration=5.0,
+                      q_now=np.array(HANGING), qdot_now=np.zeros(5))
+    assert error.value.field == "model" and "centre of percussion" in str(error.value)

@@ -192,8 +192,8 @@ def robot_from_parameters(values: Mapping[str, Any]) -> RobotSpec:
     Raises
     ------
     ParameterError
-        Naming the field that is wrong: a type, a length, a range, an unknown
-        structure, a passive joint with an effort limit, an empty range.
+        Naming the field that is wrong: a type, a length, a range, a passive joint with
+        an effort limit, an empty range, a CP hinge whose link length is not the CP.
     """
     robot_values = {k: v for k, v in values.items() if k.startswith("robot.")}
     p = validate_parameters(ROBOT_PARAMETERS, robot_values)

@@ -324,10 +324,11 @@ _QUICK: dict = {}
 def quick_analysis(spec: RobotSpec) -> StructuralProperties:
     """``analyze(spec, linearize=False)``, cached by the robot's numbers and actuation (the
     law choice reads it in the supervisor's and the controller's loops)."""
-    key = (tuple(spec.joint_types), tuple(bool(a) for a in spec.actuated),
+    key = (spec.name, tuple(spec.joint_names), tuple(spec.joint_types),
+           tuple(bool(a) for a in spec.actuated),
            *(tuple(float(v) for v in getattr(spec, f)) for f in
              ("gravity", "link_mass", "link_com", "link_inertia", "link_length",
-              "viscous_friction")))
+              "viscous_friction", "position_min", "position_max")))
     if key not in _QUICK:
         _QUICK[key] = analyze(spec, linearize=False)
     return _QUICK[key]
@@ -550,6 +551,10 @@ def _flat_output(spec: RobotSpec, model, q) -> FlatOutput:
     slides = [names[i] for i in range(first, spec.n) if types[i] != "hinge"]
     if slides:
         return no(f"passive {slides[0]} is a slide")
+    rubbing = [names[i] for i in range(first, spec.n) if spec.viscous_friction[i] > 0.0]
+    if rubbing:
+        return no(f"passive {rubbing[0]} has viscous friction (the CP lemma needs "
+                  f"frictionless hinges)")
     if first < 2:
         return no(f"{first} actuated joint before the passive hinges, (XY)_a needs two")
     if first > 2 and spec.n - first > 1:

@@ -203,6 +203,9 @@ def _chain_dfl(c: LawContext):
     except ChainPlanError as error:
         field = {"q_goal": "goal", "q_start": "state"}.get(error.field, error.field)
         raise LawError(field, str(error).partition(": ")[2] or str(error)) from error
+    except ValueError as error:   # the believed model is no CP-hinged chain
+        raise LawError("model", f"the controller's model of this chain cannot run "
+                                f"dfl_tracking: {error}") from error
 
 
 def _dfl(c: LawContext):

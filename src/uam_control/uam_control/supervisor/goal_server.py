@@ -48,7 +48,7 @@ def output_error(robot: RobotSpec, status) -> np.ndarray | None:
     q = np.asarray(status.feedback_position, dtype=float)
     if ref.shape != (robot.n,) or q.shape != ref.shape or not np.all(np.isfinite(ref)):
         return None
-    if robot.structure.startswith("xyr"):
+    if robot.structure.startswith("xyr") and robot.joint_types[-1] == "hinge":
         z = last_centre_of_percussion(robot, np.vstack([ref, q]))
         return z[0] - z[1]
     return (ref - q)[:2]

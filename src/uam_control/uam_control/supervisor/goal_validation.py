@@ -121,23 +121,23 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
         # (from the invariant set a goal that keeps q2 is a q1 motion: no approach)
         _check_boundary_approach(effective, position)
     chain = law == "dfl_tracking" and not is_paper_xyrr(effective)
-    if kind == "track" and duration == 0.0 and (law != "dfl_tracking" or chain):
-        raise LawError("duration", f"must be > 0 s for {law} (0, as fast as the limits "
-                                   f"allow, is for DFL motions)")
-    if chain and (plan_start or compensator_start or compensator_end):
-        raise LawError("plan_start" if plan_start else "compensator_start",
-                       "plan_start and the compensator's end values are for the paper's XYRR "
-                       "robot; the other chains plan from the measured rest")
-    if chain and q_now is not None:
+    if chain:
+        # the chain the law runs on: idled spare actuators are passive for it
+        _check_chain_goal(effective.with_passive(choice.idled), kind, q_now, qdot_now,
+                          position, duration, plan_start, compensator_start,
+                          compensator_end, open_loop, defaults)
         if kind != "track":
             duration = defaults["regulate_duration"]
-        _chain_trial(effective, q_now, qdot_now, position, duration, defaults)
-    elif law == "dfl_tracking" and q_now is not None and not plan_start \
+    if kind == "track" and duration == 0.0 and law != "dfl_tracking":
+        raise LawError("duration", f"must be > 0 s for {law} (0, as fast as the limits "
+                                   f"allow, is for DFL motions)")
+    paper_dfl = law == "dfl_tracking" and not chain
+    if paper_dfl and q_now is not None and not plan_start \
             and needs_escape(q_now, position):
         # Link 4 orthogonal to link 3 at the start, or the goal across that: one DFL
         # motion cannot do it; /regulate moves the base out of it first.
         duration = _escape_trial(effective, kind, q_now, qdot_now, position, defaults)
-    elif law == "dfl_tracking" and q_now is not None and not plan_start \
+    elif paper_dfl and q_now is not None and not plan_start \
             and qdot_now is not None and is_moving(qdot_now):
         # A goal that preempts a moving robot: checked as the controller plans it, from
         # the moving state (the motion may be stretched).
@@ -152,7 +152,7 @@ def validate_goal(robot: RobotSpec, effective: RobotSpec, kind: str, joint_names
             if kind == "track" or not near_singularity(q_now):
                 raise
             duration = _escape_trial(effective, kind, q_now, qdot_now, position, defaults)
-    elif law == "dfl_tracking" and q_now is not None:
+    elif paper_dfl and q_now is not None:
         if kind == "track":
             duration = _trial_plan(effective, plan_start or q_now, position, duration,
                                    compensator_start, compensator_end, defaults)
@@ -243,21 +243,43 @@ def _moving_trial(effective, q_now, qdot_now, goal, duration, xi_start, xi_end,
                        f"state: {error}") from error
 
 
-def _chain_trial(effective, q_now, qdot_now, goal, duration, defaults) -> None:
-    """The chain's rest-to-rest plan as the controller will build it, or LawError naming
-    the field (``positions`` for a goal that is no rest configuration or is on another
-    branch, ``duration`` for a motion the slides cannot drive, ``state`` when moving)."""
+def _check_chain_goal(law_spec, kind, q_now, qdot_now, goal, duration, plan_start,
+                      compensator_start, compensator_end, open_loop, defaults) -> None:
+    """A DFL goal on a CP-hinged chain other than the paper's XYRR: the options it does
+    not have are refused naming them, and the rest-to-rest plan is built as the controller
+    will build it (LawError naming ``positions`` for a goal that is no rest configuration
+    or is on another branch, ``duration`` for a motion the slides cannot drive, ``state``
+    when moving, ``model`` when the believed model is no CP-hinged chain)."""
+    if kind == "track" and float(duration) == 0.0:
+        raise LawError("duration", "must be > 0 s on this chain (0, as fast as the limits "
+                                   "allow, is planned for the paper's XYRR robot only)")
+    if open_loop:
+        raise LawError("open_loop", "the open-loop DFL experiment is the paper's XYRR robot "
+                                    "only; this chain runs dfl_tracking")
+    for field, given in (("plan_start", plan_start), ("compensator_start", compensator_start),
+                         ("compensator_end", compensator_end)):
+        if given:
+            raise LawError(field, "is for the paper's XYRR robot; the other chains plan "
+                                  "from the measured rest")
+    if q_now is None:
+        return
     settings = defaults.get("model")
-    spec = settings.believed(effective) if settings is not None else effective
-    qdot = np.zeros(effective.n) if qdot_now is None else qdot_now
+    spec = settings.believed(law_spec) if settings is not None else law_spec
+    qdot = np.zeros(law_spec.n) if qdot_now is None else qdot_now
+    T = float(duration) if kind == "track" else defaults["regulate_duration"]
     try:
-        chain_plan(spec, q_now, qdot, goal, duration)
+        chain_plan(spec, q_now, qdot, goal, T)
     except ChainPlanError as error:
+        # (a singular plan, xi_*, is a motion too fast or too far for its time: the
+        # compensator's ends are not the user's to choose on these chains)
         field = {"q_goal": "positions", "q_start": "state", "effort_limit": "duration",
-                 "xi_start": "positions", "xi_goal": "positions"}.get(error.field,
-                                                                     error.field)
-        raise LawError(field, f"no regular DFL plan of {duration:g} s: "
+                 "xi_start": "duration", "xi_goal": "duration"}.get(error.field,
+                                                                   error.field)
+        raise LawError(field, f"no regular DFL plan of {T:g} s: "
                               f"{str(error).partition(': ')[2] or error}") from error
+    except ValueError as error:   # the believed model is no CP-hinged chain
+        raise LawError("model", f"the controller's model of this chain cannot run "
+                                f"dfl_tracking: {error}") from error
 
 
 def _controller_model(effective, defaults):

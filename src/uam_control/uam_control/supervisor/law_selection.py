@@ -52,8 +52,8 @@ from uam_control.analysis.structural_properties import quick_analysis
 from uam_control.laws.law_request import LAWS
 from uam_control.supervisor.actuator_health import rest_balances
 
-__all__ = ["LawChoice", "choose_law", "designed_for", "actuation_patterns", "describe",
-           "unbalanced_stuck"]
+__all__ = ["LawChoice", "choose_law", "designed_for", "actuation_patterns", "warm_up",
+           "describe", "unbalanced_stuck"]
 
 def designed_for(spec: RobotSpec) -> tuple[dict, str]:
     """Goal kind -> law designed for ``spec`` as it is and implemented, and why there is
@@ -63,6 +63,16 @@ def designed_for(spec: RobotSpec) -> tuple[dict, str]:
     missing = sorted(set(props.designed_laws.values()) - set(laws.values()))
     return laws, props.reason or (f"{', '.join(missing)} is not implemented" if missing
                                   else "")
+
+
+def warm_up(robot: RobotSpec) -> int:
+    """Analyze every actuation ``choose_law`` can try on ``robot`` (each subset of its
+    actuators), so that the choice after a fault reads a cache instead of taking up to
+    ~0.3 s in the supervisor's loop; returns the number analyzed."""
+    patterns = list(actuation_patterns(np.asarray(robot.actuated, dtype=bool)))
+    for pattern in patterns:
+        designed_for(robot.with_changes(actuated=pattern))
+    return len(patterns)
 
 
 def actuation_patterns(working: np.ndarray):

@@ -51,7 +51,7 @@ from uam_common.ros.stamps import to_seconds, to_time
 from uam_common.settings import settings_from
 from uam_control.supervisor.fault_reaction import FaultReaction
 from uam_control.supervisor.goal_server import GoalServer, LatestState
-from uam_control.supervisor.law_selection import describe
+from uam_control.supervisor.law_selection import describe, warm_up
 from uam_control.supervisor.goal_settings import GoalSettings, RegulateSettings
 from uam_control.supervisor.phase_machine import Phase, PhaseMachine
 from uam_control.supervisor.realtime_watch import OverrunWatch, watched_node
@@ -101,6 +101,8 @@ class SupervisorNode(Node):
                 settings_from(RegulateSettings, p, validate=False))
             self.reaction = FaultReaction.from_parameters(robot, self.machine, p)
             self.overrun = OverrunWatch(p["overrun_report_timeout"])
+            # the Table I analyses of every robot a fault can leave, before the loop runs
+            warm_up(robot)
         except (ParameterError, ValueError) as error:
             raise StartupError(self.get_name(), str(error)) from error
         self.robot = robot

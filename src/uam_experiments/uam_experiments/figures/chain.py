@@ -72,9 +72,12 @@ def cartesian_motion(ctx: FigureContext):
     fig, axes = new_figure(1, 1, size=(9.0, 8.0))
     ax = axes[0, 0]
     last = pts.shape[1] - 1
+    hinges = [name for name, kind in zip(robot.joint_names, robot.joint_types)
+              if kind == "hinge"]
     for j in range(pts.shape[1]):
         label = ("carriage (x, y)" if j == 0 else
-                 "z: CP of the last link" if j == last else f"hinge {j + 1} (CP of link {j})")
+                 "z: CP of the last link" if j == last else
+                 f"joint {hinges[j]} (CP of link {hinges[j - 1]})")
         ax.plot(pts[:, j, 0], pts[:, j, 1], color=f"C{j}", lw=1.5 if j in (0, last) else 1.0,
                 label=label)
     tp = plan_times(ctx)
