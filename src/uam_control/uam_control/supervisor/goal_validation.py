@@ -273,7 +273,8 @@ def _check_chain_goal(law_spec, kind, q_now, qdot_now, goal, duration, plan_star
         # (a singular plan, xi_*, is a motion too fast or too far for its time: the
         # compensator's ends are not the user's to choose on these chains)
         field = {"q_goal": "positions", "q_start": "state", "effort_limit": "duration",
-                 "xi_start": "duration", "xi_goal": "duration"}.get(error.field,
+                 "xi_start": "duration", "xi_goal": "duration",
+                 "carriage_limits": "positions"}.get(error.field,
                                                                    error.field)
         raise LawError(field, f"no regular DFL plan of {T:g} s: "
                               f"{str(error).partition(': ')[2] or error}") from error

@@ -70,8 +70,9 @@ def chain_plan(spec: RobotSpec, q, qdot, goal, duration: float) -> ChainRestPlan
                                         f"{float(np.max(np.abs(qdot))):.3g}); dfl_tracking "
                                         f"of this chain plans from rest only")
     flat = ChainFlatness.from_spec(spec)
+    limits = np.column_stack([spec.position_min[:2], spec.position_max[:2]])
     return plan_rest_to_rest(flat, q, goal, duration, effort_limit=spec.effort_limit[:2],
-                             rest_tolerance=START_REST_TOLERANCE)
+                             rest_tolerance=START_REST_TOLERANCE, carriage_limits=limits)
 
 
 def build_chain_dfl(spec: RobotSpec, q, qdot, goal, duration: float, start_time: float,

@@ -69,6 +69,8 @@ class ChainPlanReport:
         ``min |cos q[3 + i]|`` over links and samples (1 for n = 1).
     rotations : ndarray, shape (n,)
         Net turn of each link's absolute angle over the plan (rad).
+    carriage_range : ndarray, shape (2, 2)
+        ``[[x_min, x_max], [y_min, y_max]]`` of the slides along the plan (m).
     samples : int
     """
 
@@ -77,10 +79,13 @@ class ChainPlanReport:
     min_magnitudes: np.ndarray
     min_cosine: float
     rotations: np.ndarray
+    carriage_range: np.ndarray
     samples: int
 
     def summary(self) -> str:
+        (x0, x1), (y0, y1) = self.carriage_range
         return (f"peak force ({self.peak_force[0]:.1f}, {self.peak_force[1]:.1f}) N, "
+                f"x in [{x0:.2f}, {x1:.2f}] m, y in [{y0:.2f}, {y1:.2f}] m, "
                 f"min |s_i| {np.round(self.min_magnitudes, 3).tolist()}, min |cos| "
                 f"{self.min_cosine:.3f}, link turns {np.round(np.degrees(self.rotations)).tolist()}"
                 f" deg")
@@ -268,7 +273,7 @@ def _unwrap(flat: ChainFlatness, q, q_start):
 
 
 def _build(flat, q_start, q_goal, T, xi_start, xi_goal, limit, samples, floor, cos_min,
-           xi_goal_given=True):
+           box=None, xi_goal_given=True):
     """One plan with given end values, or ChainPlanError naming what to change."""
     n = flat.n
     rest = np.zeros(n + 2)
@@ -315,9 +320,16 @@ def _build(flat, q_start, q_goal, T, xi_start, xi_goal, limit, samples, floor, c
         raise ChainPlanError("effort_limit", f"the plan needs |tau_{'xy'[a]}| = {peak[a]:.1f} N "
                                              f"at t = {when[a]:.3f} s, above {limit[a]:g} N "
                                              f"(lengthen duration or change xi)")
+    span = np.stack([st.q[:, :2].min(axis=0), st.q[:, :2].max(axis=0)], axis=1)   # (2, 2)
+    if box is not None and np.any((span[:, 0] < box[:, 0]) | (span[:, 1] > box[:, 1])):
+        raise ChainPlanError("carriage_limits", f"the plan moves the slides over x "
+                                                f"{span[0].round(2).tolist()}, y "
+                                                f"{span[1].round(2).tolist()} m, outside "
+                                                f"{box.tolist()} (change xi or duration)")
     q_s, turns = _unwrap(flat, st.q, q_start)
     report = ChainPlanReport(peak, when, np.abs(mags).min(axis=0),
-                             float(np.abs(st.cosines).min()) if n > 1 else 1.0, turns, samples)
+                             float(np.abs(st.cosines).min()) if n > 1 else 1.0, turns, span,
+                             samples)
     return ChainRestPlan(flat, T, j0, j1, plan.branches, q_start, q_s[-1].copy(), xi_start,
                          xi_goal, report, t, q_s, st.qdot)
 
@@ -325,7 +337,8 @@ def _build(flat, q_start, q_goal, T, xi_start, xi_goal, limit, samples, floor, c
 def plan_rest_to_rest(flatness: ChainFlatness, q_start, q_goal, duration, *, xi_start=None,
                       xi_goal=None, effort_limit=(400.0, 400.0), samples=None,
                       magnitude_floor=0.05, cosine_min=0.05, rest_tolerance=1e-6,
-                      s_candidates=DEFAULT_S_CANDIDATES, force_margin=0.5) -> ChainRestPlan:
+                      s_candidates=DEFAULT_S_CANDIDATES, force_margin=0.5,
+                      carriage_limits=None) -> ChainRestPlan:
     """A regular rest-to-rest plan from ``q_start`` to ``q_goal`` in ``duration`` s.
 
     Parameters
@@ -344,6 +357,9 @@ def plan_rest_to_rest(flatness: ChainFlatness, q_start, q_goal, duration, *, xi_
         from the singularity), else the one of least peak force.
     effort_limit : (float, float)
         Slide force bounds (N) the plan must respect.
+    carriage_limits : array_like, shape (2, 2), optional
+        ``[[x_min, x_max], [y_min, y_max]]`` (m) the slides must stay in (e.g. the robot's
+        ``position_min`` / ``position_max``); not checked when omitted.
     samples : int, optional
         Regularity / limit check points (default ``max(1001, 200 T + 1)``).
     magnitude_floor : float
@@ -361,7 +377,7 @@ def plan_rest_to_rest(flatness: ChainFlatness, q_start, q_goal, duration, *, xi_
     ChainPlanError (a ValueError)
         Naming the field: ``q_start`` / ``q_goal`` (shape, NaN, not at rest under gravity,
         other branch), ``duration``, ``xi_start`` / ``xi_goal`` (shape, singular, sign,
-        singular plan), ``effort_limit`` (bad value or exceeded).
+        singular plan), ``effort_limit`` (bad value or exceeded), ``carriage_limits``.
     """
     n = flatness.n
     q0 = _vector("q_start", q_start, n + 2)
@@ -376,6 +392,11 @@ def plan_rest_to_rest(flatness: ChainFlatness, q_start, q_goal, duration, *, xi_
     if np.any(limit <= 0.0):
         raise ChainPlanError("effort_limit", f"must be > 0, got {limit.tolist()}")
     samples = int(samples) if samples is not None else max(1001, int(200 * T) + 1)
+    box = None
+    if carriage_limits is not None:
+        box = _vector("carriage_limits", carriage_limits, 4).reshape(2, 2)
+        if np.any(box[:, 0] >= box[:, 1]):
+            raise ChainPlanError("carriage_limits", f"need min < max, got {box.tolist()}")
     gravity = bool(np.any(flatness.g != 0.0))
     if gravity:
         q0 = _gravity_rest(flatness, "q_start", q0, rest_tolerance)
@@ -386,14 +407,14 @@ def plan_rest_to_rest(flatness: ChainFlatness, q_start, q_goal, duration, *, xi_
         return np.r_[-(flatness.g @ [math.cos(th_last), math.sin(th_last)]),
                      np.zeros(2 * n - 1)]
 
-    args = (T, limit, samples, magnitude_floor, cosine_min)
+    args = (T, limit, samples, magnitude_floor, cosine_min, box)
     given = [None if x is None else _vector(f, x, 2 * n)
              for f, x in (("xi_start", xi_start), ("xi_goal", xi_goal))]
     if gravity or (given[0] is not None and given[1] is not None):
         xs = given[0] if given[0] is not None else static(q0)
         xg = given[1] if given[1] is not None else static(q1)
         return _build(flatness, q0, q1, T, xs, xg, limit, samples, magnitude_floor, cosine_min,
-                      xi_goal_given=given[1] is not None)
+                      box, xi_goal_given=given[1] is not None)
     return _search(flatness, q0, q1, given, s_candidates, args, force_margin)
 
 
@@ -401,7 +422,7 @@ def _search(flat, q0, q1, given, candidates, args, force_margin):
     """Regular plan over ``s`` at the free end(s) (horizontal chains), preferring the one
     farthest from the ``s = 0`` singularity among those within ``force_margin`` of the
     force limit (room for the feedback), else the one of least peak force."""
-    T, limit, samples, floor, cos_min = args
+    T, limit, samples, floor, cos_min, box = args
     n = flat.n
 
     def xi_of(s):
@@ -416,7 +437,8 @@ def _search(flat, q0, q1, given, candidates, args, force_margin):
     coarse = max(201, samples // 5)          # search coarsely, confirm at full density
     for xs, xg in options:
         try:
-            plan = _build(flat, q0, q1, T, xs, xg, np.full(2, np.inf), coarse, floor, cos_min)
+            plan = _build(flat, q0, q1, T, xs, xg, np.full(2, np.inf), coarse, floor, cos_min,
+                          box)
         except ChainPlanError as exc:
             last_error = exc
             continue
@@ -428,9 +450,9 @@ def _search(flat, q0, q1, given, candidates, args, force_margin):
             scored.append((key, xs, xg))
     for _, xs, xg in sorted(scored, key=lambda c: c[0]):
         try:
-            return _build(flat, q0, q1, T, xs, xg, limit, samples, floor, cos_min)
+            return _build(flat, q0, q1, T, xs, xg, limit, samples, floor, cos_min, box)
         except ChainPlanError as exc:
             last_error = exc
-    raise ChainPlanError("q_goal", f"no regular plan within effort_limit for any compensator "
+    raise ChainPlanError("q_goal", f"no regular plan within the limits for any compensator "
                                    f"end value |s| in {list(candidates)} (last: {last_error}); "
                                    f"give xi_start / xi_goal or a longer duration")

@@ -231,10 +231,11 @@ class ChainDFLTracking:
             return self._hold_carriage(q, qd, self.plan.q_start[:2], self.kp, s, "waiting",
                                        False, "")
         if s >= T - 1e-9 and not self.gravity:
+            note = "" if self._phase == "hold" else ("DFL singular at a rest without gravity "
+                                                     "(z'' = 0): carriage held by PFL")
             self._phase = "hold"
             return self._hold_carriage(q, qd, self.plan.q_goal[:2], self.kp, s, "hold", True,
-                                       "DFL singular at a rest without gravity (z'' = 0): "
-                                       "carriage held by PFL")
+                                       note)
         phase = "tracking" if s < T - 1e-9 else "hold"
         self._phase = phase
         try:
