@@ -13,13 +13,13 @@ from __future__ import annotations
 import numpy as np
 
 from uam_control.models.chain_kinematics import chain_points
-from uam_experiments.analysis import output_errors as flat_output_errors
 from uam_experiments.figures.context import FigureContext
 from uam_experiments.figures.motion_window import finish_plane, motion_window, plan_times, \
     regular_instants, sample
 from uam_experiments.figures.style import finite_rows, new_figure, phase_legend, \
     time_colorbar, time_colours
 from uam_experiments.figures.time_axes import decorate
+from uam_experiments.figures.xyrr import draw_output_errors
 
 __all__ = ["flat_outputs", "cartesian_motion", "stroboscopic", "output_errors"]
 
@@ -128,35 +128,4 @@ def stroboscopic(ctx: FigureContext):
 
 def output_errors(ctx: FigureContext):
     """e = z_d - z during the plan, linear and log magnitude."""
-    run = ctx.run
-    if run.plan is None:
-        return None
-    errors = flat_output_errors(run)
-    if errors is None or len(errors[0]) == 0:
-        return None
-    t, e = errors
-    t = t + run.plan["start_time"]
-    fig, axes = new_figure(2, 1, size=(10.0, 7.0))
-    ax = axes[0, 0]
-    ax.plot(t, e[:, 0], color="C0", lw=1.3, label="e1 = z_d1 - z1")
-    ax.plot(t, e[:, 1], color="C3", lw=1.3, ls="--", label="e2 = z_d2 - z2")
-    ax.axhline(0.0, color="k", lw=0.6)
-    ax.set_ylabel("output error e [m]")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax = axes[1, 0]
-    floor = 1e-12  # an exact zero has no logarithm
-    ax.semilogy(t, np.maximum(np.hypot(e[:, 0], e[:, 1]), floor), color="k", lw=1.0,
-                label="|e|")
-    ax.set_ylabel("|e| [m] (log)")
-    ax.set_xlabel("time t [s]")
-    ax.grid(alpha=0.3, which="major")
-    ax.legend(loc="best", fontsize=8)
-    handles = decorate(ctx, axes[:, 0], iterations=False)
-    e0, e_end = float(np.hypot(*e[0])), float(np.hypot(*e[-1]))
-    fig.suptitle(ctx.title("Trajectory tracking: output errors e1 (\u2014), e2 (- -)",
-                           _label(ctx),
-                           f"|e| = {e0:.2e} m at the plan start, {e_end:.2e} m at its end "
-                           f"(t = {t[-1]:.2f} s)"))
-    phase_legend(fig, handles)
-    return fig
+    return draw_output_errors(ctx, "output errors", _label(ctx))

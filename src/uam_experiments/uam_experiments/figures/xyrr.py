@@ -195,6 +195,12 @@ def stroboscopic_rrrr(ctx: FigureContext):
 
 def output_errors(ctx: FigureContext):
     """e = z_d - z of CP4 during the plan, linear and log magnitude (Fig. 7)."""
+    return draw_output_errors(ctx, "CP4 output errors", _paper(ctx, 7))
+
+
+def draw_output_errors(ctx: FigureContext, what: str, paper: str):
+    """e = z_d - z of the flat output (the last link's CP) during the plan, linear and log
+    magnitude; ``what`` and ``paper`` go into the title."""
     run = ctx.run
     if run.plan is None:
         return None
@@ -225,8 +231,7 @@ def output_errors(ctx: FigureContext):
     ax.legend(loc="best", fontsize=8)
     handles = decorate(ctx, axes[:, 0], iterations=False)
     e0, e_end = float(np.hypot(*e[0])), float(np.hypot(*e[-1]))
-    fig.suptitle(ctx.title("Trajectory tracking: CP4 output errors e1 (\u2014), e2 (- -)",
-                           _paper(ctx, 7),
+    fig.suptitle(ctx.title(f"Trajectory tracking: {what} e1 (\u2014), e2 (- -)", paper,
                            f"e = z_d - z; |e| = {e0:.2e} m at the plan start, "
                            f"{e_end:.2e} m at its end (t = {t[-1]:.2f} s)"))
     phase_legend(fig, handles)

@@ -63,6 +63,7 @@ from uam_control.laws.steering.elbow.records import (IterationRecord, Maneuver, 
 from uam_control.laws.steering.elbow.reduced import ReducedDynamics
 from uam_control.laws.steering.elbow.settings import ElbowSteeringSettings
 from uam_control.laws.steering.elbow.transition import TransitionPlanner, region_distance
+from uam_control.laws.steering.tuning import positive
 
 __all__ = ["ElbowSteering"]
 
@@ -86,16 +87,6 @@ EXCURSION_SCALE = 1.0
 #: The approach speed is chosen so that the first iteration plans at most this fraction of
 #: the effort budget.
 APPROACH_EFFORT = 0.6
-
-
-def _positive(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0.0):
-        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-    return v
 
 
 class ElbowSteering:
@@ -146,7 +137,7 @@ class ElbowSteering:
             raise ValueError(f"goal: must be 2 numbers, got {goal!r}") from None
         if g.shape != (2,) or not np.isfinite(g).all():
             raise ValueError(f"goal: must be 2 finite numbers (q1d, q2d), got {goal!r}")
-        self.effort_limit = _positive("effort_limit", effort_limit)
+        self.effort_limit = positive("effort_limit", effort_limit)
         cp = float(control_period)
         if not (math.isfinite(cp) and cp >= 0.0):
             raise ValueError(f"control_period must be finite and >= 0, got {control_period!r}")
