@@ -1,0 +1,28 @@
+"""The CP-hinged chains' experiment files run offline to their goals (issue 15): the
+supervisor's law choice, the goal's trial plan and the chain's DFL law, on MuJoCo."""
+
+import math
+
+import numpy as np
+import pytest
+
+from uam_experiments.experiment_config import load_experiment
+from uam_experiments.offline_runner import run_offline
+
+from conftest import CONFIG
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("name", ["xyr_dfl", "xyr_vertical_dfl", "xyrr_vertical_dfl",
+                                  "xyrrr_vertical_dfl"])
+def test_a_chain_experiment_reaches_its_rest_goal_along_the_dfl_plan(name):
+    experiment = load_experiment(CONFIG / "experiments" / f"{name}.yaml")
+    result = run_offline(experiment)
+    assert result.goal_success, result.goal_message
+    laws = {law for _, law, _ in result.phases}
+    assert laws == {"dfl_tracking"}
+    goal = np.asarray(experiment["goal.positions"], dtype=float)
+    error = result.position[-1] - goal
+    error[2:] = [math.remainder(e, 2 * math.pi) for e in error[2:]]
+    assert np.abs(error).max() < 1e-3
+    assert np.abs(result.effort).max() <= 400.0
