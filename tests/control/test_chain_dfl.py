@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 from uam_common.robot_spec import load_robot
 from uam_control.laws.dfl import JetCompensator, flat_outputs
 from uam_control.laws.dfl.chain_flatness import ChainFlatness
-from uam_control.laws.dfl.chain_plan import ChainPlanError, plan_rest_to_rest
+from uam_control.laws.dfl.chain_plan import ChainPlanError, plan_from_state, plan_rest_to_rest
 from uam_control.laws.dfl.chain_tracking import ChainDFLTracking
 from uam_control.models.xyrr_model import XYRRModel
 
@@ -471,3 +471,24 @@ def test_the_law_refuses_non_hurwitz_poles_and_gives_zero_effort_on_a_nan_measur
     tight = ChainDFLTracking(f, plan, 4.0, [1.0, 1.0], 1e-3, start_time=0.0)
     out = tight.update(0.0, plan.q_start, np.zeros(3))
     assert "effort clipped" in out.note and np.abs(out.effort).max() == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("name", ["xyrrr", "xyr_vertical"])
+def test_a_plan_from_a_moving_state_starts_at_that_state_and_ends_at_rest_on_the_goal(name):
+    spec = load_robot(name)
+    flat = ChainFlatness.from_spec(spec)
+    if name == "xyrrr":
+        q0, v0 = np.array([1.0, 1.0, 0.2, 0.3, 0.2]), np.array([0.3, -0.2, 0.5, -0.4, 0.3])
+        goal = np.array([2.0, 2.0, 1.0, 0.5, -0.3])
+    else:
+        q0, v0 = np.array([0.0, 0.0, -1.4]), np.array([0.2, 0.0, 0.6])
+        goal = np.array([1.0, 0.5, -math.pi / 2])
+    plan = plan_from_state(flat, q0, v0, goal, 20.0 if name == "xyrrr" else 5.0)
+    start, end = plan.state(0.0), plan.state(plan.duration)
+    np.testing.assert_allclose(start.q, q0, atol=1e-9)
+    np.testing.assert_allclose(start.qdot, v0, atol=1e-9)
+    wrapped = np.r_[end.q[:2] - goal[:2],
+                    [math.remainder(e, 2 * math.pi) for e in end.q[2:] - goal[2:]]]
+    assert np.abs(wrapped).max() < 1e-9
+    assert np.abs(end.qdot).max() < 1e-9
+    assert np.all(plan.report.peak_force <= 400.0)

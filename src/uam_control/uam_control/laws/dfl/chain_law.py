@@ -8,9 +8,10 @@ without gravity: ``xyr``, ``xyr_vertical``, ``xyrr_vertical``, ``xyrrr``,
 the one implementation parameterised by n: :class:`.chain_flatness.ChainFlatness`,
 :func:`.chain_plan.plan_rest_to_rest`, :class:`.chain_tracking.ChainDFLTracking`.
 
-Plans start from rest (``REST_SPEED``); under gravity the start's links must hang or stand
-to ``START_REST_TOLERANCE`` (a held robot is never exactly vertical: it is snapped, and the
-feedback takes up the difference).
+A start at rest (``REST_SPEED``) gets a rest-to-rest plan; under gravity its links must hang
+or stand to ``START_REST_TOLERANCE`` (a held robot is never exactly vertical: it is snapped,
+and the feedback takes up the difference). A moving start (a switch after a fault) gets a
+plan from the measured state (:func:`.chain_plan.plan_from_state`), stretched up to 4x.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 from uam_common.robot_spec import RobotSpec
 
 from .chain_flatness import ChainFlatness
-from .chain_plan import ChainPlanError, ChainRestPlan, plan_rest_to_rest
+from .chain_plan import ChainPlanError, ChainRestPlan, plan_from_state, plan_rest_to_rest
 from .chain_tracking import ChainDFLTracking
 
 __all__ = ["is_paper_xyrr", "chain_plan", "build_chain_dfl", "PlanView",
@@ -30,6 +31,8 @@ __all__ = ["is_paper_xyrr", "chain_plan", "build_chain_dfl", "PlanView",
 START_REST_TOLERANCE = 1e-3
 #: m/s, rad/s: joint speeds up to which the start counts as at rest.
 REST_SPEED = 1e-3
+#: From a moving state, motion times tried after the requested one (multiples of it).
+MOVING_START_STRETCH = (2.0, 4.0)
 
 
 def is_paper_xyrr(spec: RobotSpec) -> bool:
@@ -65,14 +68,27 @@ def chain_plan(spec: RobotSpec, q, qdot, goal, duration: float) -> ChainRestPlan
         Naming the field: ``q_start`` (moving, or not at rest under gravity), ``q_goal``
         (not a rest configuration, other branch), ``duration``, ``effort_limit``, ...
     """
-    if not np.all(np.abs(np.asarray(qdot, dtype=float)) <= REST_SPEED):
-        raise ChainPlanError("q_start", f"the robot is moving (|q'| up to "
-                                        f"{float(np.max(np.abs(qdot))):.3g}); dfl_tracking "
-                                        f"of this chain plans from rest only")
     flat = ChainFlatness.from_spec(spec)
     limits = np.column_stack([spec.position_min[:2], spec.position_max[:2]])
-    return plan_rest_to_rest(flat, q, goal, duration, effort_limit=spec.effort_limit[:2],
-                             rest_tolerance=START_REST_TOLERANCE, carriage_limits=limits)
+    options = dict(effort_limit=spec.effort_limit[:2], carriage_limits=limits)
+    if np.all(np.abs(np.asarray(qdot, dtype=float)) <= REST_SPEED):
+        return plan_rest_to_rest(flat, q, goal, duration, rest_tolerance=START_REST_TOLERANCE,
+                                 **options)
+    # From a moving state (a switch after a fault, a goal that preempts one) the motion
+    # has to undo the velocity it starts with: longer times are tried before refusing.
+    first = None
+    for T in [duration] + [k * duration for k in MOVING_START_STRETCH]:
+        try:
+            return plan_from_state(flat, q, qdot, goal, T, rest_tolerance=START_REST_TOLERANCE,
+                                   **options)
+        except ChainPlanError as error:
+            if error.field in ("q_goal",) and "rest configuration" in str(error):
+                raise
+            first = first or error
+    raise ChainPlanError(first.field, f"{str(first).partition(': ')[2]} (from the moving "
+                                      f"state; motion times tried: {duration:g} s and "
+                                      f"{', '.join(f'{k * duration:g}' for k in MOVING_START_STRETCH)}"
+                                      f" s)")
 
 
 def build_chain_dfl(spec: RobotSpec, q, qdot, goal, duration: float, start_time: float,

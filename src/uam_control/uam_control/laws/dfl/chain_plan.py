@@ -36,6 +36,7 @@ import numpy as np
 from .chain_flatness import ChainFlatness, ChainState
 
 __all__ = ["ChainPlanError", "ChainPlanReport", "ChainRestPlan", "plan_rest_to_rest",
+           "plan_from_state",
            "DEFAULT_S_CANDIDATES"]
 
 _FACT = np.array([math.factorial(k) for k in range(40)], dtype=float)
@@ -273,20 +274,23 @@ def _unwrap(flat: ChainFlatness, q, q_start):
 
 
 def _build(flat, q_start, q_goal, T, xi_start, xi_goal, limit, samples, floor, cos_min,
-           box=None, xi_goal_given=True):
-    """One plan with given end values, or ChainPlanError naming what to change."""
+           box=None, xi_goal_given=True, qdot_start=None):
+    """One plan with given end values, or ChainPlanError naming what to change
+    (``qdot_start``: the start's joint rates, zero for a rest start)."""
     n = flat.n
     rest = np.zeros(n + 2)
+    moving = rest if qdot_start is None else qdot_start
     ends = []
-    for name, q, xi in (("q_start", q_start, xi_start), ("q_goal", q_goal, xi_goal)):
-        mags = flat.magnitudes(q, rest, xi)
+    for name, q, qd, xi in (("q_start", q_start, moving, xi_start),
+                            ("q_goal", q_goal, rest, xi_goal)):
+        mags = flat.magnitudes(q, qd, xi)
         if np.any(np.abs(mags) < 1e-9):
             raise ChainPlanError("xi_" + name[2:], f"singular at the {name[2:]}: s_i = "
                                                    f"{mags.tolist()} (s must be nonzero)")
         if n > 1 and np.min(np.abs(np.cos(q[3:]))) < cos_min:
             raise ChainPlanError(name, f"a link is within acos({cos_min}) of orthogonal to "
                                        f"the previous one (cos = {np.cos(q[3:]).tolist()})")
-        ends.append((flat.jet_from_state(q, rest, xi), np.sign(mags), np.abs(mags)))
+        ends.append((flat.jet_from_state(q, qd, xi), np.sign(mags), np.abs(mags)))
     (j0, b0, m0), (j1, b1, m1) = ends
     if b0[-1] != b1[-1] and xi_goal_given:
         raise ChainPlanError("xi_goal", f"s has the sign {b1[-1]:+.0f} at the goal but "
@@ -418,7 +422,45 @@ def plan_rest_to_rest(flatness: ChainFlatness, q_start, q_goal, duration, *, xi_
     return _search(flatness, q0, q1, given, s_candidates, args, force_margin)
 
 
-def _search(flat, q0, q1, given, candidates, args, force_margin):
+def plan_from_state(flatness: ChainFlatness, q_start, qdot_start, q_goal, duration, *,
+                    effort_limit=(400.0, 400.0), samples=None, magnitude_floor=0.05,
+                    cosine_min=0.05, rest_tolerance=1e-6, s_candidates=DEFAULT_S_CANDIDATES,
+                    force_margin=0.5, carriage_limits=None) -> ChainRestPlan:
+    """A regular plan from a moving state ``(q_start, qdot_start)`` to a rest at ``q_goal``.
+
+    The compensator state at a moving start is free (it is the part of the flat output's
+    jet the measured state leaves open): ``s`` is searched over ``s_candidates`` (and, under
+    gravity, around the static value ``-g . e_last``) at the start, the goal's end as in
+    :func:`plan_rest_to_rest`. Arguments and errors as there; ``qdot_start`` (n + 2,) in
+    m/s and rad/s.
+    """
+    n = flatness.n
+    q0 = _vector("q_start", q_start, n + 2)
+    v0 = _vector("qdot_start", qdot_start, n + 2)
+    q1 = _vector("q_goal", q_goal, n + 2)
+    T = float(duration)
+    if not (math.isfinite(T) and T > 0.0):
+        raise ChainPlanError("duration", f"must be finite and > 0, got {duration!r}")
+    limit = _vector("effort_limit", effort_limit, 2)
+    samples = int(samples) if samples is not None else max(1001, int(200 * T) + 1)
+    box = None if carriage_limits is None else \
+        _vector("carriage_limits", carriage_limits, 4).reshape(2, 2)
+    gravity = bool(np.any(flatness.g != 0.0))
+    candidates = list(s_candidates)
+    goals = None
+    if gravity:
+        q1 = _gravity_rest(flatness, "q_goal", q1, rest_tolerance)
+        th0, th1 = np.sum(q0[2:]), np.sum(q1[2:])
+        g0 = -(flatness.g @ [math.cos(th0), math.sin(th0)])
+        g1 = -(flatness.g @ [math.cos(th1), math.sin(th1)])
+        candidates = [g0 * f for f in (1.0, 0.75, 1.5, 0.5, 2.0)] + candidates
+        goals = [np.r_[g1, np.zeros(2 * n - 1)]]
+    args = (T, limit, samples, magnitude_floor, cosine_min, box)
+    return _search(flatness, q0, q1, [None, goals[0] if goals else None], candidates, args,
+                   force_margin, qdot_start=v0)
+
+
+def _search(flat, q0, q1, given, candidates, args, force_margin, qdot_start=None):
     """Regular plan over ``s`` at the free end(s) (horizontal chains), preferring the one
     farthest from the ``s = 0`` singularity among those within ``force_margin`` of the
     force limit (room for the feedback), else the one of least peak force."""
@@ -430,15 +472,16 @@ def _search(flat, q0, q1, given, candidates, args, force_margin):
 
     options = []
     for sign in (1.0, -1.0):
-        starts = [given[0]] if given[0] is not None else [xi_of(sign * s) for s in candidates]
-        goals = [given[1]] if given[1] is not None else [xi_of(sign * s) for s in candidates]
+        starts = [given[0]] if given[0] is not None else \
+            [xi_of(sign * abs(s)) for s in candidates]
+        goals = [given[1]] if given[1] is not None else [xi_of(sign * abs(s)) for s in candidates]
         options += [(a, b) for a in starts for b in goals]
     scored, last_error = [], None
     coarse = max(201, samples // 5)          # search coarsely, confirm at full density
     for xs, xg in options:
         try:
             plan = _build(flat, q0, q1, T, xs, xg, np.full(2, np.inf), coarse, floor, cos_min,
-                          box)
+                          box, qdot_start=qdot_start)
         except ChainPlanError as exc:
             last_error = exc
             continue
@@ -450,7 +493,8 @@ def _search(flat, q0, q1, given, candidates, args, force_margin):
             scored.append((key, xs, xg))
     for _, xs, xg in sorted(scored, key=lambda c: c[0]):
         try:
-            return _build(flat, q0, q1, T, xs, xg, limit, samples, floor, cos_min, box)
+            return _build(flat, q0, q1, T, xs, xg, limit, samples, floor, cos_min, box,
+                          qdot_start=qdot_start)
         except ChainPlanError as exc:
             last_error = exc
     raise ChainPlanError("q_goal", f"no regular plan within the limits for any compensator "
