@@ -13,8 +13,8 @@ from conftest import CONFIG
 
 
 @pytest.mark.timeout(600)
-@pytest.mark.parametrize("name", ["xyr_dfl", "xyr_vertical_dfl", "xyrr_vertical_dfl",
-                                  "xyrrr_vertical_dfl"])
+# (xyrrr_vertical_dfl runs through the nodes in test_experiments_end_to_end.py)
+@pytest.mark.parametrize("name", ["xyr_dfl", "xyr_vertical_dfl", "xyrr_vertical_dfl"])
 def test_a_chain_experiment_reaches_its_rest_goal_along_the_dfl_plan(name):
     experiment = load_experiment(CONFIG / "experiments" / f"{name}.yaml")
     result = run_offline(experiment)
