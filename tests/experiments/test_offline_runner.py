@@ -115,7 +115,7 @@ def test_xyrr_plan_applied_open_loop_to_mujoco_at_1khz_ends_near_the_goal():
 
 
 def test_xyrr_off_trajectory_start_converges_onto_the_plan_before_t():
-    from uam_experiments.analysis import cp4
+    from uam_control.models.xyrr_kinematics import cp4
     exp = experiment("xyrr_tracking")
     result = run_offline(exp)
     assert result.goal_success, result.goal_message
