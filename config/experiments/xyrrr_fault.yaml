@@ -33,3 +33,10 @@ supervisor_node:
   ros__parameters:
     regulate_duration: 3.0         # computed torque: 3 s quintic
     regulate_dfl_duration: 10.0    # after the fault: a DFL motion of 10 s (or 2x, 4x)
+    controller_steady_timeout: 60.0   # see below
+# The switch builds the plan from the moving state in place (lockstep: switch times do not
+# depend on the machine), a search that takes ~3 s on this machine: the simulator and the
+# supervisor wait for the controller that long instead of braking / declaring it lost.
+sim_node:
+  ros__parameters:
+    lockstep_command_timeout: 60.0
