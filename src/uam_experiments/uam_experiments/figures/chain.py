@@ -15,7 +15,7 @@ import numpy as np
 from uam_control.models.chain_kinematics import chain_points
 from uam_experiments.figures.context import FigureContext
 from uam_experiments.figures.motion_window import finish_plane, motion_window, plan_times, \
-    regular_instants, sample
+    stroboscopic_frames
 from uam_experiments.figures.style import finite_rows, new_figure, phase_legend, \
     time_colorbar, time_colours
 from uam_experiments.figures.time_axes import decorate
@@ -100,10 +100,7 @@ def stroboscopic(ctx: FigureContext):
     run, robot = ctx.run, ctx.robot
     s = run.states
     t0, t1 = motion_window(ctx)
-    instants, step = regular_instants(t0, t1)
-    q, tq = sample(s.t, s["position"], instants)
-    ok = finite_rows(q)
-    q, tq = q[ok], tq[ok]
+    q, tq, step = stroboscopic_frames(ctx)
     if len(q) < 2:
         return None
     pts = chain_points(robot, q)

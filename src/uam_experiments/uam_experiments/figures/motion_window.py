@@ -8,7 +8,8 @@ import numpy as np
 
 from uam_experiments.figures.context import FigureContext
 
-__all__ = ["plan_times", "motion_window", "regular_instants", "sample", "finish_plane"]
+__all__ = ["plan_times", "motion_window", "regular_instants", "sample", "finish_plane",
+           "stroboscopic_frames"]
 
 
 def plan_times(ctx: FigureContext):
@@ -55,3 +56,22 @@ def finish_plane(ax):
     ax.set_ylabel("y [m]")
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
+
+
+def stroboscopic_frames(ctx: FigureContext, frames: int = 40):
+    """The recorded configurations at regular instants of the motion window.
+
+    Returns
+    -------
+    q : ndarray, shape (k, n)
+        Finite joint positions at the instants (robot order).
+    tq : ndarray, shape (k,)
+        Their sample times, s.
+    step : float
+        The instants' spacing, s.
+    """
+    s = ctx.run.states
+    instants, step = regular_instants(*motion_window(ctx), frames=frames)
+    q, tq = sample(s.t, s["position"], instants)
+    ok = np.all(np.isfinite(q), axis=1)
+    return q[ok], tq[ok], step

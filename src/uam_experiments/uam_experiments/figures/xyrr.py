@@ -17,7 +17,7 @@ from uam_control.models.xyrr_kinematics import link_points
 from uam_experiments.analysis import output_errors as cp4_output_errors
 from uam_experiments.figures.context import FigureContext
 from uam_experiments.figures.motion_window import finish_plane, motion_window, plan_times, \
-    regular_instants, sample
+    stroboscopic_frames
 from uam_experiments.figures.style import finite_rows, new_figure, phase_legend, \
     time_colorbar, time_colours
 from uam_experiments.figures.time_axes import decorate
@@ -104,10 +104,7 @@ def stroboscopic(ctx: FigureContext):
     run, robot = ctx.run, ctx.robot
     s = run.states
     t0, t1 = motion_window(ctx)
-    instants, step = regular_instants(t0, t1)
-    q, tq = sample(s.t, s["position"], instants)
-    ok = finite_rows(q)
-    q, tq = q[ok], tq[ok]
+    q, tq, step = stroboscopic_frames(ctx)
     if len(q) < 2:
         return None
     base, cp3, cp4 = link_points(robot, q)
@@ -151,10 +148,7 @@ def stroboscopic_rrrr(ctx: FigureContext):
         return None
     o, l1, l2 = choose_rr_arm(q_all[:, :2], min_reach=max(robot.link_length[2], 0.1))
     elbow = +1
-    instants, step = regular_instants(t0, t1, frames=25)
-    q, tq = sample(s.t, s["position"], instants)
-    ok = finite_rows(q)
-    q, tq = q[ok], tq[ok]
+    q, tq, step = stroboscopic_frames(ctx, frames=25)
     base, cp3, cp4 = link_points(robot, q)
     elbow_pt, _ = rr_forward_kinematics(o, l1, l2, rr_inverse_kinematics(base, o, l1, l2, elbow))
     th_all = rr_inverse_kinematics(q_all[:, :2], o, l1, l2, elbow)
