@@ -29,6 +29,7 @@ setup(
             'control_loop = uam_experiments.control_loop:main',
             'recorder_node = uam_experiments.recorder_node:main',
             'experiment = uam_experiments.experiment:main',
+            'sweep = uam_experiments.sweeps.sweep_command:main',
         ],
     },
 )
