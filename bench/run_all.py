@@ -32,6 +32,7 @@ from report import print_table  # noqa: E402,F401 - the table lives with the rat
 import realtime_loop  # noqa: E402
 import robustness_sweep  # noqa: E402
 import fault_sweep  # noqa: E402
+import sweep_scale  # noqa: E402
 
 CONFIG = REPO / "config"
 
@@ -199,6 +200,7 @@ def main(argv=None) -> int:
                                                            5.0 if args.quick else 30.0))]
     if not args.quick:
         sections.append(("robustness", lambda: robustness_sweep.sweep(str(CONFIG))))
+        sections.append(("sweep_scale", sweep_scale.measure))
     if "fault_sweep" in args.only:  # 20-25 min on its own: only when asked for by name
         sections.append(("fault_sweep", fault_sweep.run))
     sections.append(("floors_end", lambda: floors_section(children)))

@@ -270,3 +270,16 @@ def test_the_installed_sweep_executable_refuses_a_bad_file(tmp_path):
                           env={**os.environ})
     assert done.returncode == 2
     assert "sweep.axes.wobble" in done.stderr
+
+
+# ---------------------------------------------------------------- the benchmark's sweep
+def test_the_benchmarks_sweep_counts_cases_on_one_worker_and_on_two():
+    # bench/sweep_scale.py on 4 of its 200 cases (nothing about speed is asserted)
+    sys.path.insert(0, str(REPO / "bench"))
+    import sweep_scale
+    out = sweep_scale.sweep_rates(4)
+    assert out["cases"] == 4 and out["sweep"] == "ct_start_grid"
+    for workers in (1, 2):
+        w = out[f"workers_{workers}"]
+        assert w["success_fraction"] == 1.0 and w["errors"] == 0 and w["cases_per_s"] > 0
+    assert len(load_sweep(str(SWEEPS / "ct_start_grid.yaml")).cases) == 200

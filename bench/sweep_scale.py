@@ -1,0 +1,135 @@
+"""Sweeps at scale (issue 17): the offline runner's real-time factor with and without the
+fault observer, and the cases per second of a 200-case sweep on one Dask worker and on
+two, each beside the MuJoCo floor measured in the same run.
+
+* ``mujoco_floor``: ``mj_step`` of the robot's model in a tight loop (bench/floors.py),
+  as a real-time factor at the experiment's physics step (steps/s x dt).
+* ``offline``: ``run_offline(pr_setpoint)`` (iterative steering) with the supervisor's
+  momentum observer and detector on, and off; best of ``--repeats`` runs each (the
+  machine's other load only slows a run down), with the median too.
+* ``sweep``: config/sweeps/ct_start_grid.yaml (200 cases: computed torque on pr_full from a
+  20 x 10 grid of starts, the observer on) on a local cluster of 1 worker, then 2; cases/s
+  from the first task submitted to the last row written (the cluster's start-up apart).
+
+Usage: source env.sh && python bench/sweep_scale.py [--out bench/results.json] [--cases N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import floors  # noqa: E402
+from common import REPO, write_json  # noqa: E402
+from uam_experiments.experiment_config import load_experiment  # noqa: E402
+from uam_experiments.offline_runner import run_offline  # noqa: E402
+from uam_experiments.sweeps.sweep_file import load_sweep  # noqa: E402
+from uam_experiments.sweeps.sweep_runner import run_sweep  # noqa: E402
+from uam_experiments.sweeps.sweep_table import read_rows  # noqa: E402
+
+CONFIG = REPO / "config"
+PHYSICS_DT = 1e-3      # s, the experiments' (sim_node physics_dt default)
+
+
+def offline_factors(repeats: int) -> dict:
+    experiment = load_experiment(str(CONFIG / "experiments" / "pr_setpoint.yaml"))
+    out = {}
+    for label, overrides in (("with_fault_observer", {}),
+                             ("without_fault_observer",
+                              {"supervisor_node": {"fault_detection.enabled": False}})):
+        factors = []
+        for _ in range(repeats):
+            result = run_offline(experiment, overrides=overrides, record_every=10)
+            assert result.goal_success, result.goal_message
+            factors.append(result.sim_time / result.wall_time)
+        out[label] = {"realtime_factor_best": max(factors),
+                      "realtime_factor_median": statistics.median(factors),
+                      "sim_s": result.sim_time, "runs": repeats}
+    return out
+
+
+def sweep_rates(cases: int) -> dict:
+    sweep = load_sweep(str(CONFIG / "sweeps" / "ct_start_grid.yaml"))
+    sweep = dataclasses.replace(sweep, cases=sweep.cases[:cases])
+    out = {"sweep": sweep.name, "cases": len(sweep.cases)}
+    for workers in (1, 2):
+        with tempfile.TemporaryDirectory(prefix="uam-sweep-bench-") as tmp:
+            run = run_sweep(sweep, tmp, workers=workers, progress=False)
+            rows = read_rows(f"{tmp}/cases.csv")
+        out[f"workers_{workers}"] = {
+            "cases_per_s": run.cases_per_s, "wall_s": run.wall_s,
+            "success_fraction": sum(r["success"] for r in rows) / len(rows),
+            "errors": sum(bool(r["error"]) for r in rows),
+            "case_wall_s_median": statistics.median(r["wall_time_s"] for r in rows),
+            "sim_s_per_case_median": statistics.median(r["sim_time_s"] for r in rows)}
+    out["speedup_2_over_1"] = out["workers_2"]["cases_per_s"] / out["workers_1"]["cases_per_s"]
+    return out
+
+
+def measure(cases: int = 200, repeats: int = 3) -> dict:
+    """Every figure of this script, with the floors before and after."""
+    began = time.strftime("%Y-%m-%d %H:%M:%S")
+    floor_pr = floors.mujoco_step_rate("pr")
+    floor_full = floors.mujoco_step_rate("pr_full")
+    offline = offline_factors(repeats)
+    sweep = sweep_rates(cases)
+    floor_end = floors.mujoco_step_rate("pr")
+    floor = {"pr_steps_per_s": floor_pr, "pr_full_steps_per_s": floor_full,
+             "pr_steps_per_s_end": floor_end,
+             "pr_realtime_factor": floor_pr * PHYSICS_DT,
+             "pr_full_realtime_factor": floor_full * PHYSICS_DT}
+    for entry in offline.values():
+        entry["fraction_of_mujoco_floor"] = (entry["realtime_factor_best"]
+                                             / floor["pr_realtime_factor"])
+    return {"date": began, "mujoco_floor": floor, "offline_pr_setpoint": offline,
+            "sweep_ct_start_grid": sweep}
+
+
+def lines(result: dict) -> list[str]:
+    floor = result["mujoco_floor"]
+    out = [f"MuJoCo floor: pr {floor['pr_steps_per_s'] / 1e3:.1f} k steps/s "
+           f"({floor['pr_realtime_factor']:.0f}x real time; "
+           f"{floor['pr_steps_per_s_end'] / 1e3:.1f} k at the end), pr_full "
+           f"{floor['pr_full_steps_per_s'] / 1e3:.1f} k"]
+    for label, entry in result["offline_pr_setpoint"].items():
+        out.append(f"offline pr_setpoint {label}: {entry['realtime_factor_best']:.1f}x real "
+                   f"time (median {entry['realtime_factor_median']:.1f}x), "
+                   f"{entry['fraction_of_mujoco_floor']:.3f} of the floor")
+    s = result["sweep_ct_start_grid"]
+    for workers in (1, 2):
+        w = s[f"workers_{workers}"]
+        out.append(f"sweep {s['sweep']} ({s['cases']} cases) on {workers} worker(s): "
+                   f"{w['cases_per_s']:.2f} cases/s ({w['wall_s']:.0f} s), success "
+                   f"{w['success_fraction']:.2f}, errors {w['errors']}")
+    out.append(f"2 workers over 1: {s['speedup_2_over_1']:.2f}x")
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--out", default=str(HERE / "results.json"),
+                        help="JSON file whose 'sweep_scale' section is (re)written")
+    parser.add_argument("--cases", type=int, default=200, help="cases of the sweep")
+    parser.add_argument("--repeats", type=int, default=3, help="offline runs per figure")
+    args = parser.parse_args(argv)
+    result = measure(args.cases, args.repeats)
+    path = Path(args.out)
+    data = json.loads(path.read_text()) if path.exists() else {}
+    data["sweep_scale"] = result
+    write_json(path, data)
+    for line in lines(result):
+        print(line)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
