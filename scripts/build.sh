@@ -13,6 +13,11 @@ status=${PIPESTATUS[0]}
 test -f install/uam_msgs/share/uam_msgs/package.xml || { echo "build: uam_msgs was not installed" >&2; exit 1; }
 for exe in uam_sim/lib/uam_sim/sim_node uam_control/lib/uam_control/controller_node \
            uam_control/lib/uam_control/supervisor_node uam_experiments/lib/uam_experiments/recorder_node \
-           uam_experiments/lib/uam_experiments/control_loop uam_experiments/lib/uam_experiments/experiment; do
+           uam_experiments/lib/uam_experiments/control_loop uam_experiments/lib/uam_experiments/experiment \
+           uam_experiments/lib/uam_experiments/sweep; do
   test -x "install/$exe" || { echo "build: install/$exe missing" >&2; exit 1; }
 done
+# The numba kernels into numba's on-disk cache beside the installed modules, so that a node
+# loads them at its start-up (~0.5 s) instead of compiling them (~30 s on a cold cache).
+( set +u; source install/setup.bash; cd /; python -c "from uam_control.kernels import compile_all
+print(f'build: numba kernels compiled (or loaded from their cache) in {compile_all():.1f} s')" )

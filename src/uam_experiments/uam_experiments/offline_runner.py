@@ -34,6 +34,7 @@ from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_settings import fault_settings_from
 from uam_control.faults.fault_supervision import FaultSupervision
 from uam_control.supervisor.goal_validation import validate_goal
+from uam_control.kernels import compile_all
 from uam_control.laws.registry import make_law, prepare_laws
 from uam_control.laws.settings import law_settings_from
 from uam_control.models.model_settings import ModelSettings
@@ -69,6 +70,7 @@ class OfflineResult:
     #: accepted goal's end is also ``goal_success`` / ``goal_message`` / ``goal_time``
     goal_ends: list = field(default_factory=list)
     law_build_times: list = field(default_factory=list)   # s of wall time per law built
+    kernel_compile_time: float = 0.0   # s of wall time compiling (or loading) the kernels
 
     @property
     def sim_time(self) -> float:
@@ -129,6 +131,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
 
     law_settings = law_settings_from(ctl_p)
     prepare_laws(robot, law_settings)
+    compile_time = compile_all()    # before the loop: no kernel compiles in it
 
     builds = []
 
@@ -178,6 +181,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
         return result
     result.goal_check_time = _time.perf_counter() - started
     result.law_build_times = builds
+    result.kernel_compile_time = compile_time
 
     def finish(t, success, message):
         result.goal_ends.append((t, bool(success), message))

@@ -33,6 +33,7 @@ from uam_control.controller.controller_core import ControllerCore
 from uam_control.estimation.model_calibration import calibration_summary
 from uam_control.controller.controller_parameters import (CONTROLLER_PARAMETERS,
                                                          model_calibration_from)
+from uam_control.kernels import compile_all, kernels_ready_note
 from uam_control.laws.registry import make_law, prepare_laws
 from uam_control.laws.settings import law_settings_from
 from uam_control.laws.law_request import LawError, LawRequest, goal_in_robot_order
@@ -76,6 +77,9 @@ class ControllerNode(Node):
         settings = law_settings_from(p, validate=False)
         for prepared in prepare_laws(robot, settings):
             self.get_logger().info(f"prepared: {prepared}")
+        # Every compiled kernel before the loop (from numba's cache: ~0.5 s), none in it.
+        self.kernel_compile_time = compile_all()
+        self.get_logger().info(kernels_ready_note(self.kernel_compile_time))
         factory = functools.partial(self._build_law, settings=settings, control_period=period)
         self.core = ControllerCore(robot, p["control_rate"], factory,
                                    brake_damping=p["brake.damping"],
@@ -357,6 +361,7 @@ class ControllerNode(Node):
         values = {"law": core.law_name, "command_sequence": core.request.sequence,
                   "ticks": core.ticks, "missed_deadlines": core.missed_deadlines,
                   "compute_time_max_s": core.compute_time_max,
+                  "kernel_compile_time_s": self.kernel_compile_time,
                   "seconds_since_state": -1.0 if age is None else age,
                   "bad_states": self._bad_states, "last_bad_state": self._last_bad_state,
                   "note": core.last_note,

@@ -61,11 +61,17 @@ import math
 
 import numpy as np
 
+from uam_control.kernels.jit import as_carray
+from uam_control.kernels.observer_kernels import first_nonfinite, momentum_step
+
 __all__ = ["MomentumObserver", "DEFAULT_GAIN"]
 
 #: Default residual gain, 1/s (time constant 20 ms): a fault torque reaches
 #: half of its size in the residual in ln 2 / 50 = 14 ms.
 DEFAULT_GAIN = 50.0
+
+#: The inputs :meth:`MomentumObserver.update` checks, in the order it names them.
+_FIELDS = ("q", "qdot", "tau")
 
 
 def _vector(field: str, value, n: int) -> np.ndarray:
@@ -76,6 +82,15 @@ def _vector(field: str, value, n: int) -> np.ndarray:
     # inf, or an overflow of huge finite values) needs the element-wise check.
     if not math.isfinite(arr.sum()) and not np.all(np.isfinite(arr)):
         raise ValueError(f"{field}: must be finite, got {arr.tolist()}")
+    return arr
+
+
+def _shaped(field: str, value, n: int) -> np.ndarray:
+    """``value`` as a writable C-contiguous float64 array of shape (n,) (what the kernels
+    are compiled for), or ValueError naming ``field``; finiteness is checked by a kernel."""
+    arr = as_carray(value)
+    if arr.shape != (n,):
+        raise ValueError(f"{field}: expected shape ({n},), got {arr.shape}")
     return arr
 
 
@@ -98,6 +113,10 @@ class MomentumObserver:
     quadratic : bool
         Integrate ``C^T qdot - g`` with the 3-sample quadratic rule (default);
         False: trapezoidal rule only (for comparison).
+    compiled : bool
+        Run a sample's arithmetic in the numba kernels of
+        :mod:`uam_control.kernels.observer_kernels` (default); False: in their Python
+        reference functions (same results to rounding, much slower; for tests).
 
     Attributes
     ----------
@@ -107,9 +126,13 @@ class MomentumObserver:
         Time of the last sample (s).
     """
 
-    def __init__(self, model, gain=DEFAULT_GAIN, friction=None, quadratic=True):
+    def __init__(self, model, gain=DEFAULT_GAIN, friction=None, quadratic=True,
+                 compiled=True):
         self.model = model
         self.quadratic = bool(quadratic)
+        self.compiled = bool(compiled)
+        self._first_nonfinite = first_nonfinite if compiled else first_nonfinite.py_func
+        self._step = momentum_step if compiled else momentum_step.py_func
         n = int(model.n)
         self.n = n
         k = np.broadcast_to(np.asarray(gain, dtype=float), (n,)).copy() \
@@ -122,6 +145,10 @@ class MomentumObserver:
             self.friction = np.zeros(n)
         else:
             self.friction = _vector("friction", friction, n)
+        # (friction, gain) in one array, one argument of the step kernel instead of two;
+        # the attributes are its rows, so that changing them in place still counts
+        self._params = np.array([self.friction, self.gain], dtype=float)
+        self.friction, self.gain = self._params
         self._terms = getattr(model, "momentum_terms", None)
         self.reset()
 
@@ -132,8 +159,9 @@ class MomentumObserver:
         self.residual = np.zeros(n)
         self.time: float | None = None
         self.momentum = np.zeros(n)
-        self._beta = np.zeros(n)       # C^T qdot - g - B qdot at the last sample
-        self._beta_prev = None         # ... and at the one before (None: not yet)
+        # rows: C^T qdot - g - B qdot at the last sample and at the one before
+        self._betas = np.zeros((2, n))
+        self._two_samples = False      # the row of the one before is set
         self._dt_prev = 0.0            # interval between those two samples
         self.inertia = np.eye(n)       # M at the last sample
         self.coriolis = np.zeros(n)    # C qdot + g at the last sample
@@ -157,14 +185,15 @@ class MomentumObserver:
             g = np.zeros(self.n)
             bias = getattr(self.model, "bias", None)
             c = np.asarray(bias(q, qdot), dtype=float) if bias is not None else np.zeros(self.n)
-        return M, c, g, ct
+        # The kernel is compiled for writable C float64 arrays (the models return those).
+        return as_carray(M), as_carray(c), as_carray(g), as_carray(ct)
 
     def _first(self, t, q, qdot):
         M, c, g, ct = self._evaluate(q, qdot)
         self.inertia, self.coriolis = M, c + g
         self.momentum = M @ qdot
-        self._beta = ct - g - self.friction * qdot
-        self._beta_prev = None
+        self._betas[0] = ct - g - self.friction * qdot
+        self._two_samples = False
         self.residual = np.zeros(self.n)
         self.time = t
         self.samples = 1
@@ -198,9 +227,13 @@ class MomentumObserver:
         if not isinstance(t, (int, float, np.floating)) or not math.isfinite(t):
             raise ValueError(f"t: must be a finite time in s, got {t!r}")
         t = float(t)
-        q = _vector("q", q, n)
-        qdot = _vector("qdot", qdot, n)
-        tau = _vector("tau", tau, n)
+        q = _shaped("q", q, n)
+        qdot = _shaped("qdot", qdot, n)
+        tau = _shaped("tau", tau, n)
+        bad = self._first_nonfinite(q, qdot, tau)
+        if bad >= 0:
+            field, arr = _FIELDS[bad], (q, qdot, tau)[bad]
+            raise ValueError(f"{field}: must be finite, got {arr.tolist()}")
         if self.time is None:
             self._first(t, q, qdot)
             return self.residual.copy()
@@ -208,21 +241,12 @@ class MomentumObserver:
         if not dt > 0.0:
             raise ValueError(f"t: must increase, got {t} after {self.time}")
         M, c, g, ct = self._evaluate(q, qdot)
-        p = M @ qdot
-        beta = ct - g - self.friction * qdot
-        if self._beta_prev is None or not self.quadratic:
-            integral = 0.5 * dt * (self._beta + beta)      # trapezoidal
-        else:                          # quadratic through t_{k-2}, t_{k-1}, t_k
-            h1 = self._dt_prev
-            w0 = -dt ** 3 / (6.0 * h1 * (h1 + dt))
-            w2 = dt * (2.0 * dt + 3.0 * h1) / (6.0 * (h1 + dt))
-            integral = w0 * self._beta_prev + (dt - w0 - w2) * self._beta + w2 * beta
-        de = (p - self.momentum) - dt * tau - integral
-        a = np.exp(-self.gain * dt)
-        self.residual = a * self.residual + (1.0 - a) * (de / dt)
-        self.momentum = p
-        self._beta_prev, self._beta, self._dt_prev = self._beta, beta, dt
-        self.inertia, self.coriolis = M, c + g
+        out = np.empty((3, n))         # fresh arrays: a caller may hold the last ones
+        self._step(dt, self._dt_prev, self._two_samples and self.quadratic, M, qdot, tau,
+                   c, g, ct, self._params, self._betas, self.momentum, self.residual, out)
+        self.momentum, self.residual, self.coriolis = out
+        self._two_samples, self._dt_prev = True, dt
+        self.inertia = M
         self.time = t
         self.samples += 1
         return self.residual.copy()

@@ -19,6 +19,9 @@ import math
 
 import numpy as np
 
+from uam_control.kernels.filter_kernels import position_filter_step
+from uam_control.kernels.jit import as_carray
+
 
 class PositionFilter:
     """Filter positions ``q`` with velocities ``qdot``; arrays of shape (n,).
@@ -27,11 +30,17 @@ class PositionFilter:
     ----------
     bandwidth : float
         w in rad/s; 0 or inf disables the filter.
+    compiled : bool
+        Run the step in the numba kernel
+        :func:`~uam_control.kernels.filter_kernels.position_filter_step` (default);
+        False: in its Python reference function (for tests).
     """
 
-    def __init__(self, bandwidth: float):
+    def __init__(self, bandwidth: float, compiled: bool = True):
         self.bandwidth = float(bandwidth)
         self.enabled = 0.0 < self.bandwidth < math.inf
+        self.compiled = bool(compiled)
+        self._step = position_filter_step if compiled else position_filter_step.py_func
         self._t = None
         self._q = None
         self._v = None
@@ -42,14 +51,20 @@ class PositionFilter:
     def __call__(self, t: float, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         if not self.enabled:
             return q
-        q = np.asarray(q, dtype=float)
-        qdot = np.asarray(qdot, dtype=float)
+        q = as_carray(q)
+        qdot = as_carray(qdot)
         if self._t is None or not t > self._t or t - self._t > 0.1:
             self._t, self._q, self._v = t, q.copy(), qdot.copy()  # (re)start on the measurement
             return q
         dt = t - self._t
-        predicted = self._q + 0.5 * dt * (self._v + qdot)
-        gain = 1.0 - math.exp(-self.bandwidth * dt)
-        self._q = predicted + gain * (q - predicted)
-        self._t, self._v = t, qdot.copy()
-        return self._q.copy()
+        if q.ndim != 1 or not q.shape == qdot.shape == self._q.shape == self._v.shape:
+            # Not what the kernel is for (it indexes the shapes as one): numpy broadcasts.
+            predicted = self._q + 0.5 * dt * (self._v + qdot)
+            gain = 1.0 - math.exp(-self.bandwidth * dt)
+            self._q = predicted + gain * (q - predicted)
+            self._t, self._v = t, qdot.copy()
+            return self._q.copy()
+        out = np.empty(q.shape[0])
+        self._step(q, qdot, self._q, self._v, float(dt), self.bandwidth, out)
+        self._t = t
+        return out

@@ -74,6 +74,8 @@ from typing import Sequence
 import numpy as np
 
 from uam_control.faults.fault_settings import FaultDetectionSettings
+from uam_control.kernels.detector_kernels import detector_step
+from uam_control.kernels.jit import as_carray
 
 __all__ = ["FaultReport", "FaultDetector", "KINDS", "HISTORY"]
 
@@ -87,6 +89,12 @@ DEMAND_SLACK = 0.01
 #: Samples of history kept for the onset and kind estimates (2 s at 1 kHz: the onset
 #: search and the classification window need a few tens).
 HISTORY = 2000
+
+
+def _per_joint(value, n: int) -> np.ndarray:
+    """``value`` (one number, or one per joint) as a C float64 array of shape (n,)."""
+    arr = as_carray(value)
+    return arr if arr.shape == (n,) else as_carray(np.broadcast_to(arr, (n,)))
 
 
 @dataclass(frozen=True)
@@ -190,6 +198,10 @@ class FaultDetector:
         (model-consistency check only).
     settings : FaultDetectionSettings, optional
         Checked for these joints (ValueError naming a bad field).
+    compiled : bool
+        Do the per-sample arithmetic (filters, thresholds, the per-joint tests) in the
+        numba kernel :func:`~uam_control.kernels.detector_kernels.detector_step`
+        (default); False: in its Python reference function (for tests).
 
     Attributes
     ----------
@@ -205,7 +217,7 @@ class FaultDetector:
     """
 
     def __init__(self, joint_names: Sequence[str], actuated: Sequence[bool],
-                 settings: FaultDetectionSettings | None = None):
+                 settings: FaultDetectionSettings | None = None, compiled: bool = True):
         self.joint_names = tuple(joint_names)
         n = len(self.joint_names)
         self.n = n
@@ -214,7 +226,10 @@ class FaultDetector:
             raise ValueError(f"actuated: expected {n} booleans, got {actuated!r}")
         self.settings = (settings or FaultDetectionSettings()).checked(self.joint_names)
         gains = self.settings.per_joint("gain", self.joint_names)
-        self.gain = np.array([gains[name] for name in self.joint_names])
+        self.gain = np.array([gains[name] for name in self.joint_names], dtype=float)
+        self.compiled = bool(compiled)
+        self._step = detector_step if compiled else detector_step.py_func
+        self._zeros = np.zeros(n)       # stands for a bound or noise not given
         self._t, self._r, self._u, self._c, self._th = (deque(maxlen=HISTORY)
                                                         for _ in range(5))
         self.reset()
@@ -326,23 +341,27 @@ class FaultDetector:
             it the first sample is judged against the floor alone).
         """
         n, c = self.n, self.settings
-        r = np.asarray(residual, dtype=float)
-        cmd = np.asarray(tau_cmd, dtype=float)
-        u = cmd if told is None else np.asarray(told, dtype=float)
+        r = as_carray(residual)
+        cmd = as_carray(tau_cmd)
+        u = cmd if told is None else as_carray(told)
         if r.shape != (n,) or u.shape != (n,) or cmd.shape != (n,):
             raise ValueError(f"residual, tau_cmd, told: expected shape ({n},)")
-        b = np.zeros(n) if bound is None else np.asarray(bound, dtype=float)
-        if self._k >= 0 or (interval is not None and interval > 0.0):
+        b = self._zeros if bound is None else _per_joint(bound, n)
+        filtering = self._k >= 0 or (interval is not None and interval > 0.0)
+        dt = 0.0
+        if filtering:
             dt = float(t) - self._t[-1] if self._k >= 0 else float(interval)
             if not dt > 0.0:
                 raise ValueError(f"t: must increase, got {t} after {self._t[-1]}")
-            a = np.exp(-self.gain * dt)
-            self.bound = a * self.bound + (1.0 - a) * b
-            self.demand = a * self.demand + (1.0 - a) * np.abs(u)
         self._k += 1
-        self.noise_floor = c.threshold_floor + (
-            0.0 if noise is None else c.noise_sigmas * np.asarray(noise, dtype=float))
-        th = self.noise_floor + c.bound_margin * self.bound
+        out = np.empty((4, n))                  # fresh arrays: a caller may hold the last
+        tests = np.empty((2, n), dtype=bool)
+        self._step(dt, filtering, self.gain, b, u, r,
+                   self._zeros if noise is None else _per_joint(noise, n), noise is not None,
+                   float(c.threshold_floor), float(c.noise_sigmas), float(c.bound_margin),
+                   self.bound, self.demand, out, tests)
+        self.bound, self.demand, self.noise_floor, th = out
+        checkable_now, above_now = tests.tolist()   # Python bools: cheap in the loop
         self.thresholds = th
         self.residual = r.copy()
         self.time = float(t)
@@ -359,12 +378,11 @@ class FaultDetector:
             if unjudged is not None and unjudged[i]:
                 st.count, st.checkable = 0, False
                 continue
-            checkable = self.demand[i] > th[i]
+            checkable = checkable_now[i]
             if checkable and not st.checkable:
                 st.checkable_since = float(t)
             st.checkable = checkable
-            above = abs(r[i]) > th[i]
-            if above:
+            if above_now[i]:
                 if st.count == 0:
                     st.crossing = k
                 st.count += 1

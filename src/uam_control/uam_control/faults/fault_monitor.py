@@ -26,6 +26,8 @@ from uam_control.estimation.momentum_observer import MomentumObserver
 from uam_control.faults.fault_detection import FaultDetector, FaultReport
 from uam_control.faults.fault_settings import FaultDetectionSettings
 from uam_control.faults.residual_bounds import ResidualBounds
+from uam_control.kernels.jit import as_carray
+from uam_control.kernels.monitor_kernels import end_stops, expected_effort, measured_acceleration
 from uam_control.models.closed_form import closed_form_model
 
 __all__ = ["FaultMonitor", "END_STOP_MARGIN", "END_STOP_SETTLE"]
@@ -53,24 +55,36 @@ class FaultMonitor:
     model_of : callable, optional
         ``model_of(spec)`` -> dynamic model with ``momentum_terms``; default the
         structure's closed form.
+    compiled : bool
+        Run the per-sample arithmetic of the monitor, the observer, the bounds and the
+        detector in their numba kernels (:mod:`uam_control.kernels`, default); False: in
+        the kernels' Python reference functions (same results to rounding; for tests).
     """
 
     def __init__(self, spec: RobotSpec, settings: FaultDetectionSettings | None = None,
-                 model_of=closed_form_model):
-        self.detector = FaultDetector(spec.joint_names, spec.actuated, settings)
+                 model_of=closed_form_model, compiled: bool = True):
+        self.compiled = bool(compiled)
+        self.detector = FaultDetector(spec.joint_names, spec.actuated, settings,
+                                      compiled=compiled)
         settings = self.detector.settings
         friction = settings.per_joint("friction_uncertainty", spec.joint_names)
         self.bounds = ResidualBounds(
             spec, model_of, self.detector.gain, settings.mass_uncertainty,
             settings.inertia_uncertainty, [friction[name] for name in spec.joint_names],
-            settings.position_noise, settings.velocity_noise)
+            settings.position_noise, settings.velocity_noise, compiled=compiled)
         self.observer = MomentumObserver(self.bounds.model, gain=self.detector.gain.copy(),
-                                         friction=spec.viscous_friction)
+                                         friction=spec.viscous_friction, compiled=compiled)
+        pick = (lambda f: f) if compiled else (lambda f: f.py_func)
+        self._expected, self._acceleration, self._end_stops = (
+            pick(expected_effort), pick(measured_acceleration), pick(end_stops))
         self.actuated = self.detector.actuated
-        self.effort_limit = np.where(self.actuated, np.asarray(spec.effort_limit, float), 0.0)
-        self.position_min = np.asarray(spec.position_min, dtype=float)
-        self.position_max = np.asarray(spec.position_max, dtype=float)
+        self.effort_limit = as_carray(np.where(self.actuated,
+                                               np.asarray(spec.effort_limit, float), 0.0))
+        self.position_min = as_carray(np.asarray(spec.position_min, dtype=float))
+        self.position_max = as_carray(np.asarray(spec.position_max, dtype=float))
         self._stop_until = np.full(spec.n, -np.inf)   # s: end-stop force still in residual
+        # s a joint's residual is not judged after its end stop (the gains are fixed)
+        self._settle = END_STOP_SETTLE / self.detector.gain
         self.forget_beliefs()
 
     def forget_beliefs(self) -> None:
@@ -87,10 +101,20 @@ class FaultMonitor:
     def expected_effort(self, tau_cmd) -> np.ndarray:
         """What the actuators are believed to deliver for the command ``tau_cmd``
         (clipped to their bounds), shape (n,), N or N m."""
-        u = np.minimum(np.maximum(np.asarray(tau_cmd, dtype=float), -self.effort_limit),
-                       self.effort_limit)
-        return np.where(np.isnan(self.stuck_effort), self.delivered_gain * u,
-                        self.stuck_effort)
+        return self._clipped(tau_cmd)[1]
+
+    def _clipped(self, tau_cmd):
+        """``(command clipped to the bounds, what the actuators are believed to deliver
+        for it)``, N or N m."""
+        tau = as_carray(tau_cmd)
+        limit = self.effort_limit
+        if tau.shape != limit.shape:   # a number for every joint, or numpy's error for it
+            cmd = np.minimum(np.maximum(tau, -limit), limit)
+            return cmd, np.where(np.isnan(self.stuck_effort), self.delivered_gain * cmd,
+                                 self.stuck_effort)
+        cmd, told = np.empty(limit.shape), np.empty(limit.shape)
+        self._expected(tau, limit, self.delivered_gain, self.stuck_effort, cmd, told)
+        return cmd, told
 
     def _believe(self, report: FaultReport) -> FaultReport:
         """Take ``report`` (its fraction and stuck effort are absolute: fitted against the
@@ -136,33 +160,38 @@ class FaultMonitor:
         ``extra_scale`` (shape (n,), N or N m) is added to the model-error bound, e.g.
         for commands whose timing is known only to a step.
         """
-        cmd = np.minimum(np.maximum(np.asarray(tau_cmd, dtype=float), -self.effort_limit),
-                         self.effort_limit)
-        u = self.expected_effort(cmd)
+        cmd, u = self._clipped(tau_cmd)
         t_prev = self.observer.time
-        qdot = np.asarray(qdot, dtype=float)
+        qdot = as_carray(qdot)
         qdot_prev, self._qdot_prev = getattr(self, "_qdot_prev", None), qdot
-        r = self.observer.update(t, q, qdot, u)
+        r = self.observer.update(t, q, qdot, u)     # checks t, q, qdot and the shapes
         if t_prev is None:
             self.bounds.reset()            # the state may have jumped: evaluate afresh
             return self.detector.update(t, r, cmd, told=u)
-        qdd = None if qdot_prev is None else (qdot - qdot_prev) / (t - t_prev)
+        t = float(t)
+        interval = t - t_prev
+        q = as_carray(q)
+        n = q.shape[0]
+        qdd = None
+        if qdot_prev is not None:
+            if qdot_prev.shape == qdot.shape:
+                qdd = np.empty(n)
+                self._acceleration(qdot, qdot_prev, interval, qdd)
+            else:                          # (the last sample was refused for its shape)
+                qdd = (qdot - qdot_prev) / interval
         # A joint at its end stop takes a force no actuator made; it leaves the residual
         # after a few of its time constants.
-        q_arr = np.asarray(q, dtype=float)
-        at_stop = (q_arr <= self.position_min + END_STOP_MARGIN) | \
-            (q_arr >= self.position_max - END_STOP_MARGIN)
-        self._stop_until = np.where(at_stop, t + END_STOP_SETTLE / self.detector.gain,
-                                    self._stop_until)
+        unjudged = np.empty(n, dtype=bool)
+        self._end_stops(t, q, self.position_min, self.position_max, END_STOP_MARGIN,
+                        self._settle, self._stop_until, unjudged)
         bound = self.bounds.model_error(q, qdot, u, self.observer.inertia,
                                         self.observer.coriolis, qdd)
         if extra_scale is not None:
             bound = bound + extra_scale
-        noise = self.bounds.noise_std(q, qdot, t - t_prev)
+        noise = self.bounds.noise_std(q, qdot, interval)
         return [self._believe(report)
                 for report in self.detector.update(t, r, cmd, bound, noise, told=u,
-                                                   unjudged=t <= self._stop_until,
-                                                   interval=t - t_prev)]
+                                                   unjudged=unjudged, interval=interval)]
 
     @property
     def residual(self) -> np.ndarray:

@@ -38,6 +38,9 @@ from typing import Callable, Sequence
 import numpy as np
 
 from uam_common.robot_spec import RobotSpec
+from uam_control.kernels.bound_kernels import (model_error_bound, moved, noise_row,
+                                               noise_std, part_difference)
+from uam_control.kernels.jit import as_carray
 
 __all__ = ["ResidualBounds"]
 
@@ -49,12 +52,13 @@ _DQ = 1e-6
 REFRESH_MOVE = (0.005, 0.02)
 
 
-def _solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
-    if M.shape == (2, 2):
-        a, c, d = M[0, 0], M[0, 1], M[1, 1]
-        det = a * d - c * c
-        return np.array([(d * b[0] - c * b[1]) / det, (a * b[1] - c * b[0]) / det])
-    return np.linalg.solve(M, b)
+def _per_joint(value, n: int) -> np.ndarray:
+    """``value`` (one number, or one per joint) as a C float64 array of shape (n,): the
+    caller's own array when it is one (the monitor shares the detector's gains)."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        arr = np.broadcast_to(arr, (n,))
+    return as_carray(arr)
 
 
 class ResidualBounds:
@@ -81,19 +85,28 @@ class ResidualBounds:
         little over a few ms, while the bound follows the command at every sample; they
         are evaluated sooner when the state has moved by ``REFRESH_MOVE`` (fast motions).
         1: every sample.
+    compiled : bool
+        Do the arithmetic in the numba kernels of
+        :mod:`uam_control.kernels.bound_kernels` (default); False: in their Python
+        reference functions (same results to rounding; for tests).
     """
 
     def __init__(self, spec: RobotSpec, model_of: Callable, gain: Sequence[float],
                  mass_uncertainty: float, inertia_uncertainty: float,
                  friction_uncertainty: Sequence[float], position_noise: float,
-                 velocity_noise: float, refresh: int = 10):
+                 velocity_noise: float, refresh: int = 10, compiled: bool = True):
         self.n = spec.n
         self.model = model_of(spec)
-        self.gain = np.asarray(gain, dtype=float)
-        self.friction_uncertainty = np.asarray(friction_uncertainty, dtype=float)
+        self.gain = _per_joint(gain, self.n)
+        self.friction_uncertainty = _per_joint(friction_uncertainty, self.n)
         self.position_noise = float(position_noise)
         self.velocity_noise = float(velocity_noise)
         self.refresh = max(int(refresh), 1)
+        self.compiled = bool(compiled)
+        pick = (lambda f: f) if compiled else (lambda f: f.py_func)
+        self._moved, self._part_difference = pick(moved), pick(part_difference)
+        self._bound, self._noise_row, self._noise_std = (pick(model_error_bound),
+                                                         pick(noise_row), pick(noise_std))
         # (uncertainty, model with that one parameter doubled) for each parameter > 0
         self._parts = []
         for field, uncertainty in (("link_mass", mass_uncertainty),
@@ -104,12 +117,14 @@ class ResidualBounds:
                 doubled[link] *= 2.0
                 self._parts.append((float(uncertainty),
                                     model_of(spec.with_changes(**{field: doubled}))))
-        self._uncertainty = np.array([u for u, _ in self._parts])
+        self._uncertainty = np.array([u for u, _ in self._parts], dtype=float)
         self._calls = {"model_error": 0, "noise_std": 0}
         self._at = {"model_error": None, "noise_std": None}   # (q, qdot) of the last one
         self._dM = np.zeros((len(self._parts), self.n, self.n))
         self._dc = np.zeros((len(self._parts), self.n))
         self._noise = np.zeros(self.n)
+        self._rows = np.zeros((self.n, self.n))
+        self._unused = np.zeros(self.n)   # stands for a measured acceleration not given
 
     def reset(self) -> None:
         """Evaluate the state-dependent parts afresh at the next call (the state jumped)."""
@@ -119,12 +134,19 @@ class ResidualBounds:
     def _due(self, what: str, q, qdot) -> bool:
         at = self._at[what]
         due = (self._calls[what] % self.refresh == 0 or at is None
-               or np.max(np.abs(q - at[0])) > REFRESH_MOVE[0]
-               or np.max(np.abs(qdot - at[1])) > REFRESH_MOVE[1] * (1.0 + np.max(np.abs(at[1]))))
+               or self._moved(q, qdot, at[0], at[1], REFRESH_MOVE[0], REFRESH_MOVE[1]))
         self._calls[what] = 1 if due else self._calls[what] + 1
         if due:
             self._at[what] = (np.array(q, dtype=float), np.array(qdot, dtype=float))
         return due
+
+    def _state(self, q, qdot):
+        """``(q, qdot)`` as the kernels take them: C float64 arrays of shape (n,)."""
+        q, qdot = as_carray(q), as_carray(qdot)
+        if q.shape != (self.n,) or qdot.shape != (self.n,):
+            raise ValueError(f"q, qdot: expected shape ({self.n},), got {q.shape} and "
+                             f"{qdot.shape}")
+        return q, qdot
 
     def model_error(self, q, qdot, tau, M=None, bias=None, qdd_measured=None) -> np.ndarray:
         """Bound of the inverse-dynamics error for the command ``tau``, shape (n,).
@@ -148,23 +170,29 @@ class ResidualBounds:
             N or N m, at the acceleration the model predicts for ``tau`` (and at the
             measured one).
         """
+        n = self.n
         if M is None or bias is None:
             M, c, g, _ = self.model.momentum_terms(q, qdot)
             bias = c + g
-        q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
+        q, qdot = self._state(q, qdot)
+        M, bias, tau = as_carray(M), as_carray(bias), as_carray(tau)
+        if M.shape != (n, n) or bias.shape != (n,) or tau.shape != (n,):
+            raise ValueError(f"M, bias, tau: expected shapes ({n}, {n}), ({n},), ({n},), "
+                             f"got {M.shape}, {bias.shape}, {tau.shape}")
         if self._parts and self._due("model_error", q, qdot):
             for k, (_, model) in enumerate(self._parts):
                 Mp, cp, gp, _ = model.momentum_terms(q, qdot)
-                self._dM[k] = Mp - M
-                self._dc[k] = cp + gp - bias
-        qdd = _solve(M, np.asarray(tau, dtype=float) - bias)
-        bound = self.friction_uncertainty * np.abs(qdot)
-        if self._parts:
-            share = self._uncertainty @ np.abs(self._dM @ qdd + self._dc)
-            if qdd_measured is not None:
-                share = np.maximum(share, self._uncertainty @ np.abs(
-                    self._dM @ np.asarray(qdd_measured, dtype=float) + self._dc))
-            bound = bound + share
+                self._part_difference(as_carray(Mp), as_carray(cp), as_carray(gp), M, bias,
+                                      k, self._dM, self._dc)
+        measured = qdd_measured is not None
+        qdd = self._unused
+        if measured:
+            qdd = as_carray(qdd_measured)
+            if qdd.shape != (n,):
+                raise ValueError(f"qdd_measured: expected shape ({n},), got {qdd.shape}")
+        bound = np.empty(n)
+        self._bound(M, tau, bias, qdot, self.friction_uncertainty, self._uncertainty,
+                    self._dM, self._dc, qdd, measured, bound)
         return bound
 
     def noise_std(self, q, qdot, dt: float) -> np.ndarray:
@@ -172,24 +200,22 @@ class ResidualBounds:
 
         ``dt`` is the sampling period, s.
         """
-        q = np.asarray(q, dtype=float)
-        qdot = np.asarray(qdot, dtype=float)
+        q, qdot = self._state(q, qdot)
         if not self._due("noise_std", q, qdot):
             return self._noise
-        M = self.model.momentum_terms(q, qdot)[0]
-        var = self.velocity_noise ** 2 * np.sum(M * M, axis=1)
+        M = as_carray(self.model.momentum_terms(q, qdot)[0])
         if self.position_noise > 0.0:
-            rows = np.zeros((self.n, self.n))
             for j in range(self.n):
                 shifted = q.copy()
                 shifted[j] += _DQ
-                rows[:, j] = (self.model.momentum_terms(shifted, qdot)[0] - M) @ qdot / _DQ
-            var = var + self.position_noise ** 2 * np.sum(rows * rows, axis=1)
-        a = np.exp(-self.gain * dt)
-        self._noise = (1.0 - a) / dt * np.sqrt(2.0 / (1.0 + a)) * np.sqrt(var)
-        return self._noise
+                self._noise_row(as_carray(self.model.momentum_terms(shifted, qdot)[0]), M,
+                                qdot, _DQ, j, self._rows)
+        noise = np.empty(self.n)     # a new array: the caller may hold the last one
+        self._noise_std(M, self._rows, self.velocity_noise, self.position_noise, self.gain,
+                        float(dt), noise)
+        self._noise = noise
+        return noise
 
     def __repr__(self) -> str:
         return (f"ResidualBounds(n={self.n}, parts={len(self._parts)}, "
                 f"noise=({self.position_noise:g}, {self.velocity_noise:g}))")
-

@@ -51,6 +51,7 @@ from uam_common.ros.stamps import to_seconds, to_time
 from uam_common.settings import settings_from
 from uam_control.supervisor.fault_reaction import FaultReaction
 from uam_control.supervisor.goal_server import GoalServer, LatestState
+from uam_control.kernels import compile_all, kernels_ready_note
 from uam_control.supervisor.law_selection import describe, warm_up
 from uam_control.supervisor.goal_settings import GoalSettings, RegulateSettings
 from uam_control.supervisor.phase_machine import Phase, PhaseMachine
@@ -103,6 +104,8 @@ class SupervisorNode(Node):
             self.overrun = OverrunWatch(p["overrun_report_timeout"])
             # the Table I analyses of every robot a fault can leave, before the loop runs
             warm_up(robot)
+            # the observer's and detector's kernels too (from numba's cache: ~0.5 s)
+            self.kernel_compile_time = compile_all()
         except (ParameterError, ValueError) as error:
             raise StartupError(self.get_name(), str(error)) from error
         self.robot = robot
@@ -149,6 +152,7 @@ class SupervisorNode(Node):
         self.create_timer(1.0 / p["state_publish_rate"], self.on_publish_timer,
                           clock=self._steady)
         self.create_timer(self.TIMER_PERIOD, self.on_health_timer, clock=self._steady)
+        self.get_logger().info(kernels_ready_note(self.kernel_compile_time))
         self.get_logger().info(
             f"supervisor_node is up: robot '{robot.name}', fault detection "
             f"{'on' if self.reaction.supervision else 'off'}")
@@ -437,7 +441,8 @@ class SupervisorNode(Node):
                   "joint_states_ok": states_ok, "controller_ok": controller_ok,
                   "failed_joints": ",".join(m.failed), **self.reaction.diagnostic_values(),
                   "realtime_overrun": overrun, "realtime_behind": behind,
-                  "stalled_s": f"{stalled:.3f}"}
+                  "stalled_s": f"{stalled:.3f}",
+                  "kernel_compile_time_s": self.kernel_compile_time}
         self.diag_pub.publish(diagnostic_array(to_time(self.latest.time),
                                                "uam_control: supervisor_node",
                                                self.robot.name, level, message, values))

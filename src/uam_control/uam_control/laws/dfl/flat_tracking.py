@@ -25,9 +25,13 @@ compensator numerically: at the tick at ``t`` it
    needed, no angle branch) for the next tick.
 
 This is the exact flow of the continuous compensator along the controller's model, at the
-cost of two inverse maps per tick. If the next tick does not come at ``t + h`` the flow
-is recomputed for the actual interval ``dt``: for jitter (``|dt - h| <= h/2``) as
-``expm(A (dt - h)) expm(A h) E`` with a short Taylor polynomial (~10 us), for longer gaps
+cost of two inverse maps per tick. Steps 1-4 (and the plan's joint reference) run as one
+compiled kernel, :func:`uam_control.kernels.dfl_kernels.dfl_track`; ``compiled=False``
+runs the Python reference, which the kernel also hands a singular tick to.
+
+If the next tick does not come at ``t + h`` the flow is recomputed for the actual interval
+``dt``: for jitter (``|dt - h| <= h/2``) as ``expm(A (dt - h)) expm(A h) E`` with a short
+Taylor polynomial (~10 us), for longer gaps
 (up to 100 h) with ``scipy.linalg.expm`` (note says so); after a longer gap, or if time
 goes backwards, ``xi`` is re-initialized from the plan (note says so). The held effort is
 computed for the nominal period, so jitter costs accuracy (random +-10 % periods: goal
@@ -72,7 +76,10 @@ import time as _time
 
 import numpy as np
 
+from uam_control.kernels.control_kernels import use_compiled
+from uam_control.kernels.dfl_kernels import OUT_SIZE, dfl_parameters, dfl_track
 from uam_control.laws.control_law import ControlOutput
+from uam_control.models.xyrr_model import XYRRModel
 
 from .flat_outputs import XYRRFlatness
 from .modes import Phase
@@ -117,6 +124,10 @@ class FlatTracking:
     effort_limit : array_like, shape (4,), optional
         Clip bounds (N); default ``model.effort_limit``.
     name : str
+    compiled : bool, optional
+        Run the tracking tick's numeric part as :func:`uam_control.kernels.dfl_kernels.
+        dfl_track` (True; needs an :class:`XYRRModel`) or as the Python reference (False);
+        None: :data:`uam_control.kernels.control_kernels.COMPILED`.
 
     Notes
     -----
@@ -131,7 +142,8 @@ class FlatTracking:
                  period: float = 1e-3, start_time: float | None = None,
                  hold_gains=(1.0, 2.0), xi1_floor: float | None = None,
                  c34_min: float = C34_MIN, effort_limit=None, name: str = "dfl_tracking",
-                 tracking_error_limit: float = DEFAULT_TRACKING_ERROR_LIMIT):
+                 tracking_error_limit: float = DEFAULT_TRACKING_ERROR_LIMIT,
+                 compiled: bool | None = None):
         period = float(period)
         if not math.isfinite(period) or period <= 0.0:
             raise ValueError(f"{type(self).__name__}.period must be > 0, got {period!r}")
@@ -170,6 +182,14 @@ class FlatTracking:
         self._sigma = plan.xi1_sign
         self._csign = plan.c34_sign
         self._goal = [float(v) for v in plan.q_goal]
+        # The kernel's constants (None: the reference runs), packed once: model and plan
+        # are fixed for the law's life.
+        self._kernel_params = (
+            dfl_parameters(self._flat, model, period, self._sigma, self._csign,
+                           plan.duration, self._lim)
+            if use_compiled(compiled) and isinstance(model, XYRRModel)
+            and type(model).pfl_effort_xy is XYRRModel.pfl_effort_xy else None)
+        self._grid_source, self._grid = None, None
         self.reset()
 
     def reset(self) -> None:
@@ -324,11 +344,8 @@ class FlatTracking:
         return list(xi), f"tick gap {dt:.6g} s: compensator re-initialized from the plan"
 
     def _track(self, time, s, q, qd):
-        f = self._flat
         sig = self._sigma
         xi, note = self._compensator_state(time, s)
-        th3, th4 = q[2], q[2] + q[3]
-        w3, w4 = qd[2], qd[2] + qd[3]
         c34 = math.cos(q[3])
         if self._csign * c34 < self.c34_min:
             return self._stop(q, qd, f"|c34| = |cos q4| = {abs(c34):.3g} < "
@@ -340,6 +357,61 @@ class FlatTracking:
                 f"xi1 reset from {xi[0]:.3g} to the plan's {xi_plan[0]:.3g} m/s^2 (eq. 17)"
             xi = [xi_plan[0], xi[1], xi[2], xi[3]]
             self.stats["xi1_resets"] += 1
+        if self._kernel_params is not None:
+            # (The plan's polynomial matrix and anchor grid are read as they are: the
+            # kernel evaluates the plan exactly as RestToRestPlan.flat_rows does.)
+            out = np.empty(OUT_SIZE)    # fresh: the output's arrays are views of it
+            grid = self._anchor_grid()
+            err, status, clipped = dfl_track(
+                out, self._kernel_params, self.plan._P, self._M, q[0], q[1], q[2], q[3],
+                qd[0], qd[1], qd[2], qd[3], xi[0], xi[1], xi[2], xi[3], s, grid[0], grid[1])
+            if not status:      # else a singular state: the reference decides
+                return self._tracked(time, s, q, qd, xi, note, c34, out, err, clipped)
+        return self._track_reference(time, s, q, qd, xi, note, c34)
+
+    def _anchor_grid(self):
+        """The plan's angle anchor grid as arrays for the kernel (converted once)."""
+        plan = self.plan
+        if self._grid_source is not plan._grid_t:
+            self._grid_source = plan._grid_t
+            self._grid = (np.array(plan._grid_t, dtype=np.float64),
+                          np.array(plan._grid_th4, dtype=np.float64))
+        return self._grid
+
+    def _tracked(self, time, s, q, qd, xi, note, c34, out, err, clipped):
+        """The rest of the tick from :func:`dfl_track`'s results (as the reference)."""
+        lim = self.tracking_error_limit
+        if self._first_error is None:
+            self._first_error = err
+        if lim > 0.0 and err > self._first_error + lim:
+            return self._stop(q, qd, self._lost_note(s, err), _LOST)
+        self._xi_pred = out[24:28].tolist()
+        self._t_pred = time + self.period
+        self._xi, self._t_last, self._E_last = xi, time, out[0:12]
+        self._EE_end = out[12:24]
+        if clipped:
+            self.stats["clipped"] += 1
+            note = (note + "; " if note else "") + "effort clipped to limits"
+        v1, v2, psi = out[42:45].tolist()
+        extras = {"xi": xi, "z_error": out[0:12].reshape(6, 2), "v": (v1, v2), "c34": c34,
+                  "psi": psi}
+        return ControlOutput(effort=out[28:32], acceleration=out[32:34],
+                             reference_position=out[34:38], reference_velocity=out[38:42],
+                             phase=_TRACKING._value_, done=False, note=note, extras=extras)
+
+    def _lost_note(self, s, err):
+        return (f"tracking lost at plan time {s:.3f} s: flat output {err:.3g} m from the plan "
+                f"({self._first_error:.3g} m at the start; limit "
+                f"{self.tracking_error_limit:g} m more, dfl.tracking_error_limit; the model "
+                f"is likely off); braking the base")
+
+    def _track_reference(self, time, s, q, qd, xi, note, c34):
+        """The Python reference of the tick's numeric part (from the compensator state
+        ``xi`` on)."""
+        f = self._flat
+        sig = self._sigma
+        th3, th4 = q[2], q[2] + q[3]
+        w3, w4 = qd[2], qd[2] + qd[3]
         h = self.period
         # Plan at t, t + h/2, t + h in one product (extrapolated past T for the last period).
         D = self.plan.flat_rows((s, s + 0.5 * h, s + h))
@@ -351,11 +423,7 @@ class FlatTracking:
             # A start off the plan is the feedback's to remove: the limit counts from it.
             self._first_error = err
         if lim > 0.0 and err > self._first_error + lim:
-            return self._stop(
-                q, qd, f"tracking lost at plan time {s:.3f} s: flat output {err:.3g} m from "
-                       f"the plan ({self._first_error:.3g} m at the start; limit {lim:g} m "
-                       f"more, dfl.tracking_error_limit; the model is likely off); braking "
-                       f"the base", _LOST)
+            return self._stop(q, qd, self._lost_note(s, err), _LOST)
         EE = self._M @ E
         # Mid-period state of the continuous closed loop -> held effort.
         Zm = (D[1, :12] - EE[:12]).tolist()

@@ -10,6 +10,9 @@ feedback (eq. 4)
 gives ``q_a'' = a`` (eq. 5) and ``M_uu q_u'' = -M_ua a - h_u`` (eq. 6). The robots of this
 stack are in the horizontal plane, so ``e = 0``; a model with gravity or elasticity simply
 includes ``e`` in its bias ``h``. With no passive joints eq. (4) is computed torque.
+
+:func:`pfl_effort` runs its numbers as :func:`uam_control.kernels.pfl_kernels.pfl_effort`
+after the argument checks (``compiled=False``: the Python reference below).
 """
 
 from __future__ import annotations
@@ -17,6 +20,9 @@ from __future__ import annotations
 from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
+
+from uam_control.kernels import pfl_kernels
+from uam_control.kernels.control_kernels import use_compiled
 
 __all__ = ["RobotModel", "pfl_effort", "passive_acceleration", "pfl", "model_pfl"]
 
@@ -59,7 +65,13 @@ def _split(M, h, actuated_idx, passive_idx, a):
     return M, h, ia, iu, a
 
 
-def pfl_effort(M, h, actuated_idx: Sequence[int], passive_idx: Sequence[int], a) -> np.ndarray:
+def _kernel_array(x: np.ndarray) -> np.ndarray:
+    """``x`` as the kernel takes it: writable and C-contiguous (a copy only if needed)."""
+    return x if x.flags.c_contiguous and x.flags.writeable else np.array(x, order="C")
+
+
+def pfl_effort(M, h, actuated_idx: Sequence[int], passive_idx: Sequence[int], a, *,
+               compiled: bool | None = None) -> np.ndarray:
     """Eq. (4): the effort that makes the actuated accelerations equal ``a``.
 
     Parameters
@@ -72,6 +84,9 @@ def pfl_effort(M, h, actuated_idx: Sequence[int], passive_idx: Sequence[int], a)
         A partition of ``range(n)``.
     a : array_like, shape (m,)
         Desired accelerations of the actuated joints, in the order of ``actuated_idx``.
+    compiled : bool, optional
+        The kernel (True) or the Python reference (False); None:
+        :data:`uam_control.kernels.control_kernels.COMPILED`.
 
     Returns
     -------
@@ -79,6 +94,14 @@ def pfl_effort(M, h, actuated_idx: Sequence[int], passive_idx: Sequence[int], a)
         Efforts, zero on the passive joints.
     """
     M, h, ia, iu, a = _split(M, h, actuated_idx, passive_idx, a)
+    if use_compiled(compiled):
+        tau = np.empty(M.shape[0])
+        try:
+            pfl_kernels.pfl_effort(_kernel_array(M), _kernel_array(h), _kernel_array(ia),
+                                   _kernel_array(iu), _kernel_array(a), tau)
+            return tau
+        except np.linalg.LinAlgError:
+            pass    # M_uu singular: the reference raises numpy's own error
     tau = np.zeros(M.shape[0])
     Maa = M[np.ix_(ia, ia)]
     if iu.size == 0:

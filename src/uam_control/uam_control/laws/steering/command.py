@@ -2,7 +2,9 @@
 
 :class:`CommandPlan` is what the planners size; :class:`ActiveCommand` is the command
 being applied, evaluated every tick by :meth:`ActiveCommand.evaluate` (plain floats, no
-allocation but the returned tuple).
+allocation but the returned tuple), the reference of the compiled
+:func:`~uam_control.kernels.steering_kernels.command_tick` that the law runs on
+:attr:`ActiveCommand.params`.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import math
 from dataclasses import dataclass, field
 
 from uam_common.angles import wrap_angle
+from uam_control.kernels.steering_kernels import command_parameters
 from uam_control.laws.steering import steering_command as sc
 from uam_control.laws.steering.goal import SteeringGoal
 from uam_control.laws.steering.records import IterationRecord
@@ -82,10 +85,16 @@ class ActiveCommand:
     phi0, v0 : float
         Goal-frame projected passive state at the start (rad, rad/s), against which the
         advance of q2 is measured at the end.
+
+    Attributes
+    ----------
+    params : ndarray, shape (13,)
+        The command packed for :func:`~uam_control.kernels.steering_kernels.command_tick`
+        (:func:`~uam_control.kernels.steering_kernels.command_parameters`).
     """
 
     __slots__ = ("record", "steer", "t0", "T", "amp", "q1k", "v1k", "q2k", "wk", "X", "V",
-                 "sk", "c1", "c2", "phi0", "v0")
+                 "sk", "c1", "c2", "phi0", "v0", "params")
 
     def __init__(self, record: IterationRecord, k2: float, X: float = 0.0, V: float = 0.0,
                  phi0: float = 0.0, v0: float = 0.0):
@@ -101,6 +110,8 @@ class ActiveCommand:
         self.sk = s / k2
         self.c1 = s / k2 * amp                     # first-order passive coefficient
         self.c2 = s * c / (k2 * k2) * amp * amp    # second-order
+        self.params = command_parameters(self.t0, self.T, amp, self.q1k, self.v1k, self.q2k,
+                                         self.wk, X, V, self.c1, self.c2, self.sk, self.steer)
 
     def finish(self, t: float, q1: float, q2: float, v1: float, w: float):
         """Fill the record's end state (s, m, rad, m/s, rad/s; q2 unwrapped from q2k)."""

@@ -99,8 +99,9 @@ import numpy as np
 
 from uam_common.angles import wrap_angle
 from uam_control.estimation.velocity_filter import VelocityFilter
+from uam_control.kernels.control_kernels import use_compiled
+from uam_control.kernels.steering_kernels import command_tick, pfl_parameters, steering_effort
 from uam_control.laws.control_law import ControlOutput
-from uam_control.laws.steering import steering_command as sc
 from uam_control.laws.steering.alignment import AlignmentPD
 from uam_control.laws.steering.command import ActiveCommand
 from uam_control.laws.steering.contraction import ContractionPlanner
@@ -110,7 +111,8 @@ from uam_control.laws.steering.measurement import PassiveMeasurement
 from uam_control.laws.steering.records import IterationRecord, Maneuver, Phase, PhaseRecord
 from uam_control.laws.steering.settings import SteeringSettings
 from uam_control.laws.steering.transition import Transition, TransitionPlanner
-from uam_control.laws.steering.tuning import SteeringTuning, positive
+from uam_control.laws.steering.tuning import SteeringTuning, checked_arguments
+from uam_control.models.pr_model import PRModel
 
 __all__ = ["IterativeSteering", "IterationRecord", "PhaseRecord", "Phase", "Maneuver"]
 
@@ -122,26 +124,6 @@ PULSE, STEER, WAIT, SPIN = Maneuver.PULSE, Maneuver.STEER, Maneuver.WAIT, Maneuv
 MEASURE = Maneuver.MEASURE
 
 _NAN = float("nan")
-
-
-def _checked(settings: SteeringSettings, effort_limit, control_period, q1_limits):
-    """``(kp, kd, eta1, eta2, tolerance, velocity_tolerance, effort_limit, control_period,
-    q1_limits)`` as floats; ValueError naming the first invalid one."""
-    kp, kd = positive("kp", settings.kp), positive("kd", settings.kd)
-    sc.validate_contraction_rates(settings.eta1, settings.eta2)
-    tolerance = positive("tolerance", settings.tolerance)
-    velocity_tolerance = positive("velocity_tolerance", settings.velocity_tolerance)
-    effort_limit = positive("effort_limit", effort_limit)
-    cp = float(control_period)
-    if not (math.isfinite(cp) and cp >= 0.0):
-        raise ValueError(f"control_period must be finite and >= 0, got {control_period!r}")
-    if q1_limits is not None:
-        lo, hi = (float(x) for x in q1_limits)
-        if not lo < hi:
-            raise ValueError(f"q1_limits must be (lo, hi) with lo < hi, got {q1_limits!r}")
-        q1_limits = (lo, hi)
-    return (kp, kd, float(settings.eta1), float(settings.eta2), tolerance, velocity_tolerance,
-            effort_limit, cp, q1_limits)
 
 
 class IterativeSteering:
@@ -168,18 +150,25 @@ class IterativeSteering:
         Planner constants (default ``SteeringTuning()``).
     name : str
         Law name.
+    compiled : bool, optional
+        Tick's numbers by :mod:`uam_control.kernels.steering_kernels` (True; needs a
+        :class:`PRModel`) or the Python reference (False); None: ``control_kernels.COMPILED``.
 
     An invalid argument or setting raises ValueError naming it.
     """
 
     def __init__(self, model, goal, settings: SteeringSettings, *, effort_limit: float,
                  control_period: float, q1_limits=None,
-                 tuning: Optional[SteeringTuning] = None, name: str = "iterative_steering"):
+                 tuning: Optional[SteeringTuning] = None, name: str = "iterative_steering",
+                 compiled: Optional[bool] = None):
         tuning = SteeringTuning() if tuning is None else tuning
         self.model, self.settings, self.tuning, self.name = model, settings, tuning, str(name)
+        # The kernels' parameters (None: the reference runs), read once: the model is frozen.
+        self._pfl_model = (pfl_parameters(model) if use_compiled(compiled) and getattr(
+            type(model), "pfl_force", None) is PRModel.pfl_force else None)
         g = SteeringGoal.from_goal(goal, tuning.boundary_margin)
         (kp, kd, self.eta1, self.eta2, self.tolerance, self.velocity_tolerance,
-         self.effort_limit, self.control_period, self.q1_limits) = _checked(
+         self.effort_limit, self.control_period, self.q1_limits) = checked_arguments(
             settings, effort_limit, control_period, q1_limits)
         self.acceleration_limit = (0.8 * self.effort_limit / model.M11
                                    if tuning.acceleration_limit is None
@@ -542,8 +531,10 @@ class IterativeSteering:
                 self._decide(t, q1, q2, v1, w, "state changed")
         # The command of this tick.
         man = self._maneuver
+        compiled = self._pfl_model is not None
         if man is STEER or man is PULSE:
-            a, r1, rv1, r2, rv2 = self._cmd.evaluate(t, self.control_period)
+            a, r1, rv1, r2, rv2 = (command_tick(t, self.control_period, self._cmd.params)
+                                   if compiled else self._cmd.evaluate(t, self.control_period))
         elif man is PD:
             a = self._align.acceleration(q1, v1, self._phase is REALIGNMENT)
             r1, rv1 = self.q1d, 0.0
@@ -562,26 +553,34 @@ class IterativeSteering:
         # The effort is held for a tick: evaluate the PFL at mid-tick (O(dt^2) instead of
         # O(dt) error, which matters when q2 spins and the centrifugal term turns).
         h = 0.5 * self.control_period
-        if h > 0.0:
-            f = self.model.pfl_force(q2 + h * w, v1 + h * a,
-                                     w + h * math.sin(q2) * a / self.k2, a)
-        else:
-            f = self.model.pfl_force(q2, v1, w, a)
         est = self._estimator
+        lim = self.effort_limit
+        v = np.empty(7) if compiled else None     # the output vector, filled by the kernel
+        if compiled:
+            f, w_accel, sm, saturated = steering_effort(
+                v, q2, v1, w, a, r1, r2, rv1, rv2, h, self.k2, est.passive_friction, lim,
+                self._pfl_model)
+        else:
+            if h > 0.0:
+                f = self.model.pfl_force(q2 + h * w, v1 + h * a,
+                                         w + h * math.sin(q2) * a / self.k2, a)
+            else:
+                f = self.model.pfl_force(q2, v1, w, a)
+            sm = math.sin(q2 + h * w)
+            w_accel = sm * a / self.k2 + est.passive_friction * w
+            saturated = f > lim or f < -lim
+            f = (lim if f > 0.0 else -lim) if saturated else f
         # Held over the next tick: q1'' = a through the PFL and the reduced passive dynamics
         # (k2_estimator) for q2'' — the velocity filters' predictions.
         self._a_last = a
-        self._w_accel_last = math.sin(q2 + h * w) * a / self.k2 + est.passive_friction * w
+        self._w_accel_last = w_accel
         if self.adapt_k2:
             dt = self.control_period
-            sm = math.sin(q2 + h * w)
             est.x += sm * a * dt
             est.z += w * dt
             est.wq += sm * v1 * dt
         note = self._note
-        lim = self.effort_limit
-        if f > lim or f < -lim:
-            f = lim if f > 0.0 else -lim
+        if saturated:
             self.saturated_ticks += 1
             est.ok = False
             note = (note + "; " if note else "") + "effort saturated"
@@ -589,10 +588,11 @@ class IterativeSteering:
             self.peak_effort = abs(f)
         if a > self.peak_acceleration or -a > self.peak_acceleration:
             self.peak_acceleration = abs(a)
-        return self._output(f, a, r1, r2, rv1, rv2, note)
+        return self._output(f, a, r1, r2, rv1, rv2, note, v)
 
-    def _output(self, f, a, r1, r2, rv1, rv2, note):
-        v = np.array((f, 0.0, a, r1, r2, rv1, rv2))  # one array, four views: the 1 kHz path
+    def _output(self, f, a, r1, r2, rv1, rv2, note, v=None):
+        if v is None:   # (else steering_effort wrote it)
+            v = np.array((f, 0.0, a, r1, r2, rv1, rv2))  # one array, four views: 1 kHz path
         return ControlOutput(
             effort=v[0:2], acceleration=v[2:3], reference_position=v[3:5],
             reference_velocity=v[5:7],

@@ -12,7 +12,9 @@ import math
 from dataclasses import dataclass
 from typing import Optional
 
-__all__ = ["SteeringTuning", "positive"]
+from uam_control.laws.steering import steering_command as sc
+
+__all__ = ["SteeringTuning", "positive", "checked_arguments"]
 
 
 def positive(name: str, value) -> float:
@@ -24,6 +26,30 @@ def positive(name: str, value) -> float:
     if not (math.isfinite(v) and v > 0.0):
         raise ValueError(f"{name} must be finite and > 0, got {value!r}")
     return v
+
+
+def checked_arguments(settings, effort_limit, control_period, q1_limits):
+    """The arguments of :class:`~.iterative_steering.IterativeSteering`, checked.
+
+    Returns ``(kp, kd, eta1, eta2, tolerance, velocity_tolerance, effort_limit,
+    control_period, q1_limits)`` as floats (``settings``: :class:`~.settings.
+    SteeringSettings`); ValueError naming the first invalid one.
+    """
+    kp, kd = positive("kp", settings.kp), positive("kd", settings.kd)
+    sc.validate_contraction_rates(settings.eta1, settings.eta2)
+    tolerance = positive("tolerance", settings.tolerance)
+    velocity_tolerance = positive("velocity_tolerance", settings.velocity_tolerance)
+    effort_limit = positive("effort_limit", effort_limit)
+    cp = float(control_period)
+    if not (math.isfinite(cp) and cp >= 0.0):
+        raise ValueError(f"control_period must be finite and >= 0, got {control_period!r}")
+    if q1_limits is not None:
+        lo, hi = (float(x) for x in q1_limits)
+        if not lo < hi:
+            raise ValueError(f"q1_limits must be (lo, hi) with lo < hi, got {q1_limits!r}")
+        q1_limits = (lo, hi)
+    return (kp, kd, float(settings.eta1), float(settings.eta2), tolerance, velocity_tolerance,
+            effort_limit, cp, q1_limits)
 
 
 @dataclass(frozen=True)
