@@ -226,15 +226,21 @@ def experiment_from_document(document: Mapping[str, Any], path: str = "") -> Exp
     return Experiment(values, nodes, robot, path)
 
 
-def load_experiment(path: str) -> Experiment:
-    """Read and validate ``config/experiments/NAME.yaml``."""
+def read_yaml_file(path: str, field: str, what: str):
+    """The parsed YAML file at ``path``; ParameterError naming ``field`` when there is no
+    such file (``what``: "experiment", "sweep"...) or it is not YAML."""
     if not os.path.isfile(path):
-        raise ParameterError("config", f"no experiment file '{path}'")
+        raise ParameterError(field, f"no {what} file '{path}'")
     with open(path, encoding="utf-8") as stream:
         try:
-            document = yaml.safe_load(stream)
+            return yaml.safe_load(stream)
         except yaml.YAMLError as error:
-            raise ParameterError("config", f"{path} is not valid YAML: {error}") from error
+            raise ParameterError(field, f"{path} is not valid YAML: {error}") from error
+
+
+def load_experiment(path: str) -> Experiment:
+    """Read and validate ``config/experiments/NAME.yaml``."""
+    document = read_yaml_file(path, "config", "experiment")
     experiment = experiment_from_document(document, path)
     stem = os.path.splitext(os.path.basename(path))[0]
     if experiment.name != stem:

@@ -30,10 +30,9 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
-import yaml
 
 from uam_common.parameters import ParameterError
-from uam_experiments.experiment_config import experiment_from_document
+from uam_experiments.experiment_config import experiment_from_document, read_yaml_file
 from uam_experiments.sweeps.sweep_axes import apply_axes, check_axis
 
 __all__ = ["Case", "Sweep", "load_sweep", "sweep_from_document", "case_key"]
@@ -112,10 +111,7 @@ def _experiment_document(path: str, name: str, field_name: str) -> tuple[str, di
     file = name if name.endswith(".yaml") else os.path.join(here, "..", "experiments",
                                                              f"{name}.yaml")
     file = file if os.path.isabs(file) else os.path.join(here, file)
-    if not os.path.isfile(file):
-        raise ParameterError(field_name, f"no experiment file '{file}'")
-    with open(file, encoding="utf-8") as stream:
-        document = yaml.safe_load(stream)
+    document = read_yaml_file(file, field_name, "experiment")
     stem = os.path.splitext(os.path.basename(file))[0]
     return stem, document
 
@@ -201,14 +197,7 @@ def sweep_from_document(document, path: str) -> Sweep:
 
 def load_sweep(path: str) -> Sweep:
     """Read and validate ``config/sweeps/NAME.yaml``."""
-    if not os.path.isfile(path):
-        raise ParameterError("sweep", f"no sweep file '{path}'")
-    with open(path, encoding="utf-8") as stream:
-        try:
-            document = yaml.safe_load(stream)
-        except yaml.YAMLError as error:
-            raise ParameterError("sweep", f"{path} is not valid YAML: {error}") from error
-    sweep = sweep_from_document(document, path)
+    sweep = sweep_from_document(read_yaml_file(path, "sweep", "sweep"), path)
     stem = os.path.splitext(os.path.basename(path))[0]
     if sweep.name != stem:
         raise ParameterError("sweep.name", f"'{sweep.name}' differs from the file name "
