@@ -3,8 +3,9 @@ mismatch, unmodelled friction, position noise and a one-step delay), run by the 
 command's machinery on a local Dask cluster, offline and deterministic.
 
 A case succeeds by its experiment's criteria (``uam_experiments.sweeps.sweep_case``):
-the goal reached, and exactly the expected faults isolated (pr_fault: q2, detected within
-50 ms of its onset; pr_setpoint: none). The same as
+the goal reached, exactly the expected faults isolated (pr_fault: q2, detected within
+50 ms of its onset; pr_setpoint: none), and the final error within the experiment's
+``final_position_error_max`` (1e-3; the goal's own tolerance). The same as
 ``sweep config/sweeps/robustness.yaml --out DIR``; this script also writes the
 ``robustness`` section of bench/results.json.
 """

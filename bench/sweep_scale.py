@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import statistics
 import sys
 import tempfile
@@ -68,8 +69,10 @@ def sweep_rates(cases: int) -> dict:
             "cases_per_s": run.cases_per_s, "wall_s": run.wall_s,
             "success_fraction": sum(r["success"] for r in rows) / len(rows),
             "errors": sum(bool(r["error"]) for r in rows),
-            "case_wall_s_median": statistics.median(r["wall_time_s"] for r in rows),
-            "sim_s_per_case_median": statistics.median(r["sim_time_s"] for r in rows)}
+            "case_wall_s_median": statistics.median(r["wall_time_s"] for r in rows
+                                                    if math.isfinite(r["wall_time_s"])),
+            "sim_s_per_case_median": statistics.median(r["sim_time_s"] for r in rows
+                                                       if math.isfinite(r["sim_time_s"]))}
     out["speedup_2_over_1"] = out["workers_2"]["cases_per_s"] / out["workers_1"]["cases_per_s"]
     return out
 

@@ -240,6 +240,46 @@ def test_the_observer_sequence_equals_the_reference(name):
         close(getattr(fast, field), getattr(slow, field))
 
 
+def numpy_observer(model, gain, friction, samples):
+    """The observer as it was written in numpy before the kernels (an independent
+    reference: the kernels' ``py_func`` is their own source): residuals per sample."""
+    out, state = [], None
+    for t, q, qdot, tau in samples:
+        M, c, g, ct = model.momentum_terms(q, qdot)
+        beta = ct - g - friction * qdot
+        if state is None:
+            state = dict(t=t, p=M @ qdot, beta=beta, beta_prev=None, dt_prev=0.0,
+                         r=np.zeros(len(q)))
+            out.append(state["r"].copy())
+            continue
+        dt = t - state["t"]
+        if state["beta_prev"] is None:
+            integral = 0.5 * dt * (state["beta"] + beta)
+        else:
+            h1 = state["dt_prev"]
+            w0 = -dt ** 3 / (6.0 * h1 * (h1 + dt))
+            w2 = dt * (2.0 * dt + 3.0 * h1) / (6.0 * (h1 + dt))
+            integral = w0 * state["beta_prev"] + (dt - w0 - w2) * state["beta"] + w2 * beta
+        p = M @ qdot
+        de = (p - state["p"]) - dt * tau - integral
+        a = np.exp(-gain * dt)
+        state["r"] = a * state["r"] + (1.0 - a) * (de / dt)
+        state.update(t=t, p=p, beta_prev=state["beta"], beta=beta, dt_prev=dt)
+        out.append(state["r"].copy())
+    return out
+
+
+@pytest.mark.parametrize("name", ["pr", "pr_full", "xyrr_full"])
+def test_the_compiled_observer_equals_the_numpy_formula_it_replaced(name):
+    spec, samples = trajectory(name, 400, fault=None)
+    model = closed_form_model(spec)
+    observer = MomentumObserver(model, gain=50.0, friction=spec.viscous_friction)
+    got = [observer.update(*sample) for sample in samples]
+    want = numpy_observer(model, 50.0, np.asarray(spec.viscous_friction, float), samples)
+    close(got, want)
+    assert np.max(np.abs(want)) > 1e-3     # the residual of a noisy run is not all zero
+
+
 @pytest.mark.parametrize("compiled", [True, False])
 def test_the_observer_still_names_a_bad_input(compiled):
     observer = MomentumObserver(closed_form_model(load_robot("pr")), compiled=compiled)
@@ -332,3 +372,13 @@ def test_after_compile_all_a_run_of_the_classes_compiles_nothing():
             position_filter(t, q, qdot)
     for kernel in kernels:
         assert set(kernel.signatures) == expected_signatures(kernel), kernel.__name__
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_observer_names_the_first_bad_field_in_order(compiled):
+    # field by field, shape then finite: a NaN in q is named before a tau of a bad shape
+    observer = MomentumObserver(closed_form_model(load_robot("pr")), compiled=compiled)
+    with pytest.raises(ValueError, match="^q: must be finite"):
+        observer.update(0.0, [math.nan, 0.0], [0.0, 0.0], 1.0)
+    with pytest.raises(ValueError, match=r"^tau: expected shape \(2,\)"):
+        observer.update(0.0, [0.0, 0.0], [0.0, 0.0], 1.0)

@@ -22,12 +22,12 @@ from uam_common.parameters import ParameterError
 from uam_experiments.experiment_config import experiment_from_document
 from uam_experiments.offline_runner import run_offline
 from uam_experiments.sweeps.sweep_axes import apply_axes
-from uam_experiments.sweeps.sweep_case import judge, run_case
+from uam_experiments.sweeps.sweep_case import failed_row, judge, run_case
 from uam_experiments.sweeps.sweep_command import main as sweep_main
 from uam_experiments.sweeps.sweep_file import load_sweep, sweep_from_document
 from uam_experiments.sweeps.sweep_runner import run_sweep
 from uam_experiments.sweeps.sweep_summary import success_grid_figure, summarize
-from uam_experiments.sweeps.sweep_table import read_rows
+from uam_experiments.sweeps.sweep_table import WORKER_ERROR, append_row, done_keys, read_rows
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -108,6 +108,10 @@ def test_a_grid_makes_the_product_of_its_axes_and_a_range_its_linspace(config):
     ({"axes": {"start.q1": [0.1]}, "figure": {"x": "start.q1", "y": "seed"}},
      "sweep.figure.y"),
     ({"axes": {"delay_steps": [0.5]}}, "delay_steps"),
+    ({"axes": {"seed": ["1"]}}, "seed"),
+    ({"axes": {"delay_steps": [None]}}, "delay_steps"),
+    ({"axes": {"sim_node.command_timeout": [1.0]}}, "sweep.axes.sim_node.command_timeout"),
+    ({"axes": {"seed": [1]}, "stop_after_goal": float("nan")}, "sweep.stop_after_goal"),
     ({"axes": {"start.q1": [99.0]}}, "experiment.start.position"),
     ({"axes": {"sim_node.position_noise": [-1.0]}}, "sim_node.position_noise"),
     ({"experiments": ["no_such"], "axes": {"seed": [1]}}, "sweep.experiments[0]"),
@@ -151,12 +155,50 @@ def test_a_case_is_judged_by_its_experiments_criteria(config):
     assert judge(experiment, missed)[:2] == (False, "goal: timed out")
 
 
-def test_a_case_that_raises_is_a_row_with_its_error(config):
+def test_a_case_that_raises_is_a_row_with_its_error(config, tmp_path):
     sweep = load_sweep(grid_sweep(config))
     broken = dataclasses.replace(sweep.cases[0], document={"experiment": {"robot": "x"}})
     row = run_case(broken)
     assert row["success"] is False and row["why"].startswith("error: ParameterError")
     assert "Traceback" in row["error"]
+    # every figure of it reads back as a number (nan), none as the text "None"
+    append_row(str(tmp_path / "t.csv"), row, sweep.axes)
+    (back,) = read_rows(str(tmp_path / "t.csv"))
+    for name in ("goal_time_s", "final_error", "peak_effort", "detection_delay_s"):
+        assert isinstance(back[name], float) and math.isnan(back[name]), name
+
+
+def test_a_fault_detected_before_its_onset_fails_even_beside_one_in_time(config):
+    sweep = load_sweep(grid_sweep(config))
+    document = dict(sweep.cases[0].document)
+    document["experiment"] = {**document["experiment"], "robot": "pr_full",
+                              "faults": {"joints": ["q1", "q2"], "kinds": ["torque_loss"] * 2,
+                                         "at_times": [0.5, 0.5], "fractions": [0.0, 0.0]},
+                              "criteria": {"expected_faults": ["q1", "q2"]}}
+    experiment = experiment_from_document(document)
+    result = run_offline(experiment_from_document(sweep.cases[0].document), record_every=10)
+    both = dataclasses.replace(result, faults=[FaultReportLike("q1", 0.4),
+                                               FaultReportLike("q2", 0.52)])
+    ok, why, _ = judge(experiment, both)
+    assert not ok and why.startswith("q1 detected -0.100 s after its fault")
+
+
+def test_a_worker_failure_a_changed_case_and_a_row_cut_short_run_again(config, tmp_path):
+    sweep = load_sweep(grid_sweep(config, "grid2", q1=(0.1,), q2=(0.2, -0.2)))
+    first, second = sweep.cases
+    table = str(tmp_path / "cases.csv")
+    append_row(table, run_case(first), sweep.axes)
+    append_row(table, failed_row(second, f"{WORKER_ERROR}: KilledWorker: gone", "x"),
+               sweep.axes)
+    digests = {c.key: c.digest for c in sweep.cases}
+    assert done_keys(table, sweep.axes, digests) == {first.key}
+    changed = dict(digests, **{first.key: "another case"})
+    assert done_keys(table, sweep.axes, changed) == set()
+    with open(table, "a", encoding="utf-8") as stream:
+        stream.write(f"{second.key},ct_short,grid")          # killed mid-row
+    assert done_keys(table, sweep.axes, digests) == {first.key}
+    append_row(table, run_case(second), sweep.axes)
+    assert done_keys(table, sweep.axes, digests) == {first.key, second.key}
 
 
 # ---------------------------------------------------------------- Dask

@@ -71,6 +71,9 @@ class OfflineResult:
     goal_ends: list = field(default_factory=list)
     law_build_times: list = field(default_factory=list)   # s of wall time per law built
     kernel_compile_time: float = 0.0   # s of wall time compiling (or loading) the kernels
+    #: the plant's state when the run stopped (also when ``record_every`` skipped it)
+    final_position: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    final_velocity: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def sim_time(self) -> float:
@@ -275,6 +278,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     result.effort = np.array(es)
     result.compute_times = np.array(computes)
     result.max_abs_effort = limit_peak
+    result.final_position, result.final_velocity = engine.q, engine.qdot
     if running[0]:
         result.goal_success, result.goal_time = False, math.nan
         result.goal_message = "no result within the experiment's duration"

@@ -227,9 +227,15 @@ class MomentumObserver:
         if not isinstance(t, (int, float, np.floating)) or not math.isfinite(t):
             raise ValueError(f"t: must be a finite time in s, got {t!r}")
         t = float(t)
-        q = _shaped("q", q, n)
-        qdot = _shaped("qdot", qdot, n)
-        tau = _shaped("tau", tau, n)
+        try:
+            q = _shaped("q", q, n)
+            qdot = _shaped("qdot", qdot, n)
+            tau = _shaped("tau", tau, n)
+        except ValueError:
+            # the error the field-by-field check names: shape, then finite, in field order
+            for field, value in zip(_FIELDS, (q, qdot, tau)):
+                _vector(field, value, n)
+            raise
         bad = self._first_nonfinite(q, qdot, tau)
         if bad >= 0:
             field, arr = _FIELDS[bad], (q, qdot, tau)[bad]

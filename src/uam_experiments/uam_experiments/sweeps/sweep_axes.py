@@ -18,8 +18,9 @@ axis                   what it sets                                            u
 ``delay_steps``        commands reach the plant this many periods late         periods
 ``start.<joint>``      start position of that joint                            m or rad
 ``goal.<joint>``       goal position of that joint                             m or rad
-``<node>.<parameter>`` any parameter of ``sim_node``, ``controller_node`` or   its own
-                       ``supervisor_node`` (gains, thresholds...)
+``<node>.<parameter>`` any parameter of ``controller_node`` or                its own
+                       ``supervisor_node`` (gains, thresholds...), and those of
+                       ``sim_node`` the offline runner uses (physics, noise)
 ``experiment.<key>``   any field of the experiment section (``duration``...)   its own
 =====================  ======================================================  ==============
 """
@@ -27,6 +28,7 @@ axis                   what it sets                                            u
 from __future__ import annotations
 
 import copy
+import math
 
 from uam_common.parameters import ParameterError
 
@@ -49,6 +51,17 @@ NAMED_AXES = {
 }
 
 
+#: the simulator's parameters the offline runner uses (the others, e.g. its watchdogs,
+#: belong to the node's transport and would make identical cases)
+OFFLINE_SIM_PARAMETERS = ("physics_dt", "publish_rate", "friction", "effort_limits",
+                          "position_noise", "velocity_noise", "noise_seed")
+
+
+def _whole(value) -> bool:
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value) and float(value).is_integer() and value >= 0)
+
+
 def check_axis(name: str, joint_names) -> None:
     """Raise :class:`ParameterError` naming ``name`` unless it is an axis of this module
     (``joint_names``: the base experiment's robot's joints, for ``start.`` / ``goal.``)."""
@@ -59,6 +72,9 @@ def check_axis(name: str, joint_names) -> None:
         if rest not in joint_names:
             raise ParameterError(name, f"unknown joint '{rest}' (joints {list(joint_names)})")
         return
+    if head == "sim_node" and rest and rest not in OFFLINE_SIM_PARAMETERS:
+        raise ParameterError(name, "the offline runner does not use this parameter of the "
+                                   "simulator; it uses " + ", ".join(OFFLINE_SIM_PARAMETERS))
     if head in (*NODE_SECTIONS, "experiment") and rest:
         return
     raise ParameterError(name, "unknown axis; known: " + ", ".join(
@@ -98,14 +114,10 @@ def apply_axes(document: dict, values: dict, joint_names) -> tuple[dict, dict]:
     joints = list(joint_names)
     for axis, value in values.items():
         check_axis(axis, joints)
-        if axis == "delay_steps":
-            if isinstance(value, bool) or int(value) != value or value < 0:
+        if axis in RUN_AXES:
+            if not _whole(value):
                 raise ParameterError(axis, f"expected a whole number >= 0, got {value!r}")
-            run["delay_steps"] = int(value)
-        elif axis == "seed":
-            if isinstance(value, bool) or int(value) != value or value < 0:
-                raise ParameterError(axis, f"expected a whole number >= 0, got {value!r}")
-            run["noise_seed"] = int(value)
+            run["delay_steps" if axis == "delay_steps" else "noise_seed"] = int(value)
         elif axis in NAMED_AXES:
             for section, parameter in NAMED_AXES[axis]:
                 _set(case, section, parameter,

@@ -24,7 +24,7 @@ from uam_experiments.experiment_config import experiment_from_document
 from uam_experiments.offline_runner import run_offline
 from uam_experiments.sweeps.sweep_file import Case
 
-__all__ = ["RESULT_COLUMNS", "run_case", "judge"]
+__all__ = ["RESULT_COLUMNS", "NOT_MEASURED", "failed_row", "run_case", "judge"]
 
 #: columns every row has (then one per axis of the sweep), with their units
 RESULT_COLUMNS = (
@@ -34,7 +34,8 @@ RESULT_COLUMNS = (
     "peak_effort",          # max |applied effort| over joints and time, N or N m
     "isolated",             # joints isolated, ";"-separated
     "detection_delay_s",    # largest detection delay of the expected faults (nan: none)
-    "sim_time_s", "wall_time_s", "worker")
+    "sim_time_s", "wall_time_s", "worker",
+    "digest")               # of the case's experiment and run: a changed case runs again
 
 
 def judge(experiment, result) -> tuple[bool, str, dict]:
@@ -42,9 +43,9 @@ def judge(experiment, result) -> tuple[bool, str, dict]:
     experiment's criteria (``measured``: the figures of :data:`RESULT_COLUMNS`)."""
     robot = experiment.robot
     final = math.nan
-    if len(result.position):
+    if len(result.final_position):
         final = float(np.max(np.abs(joint_error(experiment["goal.positions"],
-                                                result.position[-1], robot.joint_types))))
+                                                result.final_position, robot.joint_types))))
     isolated = sorted({f.joint_name for f in result.faults})
     onsets = {}
     for fault in experiment.faults:
@@ -65,19 +66,32 @@ def judge(experiment, result) -> tuple[bool, str, dict]:
         what = "false alarm" if not expected else "isolated"
         return False, f"{what} {isolated} (expected {expected})", measured
     late = experiment["criteria.fault_detection_delay_max"]
-    if delays and not 0.0 <= max(delays) <= late:
-        return False, f"detected {max(delays):.3f} s after the fault (max {late} s)", measured
+    for joint, delay in zip([j for j in expected if j in isolated], delays):
+        if not 0.0 <= delay <= late:
+            return False, (f"{joint} detected {delay:.3f} s after its fault (max {late} s)"),\
+                measured
     limit = experiment["criteria.final_position_error_max"]
     if not final <= limit:
         return False, f"final error {final:.3g} > {limit:g}", measured
     return True, result.goal_message, measured
 
 
+#: the figures of a case that did not run to its end
+NOT_MEASURED = {"goal_time_s": math.nan, "final_error": math.nan, "peak_effort": math.nan,
+                "isolated": "", "detection_delay_s": math.nan, "sim_time_s": math.nan,
+                "wall_time_s": math.nan}
+
+
+def failed_row(case: Case, why: str, error: str, worker: str = "") -> dict:
+    """The row of a case that raised (``why`` starts with ``error``)."""
+    return {"key": case.key, "experiment": case.experiment, "category": case.category,
+            **case.values, **NOT_MEASURED, "success": False, "why": why, "error": error,
+            "worker": worker, "digest": case.digest}
+
+
 def run_case(case: Case, worker: str = "") -> dict:
     """Run ``case`` offline; returns its row (``RESULT_COLUMNS`` and the case's axes)."""
-    row = {"key": case.key, "experiment": case.experiment, "category": case.category,
-           **{axis: value for axis, value in case.values.items()},
-           "success": False, "why": "", "error": "", "worker": worker}
+    row = failed_row(case, "", "", worker)
     began = time.perf_counter()
     try:
         experiment = experiment_from_document(case.document, case.experiment)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 
@@ -21,11 +22,26 @@ from uam_experiments.sweeps.sweep_table import read_rows
 __all__ = ["main", "write_outputs"]
 
 
+def _no_nan(value):
+    """``value`` with every nan as None (null: summary.json is strict JSON)."""
+    if isinstance(value, dict):
+        return {k: _no_nan(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_no_nan(v) for v in value]
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    return value
+
+
 def write_outputs(sweep, out_dir: str, run=None) -> dict:
     """Summary (``summary.json``) and figure (``success_grid.png``) of the table in
     ``out_dir`` (every row, also those of earlier invocations); returns the summary."""
-    rows = [r for r in read_rows(os.path.join(out_dir, "cases.csv"))
-            if r["key"] in {c.key for c in sweep.cases}]
+    digests = {case.key: case.digest for case in sweep.cases}
+    latest = {}        # the last row of each case of this sweep (a rerun appends)
+    for row in read_rows(os.path.join(out_dir, "cases.csv")):
+        if digests.get(row["key"]) == row["digest"]:
+            latest[row["key"]] = row
+    rows = list(latest.values())
     summary = summarize(rows)
     summary["sweep"] = sweep.name
     if run is not None:
@@ -40,7 +56,7 @@ def write_outputs(sweep, out_dir: str, run=None) -> dict:
         summary["figure"] = {"path": "success_grid.png", "x": sweep.figure["x"],
                              "y": sweep.figure["y"], "cells": int(grid["fraction"].size)}
     with open(os.path.join(out_dir, "summary.json"), "w", encoding="utf-8") as stream:
-        json.dump(summary, stream, indent=2, sort_keys=True, default=float)
+        json.dump(_no_nan(summary), stream, indent=2, sort_keys=True, allow_nan=False)
         stream.write("\n")
     return summary
 

@@ -23,6 +23,7 @@ validator when the file is loaded, so a bad value is refused before anything run
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import json
 import math
@@ -65,6 +66,13 @@ class Case:
     values: dict
     document: dict
     run: dict
+
+    @property
+    def digest(self) -> str:
+        """Hash of what the case runs (its experiment document and the runner's
+        arguments): a row of the table whose digest differs is of another case."""
+        text = json.dumps([self.document, self.run], sort_keys=True, default=str)
+        return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -150,7 +158,8 @@ def sweep_from_document(document, path: str) -> Sweep:
     if isinstance(run["record_every"], bool) or not isinstance(run["record_every"], int) \
             or run["record_every"] < 1:
         raise ParameterError("sweep.record_every", "expected a whole number >= 1")
-    if not isinstance(run["stop_after_goal"], (int, float)) or run["stop_after_goal"] < 0:
+    if isinstance(run["stop_after_goal"], bool) or not isinstance(
+            run["stop_after_goal"], (int, float)) or not 0 <= run["stop_after_goal"] < math.inf:
         raise ParameterError("sweep.stop_after_goal", "expected a number of s >= 0")
     bases = [_experiment_document(path, n, f"sweep.experiments[{k}]")
              for k, n in enumerate(names)]

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 from dask.distributed import Client, LocalCluster, as_completed, get_worker
 from tqdm import tqdm
 
-from uam_experiments.sweeps.sweep_case import run_case
+from uam_experiments.sweeps.sweep_case import failed_row, run_case
 from uam_experiments.sweeps.sweep_file import Case, Sweep
-from uam_experiments.sweeps.sweep_table import append_row, done_keys
+from uam_experiments.sweeps.sweep_table import WORKER_ERROR, append_row, done_keys
 
 __all__ = ["SweepRun", "run_sweep", "TABLE_NAME"]
 
@@ -60,7 +60,11 @@ def _client(scheduler: str | None, workers: int | None):
                            processes=True, host="127.0.0.1",
                            # no fixed port: another cluster may hold 8787
                            dashboard_address=":0", silence_logs=logging.ERROR)
-    return Client(cluster), cluster
+    try:
+        return Client(cluster), cluster
+    except Exception:
+        cluster.close()     # its worker processes with it
+        raise
 
 
 def run_sweep(sweep: Sweep, out_dir: str, *, scheduler: str | None = None,
@@ -81,7 +85,7 @@ def run_sweep(sweep: Sweep, out_dir: str, *, scheduler: str | None = None,
     """
     os.makedirs(out_dir, exist_ok=True)
     table = os.path.join(out_dir, TABLE_NAME)
-    done = done_keys(table, sweep.axes)
+    done = done_keys(table, sweep.axes, {case.key: case.digest for case in sweep.cases})
     todo = [case for case in sweep.cases if case.key not in done]
     skipped = len(sweep.cases) - len(todo)
     if not todo:
@@ -100,10 +104,8 @@ def run_sweep(sweep: Sweep, out_dir: str, *, scheduler: str | None = None,
                 try:
                     row = future.result()
                 except Exception as error:  # noqa: BLE001 - e.g. the worker died
-                    row = {"key": case.key, "experiment": case.experiment,
-                           "category": case.category, **case.values, "success": False,
-                           "why": f"error: {type(error).__name__}: {error}",
-                           "error": repr(error)}
+                    row = failed_row(case, f"{WORKER_ERROR}: {type(error).__name__}: "
+                                           f"{error}", repr(error))
                 append_row(table, row, sweep.axes)
                 bar.update()
         return SweepRun(table, len(todo), skipped, time.perf_counter() - began, count,

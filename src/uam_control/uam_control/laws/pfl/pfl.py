@@ -94,7 +94,8 @@ def pfl_effort(M, h, actuated_idx: Sequence[int], passive_idx: Sequence[int], a,
         Efforts, zero on the passive joints.
     """
     M, h, ia, iu, a = _split(M, h, actuated_idx, passive_idx, a)
-    if use_compiled(compiled):
+    # (no actuated or no passive joint: the reference's one product, no kernel needed)
+    if use_compiled(compiled) and ia.size and iu.size:
         tau = np.empty(M.shape[0])
         try:
             pfl_kernels.pfl_effort(_kernel_array(M), _kernel_array(h), _kernel_array(ia),
