@@ -3,14 +3,16 @@
 Each law (iterative steering, computed torque, the XYRR DFL tracking law, the generic
 eq. (4)) runs its per-tick numbers as numba kernels (:mod:`uam_control.kernels`) and keeps
 its Python code as the reference (``compiled=False``). Here both agree to 1e-12 on random
-inputs, tick by tick, and over whole closed-loop offline runs; and no kernel compiles in
-the control loop once :func:`uam_control.kernels.compile_all` has run.
+inputs, tick by tick, and over whole closed-loop offline runs (the DFL tick, which is
+ill-conditioned, to 1e-8: see ``DFL_TOL``); and no kernel compiles in the control loop
+once :func:`uam_control.kernels.compile_all` has run.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -35,6 +37,13 @@ from uam_experiments.experiment_config import load_experiment
 from uam_experiments.offline_runner import run_offline
 
 TOL = 1e-12
+#: The DFL tick divides by small jets: a rounding difference of one ulp inside it (numba's
+#: BLAS, scipy's OpenBLAS, and numpy's may pick different kernels, e.g. FMA ones on an
+#: AVX-512 CPU) moves its outputs by up to ~5e-10 relative, and a 10 s closed loop's
+#: efforts by up to ~2e-9 (measured). Where both BLAS round alike the two agree to the bit;
+#: a wrong term moves them by far more than this.
+DFL_TOL = 1e-8
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 RNG_SEED = 20240611
 
 pytestmark = pytest.mark.skipif(not control_kernels.AVAILABLE, reason="numba not installed")
@@ -64,10 +73,19 @@ def close(a, b, tol=TOL) -> bool:
     return a.shape == b.shape and bool(np.all(ok))
 
 
-def same_output(c, r) -> None:
+def same_note(a: str, b: str, tol=TOL) -> bool:
+    """The same words, and the same numbers to ``tol`` absolute (a note may print a
+    rounding-level figure, e.g. 4.44e-16 where the other computed 0)."""
+    return (_NUMBER.split(a) == _NUMBER.split(b)
+            and close([float(x) for x in _NUMBER.findall(a)],
+                      [float(x) for x in _NUMBER.findall(b)], tol))
+
+
+def same_output(c, r, tol=TOL) -> None:
     for name in ("effort", "acceleration", "reference_position", "reference_velocity"):
-        assert close(getattr(c, name), getattr(r, name)), name
-    assert (c.phase, c.iteration, c.done, c.note) == (r.phase, r.iteration, r.done, r.note)
+        assert close(getattr(c, name), getattr(r, name), tol), name
+    assert (c.phase, c.iteration, c.done) == (r.phase, r.iteration, r.done)
+    assert same_note(c.note, r.note, tol), (c.note, r.note)
 
 
 # ----------------------------------------------------------------------- steering
@@ -209,10 +227,11 @@ def test_dfl_tick_compiled_matches_reference_on_random_states(dfl_plan):
             law.reset()
             _force_compensator(law, s, xi)
         c, r = (law.update(s, q, qd) for law in laws)
-        same_output(c, r)
-        assert close(c.extras["z_error"], r.extras["z_error"])
-        assert close(c.extras["v"], r.extras["v"]) and close(c.extras["psi"], r.extras["psi"])
-        assert close(laws[0]._xi_pred, laws[1]._xi_pred)
+        same_output(c, r, DFL_TOL)
+        assert close(c.extras["z_error"], r.extras["z_error"], DFL_TOL)
+        assert close(c.extras["v"], r.extras["v"], DFL_TOL)
+        assert close(c.extras["psi"], r.extras["psi"], DFL_TOL)
+        assert close(laws[0]._xi_pred, laws[1]._xi_pred, DFL_TOL)
 
 
 def test_dfl_kernel_reports_singular_data_and_the_law_stops_as_the_reference(dfl_plan):
@@ -236,11 +255,11 @@ def test_dfl_clip_and_tracking_lost_match_reference(dfl_plan):
     laws = _dfl_pair(dfl_plan, effort_limit=(0.05, 0.05, 0.0, 0.0), tracking_error_limit=0.01)
     q, qd, _, _ = dfl_plan.state_scalar(3.0)
     c, r = (law.update(3.0, q, qd) for law in laws)
-    same_output(c, r)
+    same_output(c, r, DFL_TOL)
     assert "clipped" in r.note
     far = np.array(q) + np.array([0.5, 0.0, 0.0, 0.0])
     c, r = (law.update(3.001, far, qd) for law in laws)
-    same_output(c, r)
+    same_output(c, r, DFL_TOL)
     assert r.phase == "tracking_lost"
 
 
@@ -269,9 +288,10 @@ def test_closed_loop_run_compiled_matches_reference(name, duration, monkeypatch,
     experiment = _experiment(name, duration)
     compiled = _run(experiment, True, monkeypatch)
     reference = _run(experiment, False, monkeypatch)
+    tol = DFL_TOL if name == "xyrr_dfl" else TOL
     assert compiled.position.shape == reference.position.shape
-    assert close(compiled.position, reference.position)
-    assert close(compiled.effort, reference.effort)
+    assert close(compiled.position, reference.position, tol)
+    assert close(compiled.effort, reference.effort, tol)
     assert compiled.phases == reference.phases
     assert compiled.goal_success == reference.goal_success
     laws = {phase[1] for phase in compiled.phases}
