@@ -15,6 +15,11 @@ observer's model masses and inertias scaled (``model.mass_scale``,
 friction``), position and velocity noise (``sim_node position_noise``...),
 and ``delay_steps``: the command computed from state k is applied from step
 k + delay_steps on (a one-step transport delay).
+
+Computed torque on a PR-structure robot, the usual case of a sweep, runs its ticks in one
+compiled loop (:mod:`uam_experiments.fused_loop`) when nothing in the run needs the
+Python objects (:func:`~uam_experiments.fused_offline.fused_blocker` says what does):
+same result to the bit, several times faster. ``fused=False`` runs every tick in Python.
 """
 
 from __future__ import annotations
@@ -30,6 +35,8 @@ from uam_control.controller.controller_core import ControllerCore
 from uam_control.controller.controller_parameters import (CONTROLLER_PARAMETERS,
                                                          model_calibration_from)
 from uam_experiments.experiment_config import Experiment
+from uam_experiments.fused_offline import (ABORT_REASONS, FUSED_START, compile_fused,
+                                           fused_blocker, run_fused)
 from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_settings import fault_settings_from
 from uam_control.faults.fault_supervision import FaultSupervision
@@ -41,7 +48,7 @@ from uam_control.models.model_settings import ModelSettings
 from uam_common.settings import settings_from
 from uam_control.laws.law_request import LawError
 from uam_control.supervisor.goal_settings import GoalSettings, RegulateSettings
-from uam_control.supervisor.phase_machine import PhaseMachine
+from uam_control.supervisor.phase_machine import PhaseMachine, goal_reached_message
 from uam_control.supervisor.supervisor_parameters import SUPERVISOR_PARAMETERS, goal_defaults
 from uam_sim.engine import SimEngine
 from uam_common.parameters import validate_parameters
@@ -74,6 +81,10 @@ class OfflineResult:
     #: the plant's state when the run stopped (also when ``record_every`` skipped it)
     final_position: np.ndarray = field(default_factory=lambda: np.zeros(0))
     final_velocity: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: ticks run by the compiled loop (their law evaluations are not in ``compute_times``)
+    fused_ticks: int = 0
+    #: why the compiled loop did not run, or gave way to Python ("" if it ran to the end)
+    fused_note: str = ""
 
     @property
     def sim_time(self) -> float:
@@ -89,7 +100,7 @@ def _node_values(experiment: Experiment, node: str, specs) -> dict:
 
 def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int | None = None,
                 overrides: dict | None = None, record_every: int = 1,
-                stop_after_goal: float = 0.5, then=()) -> OfflineResult:
+                stop_after_goal: float = 0.5, then=(), fused: bool = True) -> OfflineResult:
     """Run ``experiment`` offline.
 
     Parameters
@@ -112,6 +123,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
         ``goal`` fields (``action``, ``positions``, ``duration``, tolerances). Each is
         checked from the state at that time and replaces the goal running then (the
         action's preemption: the old goal ends "preempted"); a refused one leaves it.
+    fused : bool
+        Let the compiled loop take the ticks it can (same result); False: Python only.
     """
     overrides = overrides or {}
     robot = experiment.robot
@@ -227,7 +240,34 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     k = 0
     end_time = experiment["duration"]
     limit_peak = np.zeros(robot.n)
+    fused_compile = 0.0
+    result.fused_note = "" if fused else "fused=False"
     while engine.time <= end_time + 1e-9:
+        if fused and k == FUSED_START:
+            why = fused_blocker(engine=engine, core=core, faults=faults, machine=machine,
+                                steps=steps, delay_steps=delay_steps,
+                                position_noise=sim_p["position_noise"],
+                                velocity_noise=sim_p["velocity_noise"], schedule=schedule,
+                                running=running[0])
+            if not why:
+                fused_compile = compile_fused()     # once per process, before its loop
+                stretch = run_fused(
+                    engine=engine, core=core, faults=faults, machine=machine, steps=steps,
+                    k=k, record_every=record_every, end_time=end_time,
+                    goal_time=result.goal_time, stop_after_goal=stop_after_goal,
+                    run_until=experiment["run_until"],
+                    last_phase_done=last_phase == (core.law_name, "hold"),
+                    limit_peak=limit_peak)
+                if stretch.reason == 0:
+                    _take_stretch(stretch, result, core, times, qs, vs, es)
+                    if stretch.finished is not None:
+                        t_end, e_max, v_max = stretch.finished
+                        running[0] = False
+                        finish(t_end, True, goal_reached_message(t_end, e_max, v_max))
+                    limit_peak, k = stretch.limit_peak, stretch.last_tick
+                    break
+                why = f"gave way at tick {k}: {ABORT_REASONS[stretch.reason]}"
+            result.fused_note = why
         t = engine.time
         q_true, v_true = engine.q, engine.qdot
         q = q_true + (rng.normal(0.0, sim_p["position_noise"], robot.n)
@@ -271,7 +311,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                 and t >= max(result.goal_time + stop_after_goal,
                              experiment["run_until"])):
             break
-    result.wall_time = _time.perf_counter() - started
+    result.wall_time = _time.perf_counter() - started - fused_compile
+    result.kernel_compile_time += fused_compile
     result.t = np.array(times)
     result.position = np.array(qs)
     result.velocity = np.array(vs)
@@ -285,3 +326,15 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     for at, _ in schedule:
         result.goal_ends.append((at, False, "not sent: after the experiment's duration"))
     return result
+
+
+def _take_stretch(stretch, result, core, times, qs, vs, es) -> None:
+    """Append what the compiled loop recorded to the run's (the phases as the loop's
+    ``(time, law, phase)`` changes would have been)."""
+    times.extend(stretch.t.tolist())
+    qs.extend(stretch.position)
+    vs.extend(stretch.velocity)
+    es.extend(stretch.effort)
+    for t, done in stretch.phase_flips:
+        result.phases.append((t, core.law_name, "hold" if done else "regulation"))
+    result.fused_ticks = stretch.ticks

@@ -187,6 +187,61 @@ class ModelCalibration:
         self._window = self._open(t, q, qdot, np.ones(q.shape, dtype=bool), (pm, pi, bm, bi))
         self._commit(t)
 
+    def update_many(self, t, q, qdot, effort, known, after_sample=None) -> bool:
+        """:meth:`update` for each row of a recorded stretch, in order, with the same
+        result; the samples between two model evaluations only add to the window's
+        effort integral, in one sequential ``np.add.accumulate`` instead of a call each.
+
+        Parameters
+        ----------
+        t : ndarray, shape (m,)
+            Sim times of the states, s, increasing.
+        q, qdot, effort : ndarray, shape (m, n)
+            As :meth:`update` takes them, one row per state.
+        known : array_like of bool, shape (n,)
+            The same for every row.
+        after_sample : callable, optional
+            Called after each row that evaluated the model (the rows can only change
+            then); returning False stops the replay there.
+
+        Returns
+        -------
+        bool
+            False if ``after_sample`` stopped it.
+        """
+        m = t.shape[0]
+        s = self.settings
+        known = np.asarray(known, dtype=bool)
+        j = 0
+        while j < m:
+            w = self._window
+            if w is None or not known.all() or not w["known"].all():
+                self.update(float(t[j]), q[j], qdot[j], effort[j], known)
+                j += 1
+                if after_sample is not None and self._window is not w and \
+                        not after_sample():
+                    return False
+                continue
+            # The rows before the next one that evaluates the model: within the window's
+            # time rule, and short of the sample period (the tests of update, elementwise).
+            ts = t[j:]
+            prev = np.concatenate(([w["t_last"]], ts[:-1]))
+            plain = ((prev < ts) & (ts <= prev + 10.0 * s.window)
+                     & (ts - w["times"][-1] < s.sample_period - 1e-9))
+            stop = int(np.argmin(plain)) if not plain.all() else plain.shape[0]
+            if stop:
+                steps = effort[j:j + stop] * (ts[:stop] - prev[:stop])[:, None]
+                w["int_tau"] = np.add.accumulate(
+                    np.concatenate((w["int_tau"][None, :], steps)), axis=0)[-1]
+                w["t_last"] = float(ts[stop - 1])
+                j += stop
+            if j < m:
+                self.update(float(t[j]), q[j], qdot[j], effort[j], known)
+                j += 1
+                if after_sample is not None and not after_sample():
+                    return False
+        return True
+
     def _open(self, t, q, qdot, known, terms=None) -> dict:
         pm, pi, bm, bi = self._terms(q, qdot) if terms is None else terms
         return {"t_a": t, "q_a": q, "pm_a": pm, "pi_a": pi, "t_last": t, "times": [t],

@@ -13,8 +13,8 @@ missing here).
 # themselves when it is imported).
 from uam_control.kernels import (bound_kernels, computed_torque_kernels,  # noqa: F401
                                  detector_kernels, dfl_kernels, filter_kernels,
-                                 monitor_kernels, observer_kernels, pfl_kernels,
-                                 steering_kernels)
+                                 model_kernels, monitor_kernels, observer_kernels,
+                                 pfl_kernels, steering_kernels)
 from uam_control.kernels.jit import AVAILABLE, compile_all, registered
 
 __all__ = ["AVAILABLE", "compile_all", "registered", "kernels_ready_note"]

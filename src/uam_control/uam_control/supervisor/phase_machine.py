@@ -45,7 +45,8 @@ from uam_control.supervisor.law_selection import LawChoice, choose_law, describe
     unbalanced_stuck
 from uam_common.robot_spec import RobotSpec
 
-__all__ = ["Phase", "Goal", "Action", "Errors", "PhaseMachine", "position_error"]
+__all__ = ["Phase", "Goal", "Action", "Errors", "PhaseMachine", "position_error",
+           "goal_reached_message"]
 
 
 class Phase(enum.StrEnum):
@@ -155,6 +156,13 @@ def position_error(robot: RobotSpec, goal, q) -> np.ndarray:
     if hinges.size:
         e[hinges] = (e[hinges] + math.pi) % (2.0 * math.pi) - math.pi
     return e
+
+
+def goal_reached_message(t: float, position_error_max: float, velocity_max: float) -> str:
+    """The message of a goal reached at sim time ``t`` (s) with the largest position error
+    (m or rad) and speed (m/s or rad/s) then."""
+    return (f"goal reached at t = {t:.3f} s: |e| = {position_error_max:.2e}, "
+            f"|v| = {velocity_max:.2e}")
 
 
 @dataclass
@@ -367,8 +375,7 @@ class PhaseMachine:
                       else self.goal_settings.long_settle_time)
             if t - self._within_since >= settle - 1e-9:
                 self.phase = Phase.DONE
-                self.message = (f"goal reached at t = {t:.3f} s: |e| = "
-                                f"{np.max(np.abs(e)):.2e}, |v| = {np.max(np.abs(v)):.2e}")
+                self.message = goal_reached_message(t, np.max(np.abs(e)), np.max(np.abs(v)))
                 self.goal = None
                 return [Action("finish", success=True, message=self.message)]
         else:

@@ -1,0 +1,351 @@
+"""The offline runner's compiled stretch: when it applies, the state it starts from, and
+what it hands back (see :mod:`uam_experiments.fused_loop`).
+
+:func:`fused_blocker` says why a run cannot go on in the compiled loop ("" when it can):
+it runs computed torque with the PR closed forms (``pr``-structure robots, e.g.
+``pr_full``) in exact lockstep, with no sensor noise, no command delay, no actuator
+fault, no later goal, no model calibration, at the state rate, with a quiet fault
+detector. :func:`run_fused` copies the Python objects' state into arrays, runs the
+compiled loop on the plant's own ``mjData`` and returns what it recorded; the objects
+are left as they were. On an abort the plant is put back (``mj_setState``) and the
+caller goes on in Python from the same tick: the result is the Python run's either way.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from uam_control.faults.fault_monitor import END_STOP_MARGIN
+from uam_control.faults.residual_bounds import _DQ, REFRESH_MOVE
+from uam_control.kernels import computed_torque_kernels as ctk
+from uam_control.kernels.computed_torque_kernels import pr_parameters
+from uam_control.laws.computed_torque.computed_torque import ComputedTorque
+from uam_control.models.pr_model import PRModel
+from uam_control.supervisor.phase_machine import Phase, _hinges
+from uam_sim.native_step import addresses
+
+try:  # numba is optional: without it every tick runs in Python
+    from uam_experiments import fused_loop as _loop
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    _loop = None
+
+__all__ = ["FusedStretch", "fused_blocker", "run_fused", "compile_fused", "ABORT_REASONS"]
+
+#: Why a compiled run stopped before the run's end (the loop's return value; 0: it did
+#: not): the caller then goes on in Python from where it started.
+ABORT_REASONS = {1: "the controller holds a tick (control rate below the state rate)",
+                 2: "an invalid state", 3: "a non-finite effort",
+                 4: "a residual above its threshold", 5: "a gap in the states",
+                 6: "the goal's timeout", 7: "the plant diverged",
+                 8: "the recording is full", 9: "a state not after the last",
+                 10: "the model calibration moved the efforts"}
+
+#: The compiled loop takes over at this tick: the ticks before it start the observer,
+#: the filter and the detector in Python (their first samples are special cases).
+FUSED_START = 2
+
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+_compile_time: list[float] = []
+
+
+def compile_fused() -> float:
+    """Compile the loop (once per process); returns the s it took (0 after the first)."""
+    if _compile_time:
+        return 0.0
+    started = _time.perf_counter()
+    _loop.fused_ct_run.compile(_signature())
+    _compile_time.append(_time.perf_counter() - started)
+    return _compile_time[0]
+
+
+def _signature():
+    import numba
+    f1 = numba.float64[::1]
+    f2 = numba.float64[:, ::1]
+    f3 = numba.float64[:, :, ::1]
+    i1 = numba.int64[::1]
+    return (numba.int64, numba.int64, f1, f1, f1, i1, f1, f1, i1,
+            f1, f1, f2, f2, f1, f2, f1, f1,
+            f1, f2, f1, f1, f1, f1, f2, f2,
+            f1, f1, f2, f1, f1, f1, f1, f1,
+            f1, f2, f1, f3, f2, f1, f1, f2, f1,
+            f1, f1, f1, f1, f1, f1, f1, f1,
+            f1, f1, f1, f1, f2, f2, f2, f1, i1,
+            f1, f1, f2, f2, f2)
+
+
+@dataclass
+class FusedStretch:
+    """What the compiled loop did (arrays robot order, SI, sim time)."""
+
+    reason: int                      # 0: ran to the run's end; else fused_loop.ABORT_REASONS
+    ticks: int = 0
+    t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    position: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    effort: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    phase_flips: list = field(default_factory=list)     # (t, done) where the phase changed
+    finished: tuple | None = None    # (t, |e| max, |v| max) if the goal was reached
+    limit_peak: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    last_tick: int = 0               # the runner's k after the stretch
+    wall_time: float = 0.0
+
+
+def fused_blocker(*, engine, core, faults, machine, steps, delay_steps, position_noise,
+                  velocity_noise, schedule, running) -> str:
+    """Why the run cannot go on in the compiled loop now ("" when it can)."""
+    if _loop is None or not _loop.AVAILABLE:
+        return "numba or MuJoCo's C library is missing"
+    law = core.law
+    if not isinstance(law, ComputedTorque) or core.request.law != "computed_torque":
+        return f"law {core.request.law} (the compiled loop runs computed torque)"
+    if not law.compiled or law._kind != ctk.PR or not (law.reference is None or law._quintic):
+        return "computed torque without the PR closed forms or with a general reference"
+    if delay_steps or position_noise > 0 or velocity_noise > 0 or schedule:
+        return "a command delay, sensor noise or later goals"
+    if engine._faults or engine._brake is not None:
+        return "an actuator fault or the brake"
+    if (core._build is not None or core._pending is not None or core._last is None
+            or core.effort_scale != 1.0 or (core.gain != 1.0).any()):
+        return "a law being built, a scaled effort or a derated actuator"
+    if not math.isfinite(core._next_tick) or abs(core.period - engine._dt * steps) > 1e-12:
+        return "a control rate other than the state rate"
+    if not running or machine.goal is None or machine.active_law != "computed_torque" \
+            or machine.phase == Phase.DONE or machine.sequence != core.request.sequence:
+        return "no computed-torque goal running"
+    if faults is not None:
+        monitor = faults.monitor
+        det = monitor.detector
+        if not (faults.exact and faults.command_lag == 0 and not faults.pair_by_arrival
+                and faults._running and not faults._states and not faults.stalls
+                and faults._recent and faults._prev_time is not None
+                and faults._period is not None and len(faults._times) == 1
+                and faults._times[0] in faults._commands and not faults._group):
+            return "fault supervision not in a steady exact pairing"
+        if not monitor.compiled or det.reports or det._k < 0 or any(
+                st.count or st.detected >= 0 or st.reported or st.alarm for st in det._joints):
+            return "a fault detector that is not quiet"
+        obs = monitor.observer
+        models = [obs.model] + [model for _, model in monitor.bounds._parts]
+        if any(type(m) is not PRModel for m in models) or monitor.bounds.model is not obs.model:
+            return "an observer model other than the PR closed form"
+        if obs.time is None or getattr(monitor, "_qdot_prev", None) is None:
+            return "an observer not yet started"
+    return ""
+
+
+def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time, goal_time,
+              stop_after_goal, run_until, last_phase_done, limit_peak) -> FusedStretch:
+    """Run the compiled loop from the runner's tick ``k``; returns what it did.
+
+    On an abort (``reason`` > 0) nothing of it is kept: the plant is as it was."""
+    fl = _loop
+    robot_n = engine._qpos.shape[0]
+    n = robot_n
+    F = np.zeros(len(fl.FLOATS))
+    I = np.zeros(len(fl.INTS), dtype=np.int64)
+
+    def setf(name, value):
+        F[fl.FLOATS.index(name)] = value
+
+    def seti(name, value):
+        I[fl.INTS.index(name)] = int(value)
+
+    setf("t0", engine._t0), setf("dt", engine._dt), setf("end", end_time)
+    seti("steps", steps), seti("k_eng", engine._k), seti("tick", k)
+    setf("period", core.period), setf("anchor", core._anchor)
+    setf("next_tick", core._next_tick)
+    pf = core.position_filter
+    filt_q, filt_v = np.zeros(n), np.zeros(n)
+    if pf.enabled:
+        if pf._t is None:
+            return FusedStretch(reason=9)
+        seti("filt_on", 1), setf("filt_bw", pf.bandwidth), setf("filt_t", pf._t)
+        filt_q, filt_v = pf._q.astype(float).copy(), pf._v.astype(float).copy()
+    law = core.law
+    seti("quintic", law._quintic), seti("ct_kind", law._kind)
+    if law._quintic:
+        setf("ct_start", float(law.reference.start_time)), setf("ct_duration", law.reference.T)
+    else:
+        setf("ct_start", 0.0), setf("ct_duration", 1.0)
+    setf("ct_tol", law.tolerance), setf("ct_vtol", law.velocity_tolerance)
+    ct_ref, ct_gains = law._ref.copy(), law._gains.copy()
+    ct_params, ct_M, ct_h = law._params.copy(), law._M.copy(), law._h.copy()
+    eff_limit = np.asarray(core.effective.effort_limit, dtype=float).copy()
+
+    # Fault supervision (zeros of the right shapes when the observer is off)
+    parts = 0
+    if faults is not None:
+        monitor, det = faults.monitor, faults.monitor.detector
+        obs, bounds = monitor.observer, monitor.bounds
+        parts = len(bounds._parts)
+        seti("monitor", 1)
+        setf("sup_period", faults._period), setf("sup_prev", faults._prev_time)
+        setf("pair_margin", faults.pairing_margin)
+        setf("bound_margin", det.settings.bound_margin)
+        last_cmd = np.asarray(faults._commands[faults._times[0]], dtype=float).copy()
+        W = faults._recent.maxlen
+        recent = np.zeros((W, n))
+        for i, row in enumerate(faults._recent):
+            recent[i] = row
+        seti("recent_count", len(faults._recent)), seti("recent_head", len(faults._recent) % W)
+        mlimit, dgain = monitor.effort_limit.copy(), monitor.delivered_gain.astype(float).copy()
+        stuck = monitor.stuck_effort.astype(float).copy()
+        qdot_prev = np.asarray(monitor._qdot_prev, dtype=float).copy()
+        seti("has_qdot_prev", 1)
+        setf("obs_time", obs.time), setf("obs_dt_prev", obs._dt_prev)
+        seti("two_samples", obs._two_samples), seti("quadratic", obs.quadratic)
+        obs_params, betas = obs._params.copy(), obs._betas.copy()
+        momentum, residual = obs.momentum.astype(float).copy(), obs.residual.astype(float).copy()
+        inertia, coriolis = np.array(obs.inertia, dtype=float), np.array(obs.coriolis, float)
+        believed_p = pr_parameters(obs.model)
+        pmin, pmax = monitor.position_min.copy(), monitor.position_max.copy()
+        settle, stop_until = monitor._settle.astype(float).copy(), monitor._stop_until.copy()
+        setf("stop_margin", END_STOP_MARGIN)
+        part_p = (np.array([pr_parameters(model) for _, model in bounds._parts])
+                  if parts else np.zeros((0, 5)))
+        uncertainty = bounds._uncertainty.astype(float).copy()
+        dM, dc = bounds._dM.copy(), bounds._dc.copy()
+        fric_unc = bounds.friction_uncertainty.copy()
+        noise, rows = np.asarray(bounds._noise, dtype=float).copy(), bounds._rows.copy()
+        setf("pos_noise", bounds.position_noise), setf("vel_noise", bounds.velocity_noise)
+        setf("dq", _DQ), setf("move_q", REFRESH_MOVE[0]), setf("move_v", REFRESH_MOVE[1])
+        seti("refresh", bounds.refresh)
+        at_me_q, at_me_v, at_ns_q, at_ns_v = (np.zeros(n) for _ in range(4))
+        for what, (qa, va), calls, has in (("model_error", (at_me_q, at_me_v), "calls_me",
+                                            "has_at_me"),
+                                           ("noise_std", (at_ns_q, at_ns_v), "calls_ns",
+                                            "has_at_ns")):
+            seti(calls, bounds._calls[what])
+            at = bounds._at[what]
+            if at is not None:
+                qa[:], va[:] = at
+                seti(has, 1)
+        bgain = bounds.gain.copy()
+        seti("det_k", det._k), setf("det_t", det._t[-1])
+        det_gain = det.gain.copy()
+        dbound, ddemand = det.bound.astype(float).copy(), det.demand.astype(float).copy()
+        setf("floor", det.settings.threshold_floor), setf("sigmas", det.settings.noise_sigmas)
+        setf("det_margin", det.settings.bound_margin)
+    else:
+        last_cmd, recent = np.zeros(n), np.zeros((2, n))
+        mlimit, dgain, stuck, qdot_prev = (np.zeros(n) for _ in range(4))
+        obs_params, betas = np.zeros((2, n)), np.zeros((2, n))
+        momentum, residual, coriolis = np.zeros(n), np.zeros(n), np.zeros(n)
+        inertia, believed_p = np.zeros((n, n)), np.zeros(5)
+        pmin, pmax, settle, stop_until = (np.zeros(n) for _ in range(4))
+        part_p, uncertainty = np.zeros((0, 5)), np.zeros(0)
+        dM, dc = np.zeros((0, n, n)), np.zeros((0, n))
+        fric_unc, noise, rows = np.zeros(n), np.zeros(n), np.zeros((n, n))
+        at_me_q, at_me_v, at_ns_q, at_ns_v, bgain = (np.zeros(n) for _ in range(5))
+        det_gain, dbound, ddemand = np.zeros(n), np.zeros(n), np.zeros(n)
+        seti("refresh", 1)
+
+    g = machine.goal
+    seti("goal_on", 1), seti("track", g.kind == "track")
+    setf("ptol", g.position_tolerance), setf("vtol", g.velocity_tolerance)
+    setf("accepted", g.accepted_at), setf("goal_duration", g.duration), setf("timeout", g.timeout)
+    setf("within_since", math.nan if machine._within_since is None else machine._within_since)
+    seti("law_done", machine._law_done)
+    setf("settle", machine.goal_settings.settle_time)
+    setf("long_settle", machine.goal_settings.long_settle_time)
+    goal_pos = np.asarray(g.position, dtype=float).copy()
+    hinges = np.zeros(n)
+    hinges[_hinges(tuple(engine._spec.joint_types))] = 1.0
+    setf("stop_after", stop_after_goal), setf("run_until", run_until)
+    setf("goal_time", goal_time), seti("running", 1)
+    seti("record_every", record_every), seti("last_done", last_phase_done)
+
+    left = int(math.floor((end_time + 1e-9 - (engine._t0 + engine._k * engine._dt))
+                          / (steps * engine._dt))) + 2
+    rec_rows = max(left // record_every + 2, 2)
+    rec_t, rec_q = np.zeros(rec_rows), np.zeros((rec_rows, n))
+    rec_v, rec_e = np.zeros((rec_rows, n)), np.zeros((rec_rows, n))
+    flip_t, flip_done = np.zeros(64), np.zeros(64, dtype=np.int64)
+    applied = engine._applied.astype(float).copy()
+    peak = np.asarray(limit_peak, dtype=float).copy()
+    plant_limit = np.asarray(engine._limit, dtype=float).copy()
+    act_joint = np.asarray(engine._act_joint, dtype=np.int64).copy()
+    held = np.asarray(core._last.effort, dtype=float).copy()
+    calibration = core.calibration
+    cal_rows = left if calibration is not None else 1
+    seti("calib", calibration is not None)
+    cal_t, cal_q = np.zeros(cal_rows), np.zeros((cal_rows, n))
+    cal_v, cal_held = np.zeros((cal_rows, n)), np.zeros((cal_rows, n))
+
+    m, d = engine._model, engine._data
+    saved = np.empty(mujoco.mj_stateSize(m, _STATE))
+    mujoco.mj_getState(m, d, saved, _STATE)
+    m_addr, d_addr = addresses(m, d)
+    began = _time.perf_counter()
+    reason = fl.fused_ct_run(
+        m_addr, d_addr, d.qpos, d.qvel, d.ctrl, act_joint, plant_limit, F, I,
+        filt_q, filt_v, ct_ref, ct_gains, ct_params, ct_M, ct_h, eff_limit,
+        last_cmd, recent, mlimit, dgain, stuck, qdot_prev, obs_params, betas,
+        momentum, residual, inertia, coriolis, believed_p, pmin, pmax, settle,
+        stop_until, part_p, uncertainty, dM, dc, fric_unc, noise, rows, at_me_q,
+        at_me_v, at_ns_q, at_ns_v, bgain, det_gain, dbound, ddemand, goal_pos,
+        hinges, applied, peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
+        held, cal_t, cal_q, cal_v, cal_held)
+    if not reason and calibration is not None:
+        cc = int(I[fl.INTS.index("cal_count")])
+        if not _replay_calibration(core, cal_t[:cc], cal_q[:cc], cal_v[:cc], cal_held[:cc]):
+            reason = 10
+    wall = _time.perf_counter() - began
+    if reason:
+        mujoco.mj_setState(m, d, saved, _STATE)
+        return FusedStretch(reason=int(reason), wall_time=wall)
+
+    def geti(name):
+        return int(I[fl.INTS.index(name)])
+
+    def getf(name):
+        return float(F[fl.FLOATS.index(name)])
+
+    # The plant's clock and applied effort as SimEngine.step and set_command leave them.
+    engine._k = geti("k_eng")
+    d.time = engine._t0 + engine._k * engine._dt
+    engine._command[:] = applied
+    engine._applied[:] = applied
+    rc, fc = geti("rec_count"), geti("flip_count")
+    finished = None
+    if geti("running") == 0:
+        finished = (getf("goal_time"), getf("finish_emax"), getf("finish_vmax"))
+    return FusedStretch(
+        reason=0, ticks=geti("tick") - k, t=rec_t[:rc].copy(), position=rec_q[:rc].copy(),
+        velocity=rec_v[:rc].copy(), effort=rec_e[:rc].copy(),
+        phase_flips=[(float(flip_t[i]), bool(flip_done[i])) for i in range(fc)],
+        finished=finished, limit_peak=peak, last_tick=geti("tick"), wall_time=wall)
+
+
+def _replay_calibration(core, t, q, v, held) -> bool:
+    """Give the controller's model calibration the stretch's samples, as
+    :meth:`ControllerCore.on_state` would have; False (and the calibration as it was) if
+    its estimate would have changed the efforts meanwhile
+    (:meth:`ControllerCore._follow_calibration`: an applied common factor scales a law
+    that is not rebuilt)."""
+    calibration = core.calibration
+    before = copy.deepcopy(calibration)
+    built_mass, built_inertia = core._law_scales
+    checked = [core._rows_checked]
+
+    def still_unscaled() -> bool:
+        if calibration.rows == checked[0]:
+            return True
+        checked[0] = calibration.rows
+        estimate = calibration.estimate()
+        return not (estimate is not None and estimate.applied and estimate.common
+                    and built_mass == built_inertia)
+
+    if not calibration.update_many(t, q, v, held, core._known, after_sample=still_unscaled):
+        core.calibration = before
+        return False
+    core._rows_checked = checked[0]
+    return True

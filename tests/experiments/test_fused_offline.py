@@ -1,0 +1,166 @@
+"""The offline runner's compiled loop (computed torque, the fault observer, the goal check
+and MuJoCo's C ``mj_step`` in one numba function) gives the Python run to the bit, gives
+way to Python when something needs the Python objects, and then the result is still the
+Python run's."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from uam_common.robot_spec import load_robot
+from uam_control.controller.controller_parameters import model_calibration_from, \
+    CONTROLLER_PARAMETERS
+from uam_control.kernels.computed_torque_kernels import pr_parameters
+from uam_control.kernels.model_kernels import pr_momentum_terms
+from uam_control.models.pr_model import PRModel
+from uam_common.parameters import validate_parameters
+from uam_experiments.experiment_config import load_experiment
+from uam_experiments.fused_offline import ABORT_REASONS, _loop
+from uam_experiments.offline_runner import run_offline
+
+pytestmark = pytest.mark.skipif(_loop is None or not _loop.AVAILABLE,
+                                reason="numba or MuJoCo's C library missing")
+
+RESULT_ARRAYS = ("t", "position", "velocity", "effort", "max_abs_effort", "final_position",
+                 "final_velocity")
+
+
+def _experiment(name="pr_full_regulate", start=None, **values):
+    experiment = load_experiment(f"config/experiments/{name}.yaml")
+    changed = dict(experiment.values)
+    if start is not None:
+        changed["experiment.start.position"] = list(start)
+    for key, value in values.items():
+        changed[f"experiment.{key}"] = value
+    return dataclasses.replace(experiment, values=changed)
+
+
+def assert_same_run(fused, python) -> None:
+    """Every array of the two results equal to the bit, and the same events."""
+    for name in RESULT_ARRAYS:
+        a, b = getattr(fused, name), getattr(python, name)
+        assert a.shape == b.shape and np.array_equal(a, b), name
+    assert fused.phases == python.phases
+    assert fused.goal_ends == python.goal_ends
+    assert (fused.goal_success, fused.goal_message) == (python.goal_success, python.goal_message)
+    assert fused.goal_time == python.goal_time or (math.isnan(fused.goal_time)
+                                                   and math.isnan(python.goal_time))
+    assert [r.message() for r in fused.faults] == [r.message() for r in python.faults]
+
+
+def _both(experiment, **kwargs):
+    fused = run_offline(experiment, **kwargs)
+    python = run_offline(experiment, fused=False, **kwargs)
+    assert python.fused_ticks == 0 and python.fused_note == "fused=False"
+    return fused, python
+
+
+@pytest.mark.parametrize("start, record_every", [
+    (None, 1), ((1.0, 3.0), 7), ((-1.0, -3.0), 100), ((0.37, 2.9), 3)])
+def test_computed_torque_run_in_the_compiled_loop_is_the_python_run_to_the_bit(start,
+                                                                              record_every):
+    """pr_full_regulate from the sweep's corners (q2 errors beyond pi wrap): observer,
+    detector and model calibration on, as the experiment has them."""
+    fused, python = _both(_experiment(start=start), record_every=record_every)
+    assert fused.fused_note == "" and fused.fused_ticks > 1000
+    assert fused.goal_success
+    assert_same_run(fused, python)
+
+
+@pytest.mark.parametrize("overrides", [
+    {"supervisor_node": {"fault_detection.enabled": False}},
+    {"controller_node": {"calibration.enabled": False, "position_filter_bandwidth": 0.0}},
+    {"supervisor_node": {"fault_detection.position_noise": 1e-4,
+                         "fault_detection.velocity_noise": 1e-3}},
+], ids=["observer_off", "calibration_and_filter_off", "thresholds_with_noise_terms"])
+def test_the_compiled_loop_follows_the_settings_as_python_does(overrides):
+    fused, python = _both(_experiment(), overrides=overrides, record_every=5)
+    assert fused.fused_note == "" and fused.fused_ticks > 1000
+    assert_same_run(fused, python)
+
+
+def test_a_longer_stay_after_the_goal_is_the_python_run_to_the_bit():
+    fused, python = _both(_experiment(), stop_after_goal=2.0, record_every=11)
+    assert fused.fused_ticks > 3000
+    assert_same_run(fused, python)
+
+
+@pytest.mark.parametrize("overrides, kwargs, reason", [
+    # the plant has friction the observer does not know of: the residual leaves its band
+    ({"sim_node": {"friction": [8.0, 0.0]}}, {}, 4),
+    # the goal's time runs out mid-motion: the supervisor holds (a law switch)
+    ({}, {"timeout": 0.4}, 6),
+    # the controller's model is 10 % heavy: the calibration would scale the efforts
+    ({"controller_node": {"model.mass_scale": 1.1, "model.inertia_scale": 1.1}}, {}, 10),
+], ids=["residual_above_threshold", "goal_timeout", "calibration_applied"])
+def test_the_compiled_loop_gives_way_to_python_and_the_run_is_unchanged(overrides, kwargs,
+                                                                        reason):
+    experiment = _experiment(**{f"goal.{k}": v for k, v in kwargs.items()})
+    fused, python = _both(experiment, overrides=overrides, record_every=3)
+    assert fused.fused_ticks == 0
+    assert fused.fused_note.endswith(ABORT_REASONS[reason]), fused.fused_note
+    assert_same_run(fused, python)
+
+
+@pytest.mark.parametrize("experiment, kwargs, why", [
+    ("pr_setpoint", {}, "law iterative_steering"),
+    ("pr_fault", {}, "an actuator fault"),
+    ("pr_full_regulate", {"delay_steps": 1}, "a command delay"),
+    ("pr_full_regulate", {"noise_seed": 3, "overrides": {"sim_node": {"position_noise": 1e-5}}},
+     "sensor noise"),
+])
+def test_runs_the_compiled_loop_cannot_take_say_why_and_run_in_python(experiment, kwargs, why):
+    e = _experiment(experiment, duration=1.5)
+    result = run_offline(e, record_every=10, **kwargs)
+    assert result.fused_ticks == 0 and why in result.fused_note, result.fused_note
+
+
+def test_pr_momentum_terms_kernel_is_the_model_to_the_bit():
+    rng = np.random.default_rng(7)
+    model = PRModel.from_spec(load_robot("pr_full"))
+    p = pr_parameters(model)
+    M, c, g, ct = np.empty((2, 2)), np.empty(2), np.empty(2), np.empty(2)
+    for _ in range(500):
+        q, qdot = rng.normal(0, 3, 2), rng.normal(0, 5, 2)
+        pr_momentum_terms(p, q, qdot, M, c, g, ct)
+        for ours, theirs in zip((M, c, g, ct), model.momentum_terms(q, qdot)):
+            assert np.array_equal(ours, theirs)
+
+
+def _calibration_state(cal) -> str:
+    """Everything a calibration holds, as text (arrays to the bit, by repr of lists)."""
+    def plain(x):
+        if isinstance(x, np.ndarray):
+            return x.tolist()
+        if isinstance(x, dict):
+            return {k: plain(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [plain(v) for v in x]
+        return x
+    return repr(plain([cal._window, cal._normal, cal._rhs, cal._yy, cal._rows,
+                       list(cal._recent)]))
+
+
+def test_calibration_update_many_is_update_row_by_row():
+    """On a recorded run (with a stall of 1 s that restarts the window, and a joint whose
+    effort is unknown for a while): the same windows, rows and sums to the bit."""
+    run = run_offline(_experiment(), record_every=1, fused=False)
+    t, q, v, e = run.t.copy(), run.position, run.velocity, run.effort
+    t[900:] += 1.0                      # a stall: the window starts again
+    values = validate_parameters(CONTROLLER_PARAMETERS, {"robot": "pr_full"})
+    one = model_calibration_from(values, load_robot("pr_full"))
+    many = copy.deepcopy(one)
+    known, partly = np.ones(2, dtype=bool), np.array([True, False])
+    for j in range(t.shape[0]):
+        one.update(float(t[j]), q[j], v[j], e[j], partly if 400 <= j < 420 else known)
+    samples = []
+    for a, b, kn in ((0, 400, known), (400, 420, partly), (420, t.shape[0], known)):
+        assert many.update_many(t[a:b], q[a:b], v[a:b], e[a:b], kn,
+                                after_sample=lambda: samples.append(many.rows) or True)
+    assert samples and one.rows > 0
+    assert _calibration_state(one) == _calibration_state(many)
