@@ -5,7 +5,6 @@ Python run's."""
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 
@@ -13,14 +12,12 @@ import numpy as np
 import pytest
 
 from uam_common.robot_spec import load_robot
-from uam_control.controller.controller_parameters import model_calibration_from, \
-    CONTROLLER_PARAMETERS
 from uam_control.kernels.computed_torque_kernels import pr_parameters
 from uam_control.kernels.model_kernels import pr_momentum_terms
 from uam_control.models.pr_model import PRModel
-from uam_common.parameters import validate_parameters
 from uam_experiments.experiment_config import load_experiment
 from uam_experiments.fused_offline import ABORT_REASONS, _loop
+from uam_experiments import offline_runner
 from uam_experiments.offline_runner import run_offline
 
 pytestmark = pytest.mark.skipif(_loop is None or not _loop.AVAILABLE,
@@ -146,21 +143,22 @@ def _calibration_state(cal) -> str:
                        list(cal._recent)]))
 
 
-def test_calibration_update_many_is_update_row_by_row():
-    """On a recorded run (with a stall of 1 s that restarts the window, and a joint whose
-    effort is unknown for a while): the same windows, rows and sums to the bit."""
-    run = run_offline(_experiment(), record_every=1, fused=False)
-    t, q, v, e = run.t.copy(), run.position, run.velocity, run.effort
-    t[900:] += 1.0                      # a stall: the window starts again
-    values = validate_parameters(CONTROLLER_PARAMETERS, {"robot": "pr_full"})
-    one = model_calibration_from(values, load_robot("pr_full"))
-    many = copy.deepcopy(one)
-    known, partly = np.ones(2, dtype=bool), np.array([True, False])
-    for j in range(t.shape[0]):
-        one.update(float(t[j]), q[j], v[j], e[j], partly if 400 <= j < 420 else known)
-    samples = []
-    for a, b, kn in ((0, 400, known), (400, 420, partly), (420, t.shape[0], known)):
-        assert many.update_many(t[a:b], q[a:b], v[a:b], e[a:b], kn,
-                                after_sample=lambda: samples.append(many.rows) or True)
-    assert samples and one.rows > 0
-    assert _calibration_state(one) == _calibration_state(many)
+def test_the_model_calibration_after_a_compiled_run_is_the_python_runs(monkeypatch):
+    """Its windows, rows and sums to the bit (the loop took the samples, the calibration
+    formed the rows from them), with the observer on and off."""
+    cores = []
+
+    class KeptCore(offline_runner.ControllerCore):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            cores.append(self)
+
+    monkeypatch.setattr(offline_runner, "ControllerCore", KeptCore)
+    for overrides in ({}, {"supervisor_node": {"fault_detection.enabled": False}}):
+        cores.clear()
+        fused, python = _both(_experiment(), overrides=overrides, stop_after_goal=2.0)
+        assert fused.fused_ticks > 3000
+        assert_same_run(fused, python)
+        assert cores[1].calibration.rows > 0
+        assert (_calibration_state(cores[0].calibration)
+                == _calibration_state(cores[1].calibration))

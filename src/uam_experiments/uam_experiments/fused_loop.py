@@ -54,7 +54,8 @@ FLOATS = ("t0", "dt", "end", "period", "anchor", "next_tick", "filt_bw", "filt_t
           "pos_noise", "vel_noise", "dq", "move_q", "move_v", "det_t", "floor", "sigmas",
           "det_margin", "ptol", "vtol", "accepted", "goal_duration", "timeout",
           "within_since", "settle", "long_settle", "stop_after", "run_until", "goal_time",
-          "finish_emax", "finish_vmax")
+          "finish_emax", "finish_vmax", "cal_t_a", "cal_t_last", "cal_times_last",
+          "cal_window", "cal_sp")
 #: Names of the int scalars in ``I``, in order.
 INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "recent_count",
         "recent_head", "has_qdot_prev", "two_samples", "quadratic", "refresh", "calls_me",
@@ -78,7 +79,7 @@ def fused_ct_run(m_addr, d_addr, qpos, qvel, ctrl, act_joint, plant_limit, F, I,
                  stop_until, part_p, uncertainty, dM, dc, fric_unc, noise, rows, at_me_q,
                  at_me_v, at_ns_q, at_ns_v, bgain, det_gain, dbound, ddemand, goal_pos,
                  hinges, applied, limit_peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
-                 held, cal_t, cal_q, cal_v, cal_held):
+                 held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau):
     """Run ticks until the run's end or an abort; returns 0 (the end) or the reason
     (:data:`~uam_experiments.fused_offline.ABORT_REASONS`).
 
@@ -112,6 +113,7 @@ def fused_ct_run(m_addr, d_addr, qpos, qvel, ctrl, act_joint, plant_limit, F, I,
     tests = np.empty((2, n), dtype=np.bool_)
     shifted = np.empty(n)
     effort = np.empty(n)
+    cal_pb = np.empty((3, 2, n))
     W = recent.shape[0]
     nparts = part_p.shape[0]
     while True:
@@ -121,19 +123,45 @@ def fused_ct_run(m_addr, d_addr, qpos, qvel, ctrl, act_joint, plant_limit, F, I,
         for i in range(n):
             q[i] = qpos[i]
             v[i] = qvel[i]
-        # ---- ControllerCore.on_state: the samples of the model calibration (replayed in
-        # Python after the run: ModelCalibration.update), the position filter, the schedule
+        # ---- ControllerCore.on_state: ModelCalibration.update (the window's effort
+        # integral, and at its samples the model's terms, taken by ModelCalibration.
+        # take_samples after the run), the position filter, the tick's schedule
         if I[I_CALIB] != 0:
-            cc = I[I_CAL_COUNT]
-            if cc >= cal_t.shape[0]:
-                I[I_REASON] = 8
-                return 8
-            cal_t[cc] = t
+            tl = F[F_CAL_T_LAST]
+            if not (tl < t <= tl + 10.0 * F[F_CAL_WINDOW]):
+                I[I_REASON] = 9
+                return 9
             for i in range(n):
-                cal_q[cc, i] = q[i]
-                cal_v[cc, i] = v[i]
-                cal_held[cc, i] = held[i]
-            I[I_CAL_COUNT] = cc + 1
+                int_tau[i] += held[i] * (t - tl)
+            F[F_CAL_T_LAST] = t
+            if not t - F[F_CAL_TIMES_LAST] < F[F_CAL_SP] - 1e-9:
+                cc = I[I_CAL_COUNT]
+                if cc >= ev_t.shape[0]:
+                    I[I_REASON] = 8
+                    return 8
+                # ModelCalibration._terms: p = M qdot and beta = C^T qdot - g of the model
+                # and of it with the masses, then the inertias, doubled; differences
+                for k in range(3):
+                    pr_momentum_terms(cal_p[k], q, v, Mp, cp, gp, ctp)
+                    pk = np.dot(Mp, v)     # (BLAS, as numpy's @ in the reference)
+                    for i in range(n):
+                        cal_pb[k, 0, i] = pk[i]
+                        cal_pb[k, 1, i] = ctp[i] - gp[i]
+                ev_t[cc] = t
+                for i in range(n):
+                    ev_q[cc, i] = q[i]
+                    ev_v[cc, i] = v[i]
+                    ev_terms[cc, 0, i] = cal_pb[1, 0, i] - cal_pb[0, 0, i]
+                    ev_terms[cc, 1, i] = cal_pb[2, 0, i] - cal_pb[0, 0, i]
+                    ev_terms[cc, 2, i] = cal_pb[1, 1, i] - cal_pb[0, 1, i]
+                    ev_terms[cc, 3, i] = cal_pb[2, 1, i] - cal_pb[0, 1, i]
+                    ev_tau[cc, i] = int_tau[i]
+                I[I_CAL_COUNT] = cc + 1
+                F[F_CAL_TIMES_LAST] = t
+                if not t - F[F_CAL_T_A] < F[F_CAL_WINDOW] - 1e-9:
+                    F[F_CAL_T_A] = t        # the window's row is formed: the next opens
+                    for i in range(n):
+                        int_tau[i] = 0.0
         if I[I_FILT_ON] != 0:
             if not t > F[F_FILT_T] or t - F[F_FILT_T] > 0.1:
                 I[I_REASON] = 9

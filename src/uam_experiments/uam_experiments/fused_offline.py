@@ -78,7 +78,7 @@ def _signature():
             f1, f2, f1, f3, f2, f1, f1, f2, f1,
             f1, f1, f1, f1, f1, f1, f1, f1,
             f1, f1, f1, f1, f2, f2, f2, f1, i1,
-            f1, f1, f2, f2, f2)
+            f1, f2, f1, f1, f2, f2, f3, f2)
 
 
 @dataclass
@@ -117,6 +117,10 @@ def fused_blocker(*, engine, core, faults, machine, steps, delay_steps, position
         return "a law being built, a scaled effort or a derated actuator"
     if not math.isfinite(core._next_tick) or abs(core.period - engine._dt * steps) > 1e-12:
         return "a control rate other than the state rate"
+    calibration = core.calibration
+    if calibration is not None and (calibration.window_clock() is None or not core._known.all()
+                                    or any(type(m) is not PRModel for m in calibration._models)):
+        return "a model calibration without an open window of known efforts, or not PR"
     if not running or machine.goal is None or machine.active_law != "computed_torque" \
             or machine.phase == Phase.DONE or machine.sequence != core.request.sequence:
         return "no computed-torque goal running"
@@ -275,10 +279,19 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     act_joint = np.asarray(engine._act_joint, dtype=np.int64).copy()
     held = np.asarray(core._last.effort, dtype=float).copy()
     calibration = core.calibration
-    cal_rows = left if calibration is not None else 1
-    seti("calib", calibration is not None)
-    cal_t, cal_q = np.zeros(cal_rows), np.zeros((cal_rows, n))
-    cal_v, cal_held = np.zeros((cal_rows, n)), np.zeros((cal_rows, n))
+    events = 1
+    cal_p, int_tau = np.zeros((3, 5)), np.zeros(n)
+    if calibration is not None:
+        t_a, t_last, times_last = calibration.window_clock()
+        seti("calib", 1), setf("cal_t_a", t_a), setf("cal_t_last", t_last)
+        setf("cal_times_last", times_last), setf("cal_window", calibration.settings.window)
+        setf("cal_sp", calibration.settings.sample_period)
+        cal_p = np.array([pr_parameters(model) for model in calibration._models])
+        int_tau = np.array(calibration._window["int_tau"], dtype=float)
+        per_sample = max(1, int(calibration.settings.sample_period / core.period))
+        events = left // per_sample + 4
+    ev_t, ev_q, ev_v = np.zeros(events), np.zeros((events, n)), np.zeros((events, n))
+    ev_terms, ev_tau = np.zeros((events, 4, n)), np.zeros((events, n))
 
     m, d = engine._model, engine._data
     saved = np.empty(mujoco.mj_stateSize(m, _STATE))
@@ -293,10 +306,12 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         stop_until, part_p, uncertainty, dM, dc, fric_unc, noise, rows, at_me_q,
         at_me_v, at_ns_q, at_ns_v, bgain, det_gain, dbound, ddemand, goal_pos,
         hinges, applied, peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
-        held, cal_t, cal_q, cal_v, cal_held)
+        held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau)
     if not reason and calibration is not None:
         cc = int(I[fl.INTS.index("cal_count")])
-        if not _replay_calibration(core, cal_t[:cc], cal_q[:cc], cal_v[:cc], cal_held[:cc]):
+        samples = (ev_t[:cc], ev_q[:cc], ev_v[:cc], ev_terms[:cc], ev_tau[:cc])
+        if not _replay_calibration(core, samples, float(F[fl.FLOATS.index("cal_t_last")]),
+                                   int_tau):
             reason = 10
     wall = _time.perf_counter() - began
     if reason:
@@ -325,12 +340,12 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         finished=finished, limit_peak=peak, last_tick=geti("tick"), wall_time=wall)
 
 
-def _replay_calibration(core, t, q, v, held) -> bool:
-    """Give the controller's model calibration the stretch's samples, as
-    :meth:`ControllerCore.on_state` would have; False (and the calibration as it was) if
-    its estimate would have changed the efforts meanwhile
-    (:meth:`ControllerCore._follow_calibration`: an applied common factor scales a law
-    that is not rebuilt)."""
+def _replay_calibration(core, samples, t_last, int_tau_last) -> bool:
+    """Give the controller's model calibration the stretch's samples
+    (:meth:`ModelCalibration.take_samples`), as :meth:`ControllerCore.on_state` would
+    have; False (and the calibration as it was) if its estimate would have changed the
+    efforts meanwhile (:meth:`ControllerCore._follow_calibration`: an applied common
+    factor scales a law that is not rebuilt)."""
     calibration = core.calibration
     before = copy.deepcopy(calibration)
     built_mass, built_inertia = core._law_scales
@@ -344,7 +359,8 @@ def _replay_calibration(core, t, q, v, held) -> bool:
         return not (estimate is not None and estimate.applied and estimate.common
                     and built_mass == built_inertia)
 
-    if not calibration.update_many(t, q, v, held, core._known, after_sample=still_unscaled):
+    if not calibration.take_samples(*samples, t_last, int_tau_last,
+                                    after_window=still_unscaled):
         core.calibration = before
         return False
     core._rows_checked = checked[0]

@@ -178,7 +178,12 @@ class ModelCalibration:
         w["t_last"] = t
         if t - w["times"][-1] < self.settings.sample_period - 1e-9:
             return
-        pm, pi, bm, bi = self._terms(q, qdot)
+        self._sampled(w, t, q, qdot, self._terms(q, qdot))
+
+    def _sampled(self, w, t, q, qdot, terms) -> None:
+        """The model evaluated at a sample of window ``w``: ``terms`` is :meth:`_terms`
+        there; at the window's end its row is formed and the next window starts."""
+        pm, pi, bm, bi = terms
         w["times"].append(t)
         w["beta"].append(np.concatenate([bm, bi]))
         if t - w["t_a"] < self.settings.window - 1e-9:
@@ -187,59 +192,51 @@ class ModelCalibration:
         self._window = self._open(t, q, qdot, np.ones(q.shape, dtype=bool), (pm, pi, bm, bi))
         self._commit(t)
 
-    def update_many(self, t, q, qdot, effort, known, after_sample=None) -> bool:
-        """:meth:`update` for each row of a recorded stretch, in order, with the same
-        result; the samples between two model evaluations only add to the window's
-        effort integral, in one sequential ``np.add.accumulate`` instead of a call each.
+    def window_clock(self):
+        """``(t_a, t_last, last sample time)`` of the open window (s), or None if none is
+        open or a joint's effort in it is unknown: what a compiled loop needs to tell the
+        samples and the window ends apart as :meth:`update` does (:meth:`take_samples`)."""
+        w = self._window
+        if w is None or not w["known"].all():
+            return None
+        return w["t_a"], w["t_last"], w["times"][-1]
+
+    def take_samples(self, t, q, qdot, terms, int_tau, t_last, int_tau_last,
+                     after_window=None) -> bool:
+        """What :meth:`update` would have done over a stretch of states whose samples a
+        compiled loop took (every state's effort known, no stall, the window open).
 
         Parameters
         ----------
         t : ndarray, shape (m,)
-            Sim times of the states, s, increasing.
-        q, qdot, effort : ndarray, shape (m, n)
-            As :meth:`update` takes them, one row per state.
-        known : array_like of bool, shape (n,)
-            The same for every row.
-        after_sample : callable, optional
-            Called after each row that evaluated the model (the rows can only change
-            then); returning False stops the replay there.
+            Sim times of the states that evaluated the model, s.
+        q, qdot : ndarray, shape (m, n)
+            Those states.
+        terms : ndarray, shape (m, 4, n)
+            :meth:`_terms` at each: rows ``p_m``, ``p_I``, ``beta_m``, ``beta_I``.
+        int_tau : ndarray, shape (m, n)
+            The window's effort integral at each (N s or N m s).
+        t_last, int_tau_last : float, ndarray (n,)
+            The last state's time and the integral then.
+        after_window : callable, optional
+            Called after each window's end (the rows can only change then); returning
+            False stops there.
 
         Returns
         -------
         bool
-            False if ``after_sample`` stopped it.
+            False if ``after_window`` stopped it.
         """
-        m = t.shape[0]
-        s = self.settings
-        known = np.asarray(known, dtype=bool)
-        j = 0
-        while j < m:
+        for j in range(t.shape[0]):
             w = self._window
-            if w is None or not known.all() or not w["known"].all():
-                self.update(float(t[j]), q[j], qdot[j], effort[j], known)
-                j += 1
-                if after_sample is not None and self._window is not w and \
-                        not after_sample():
-                    return False
-                continue
-            # The rows before the next one that evaluates the model: within the window's
-            # time rule, and short of the sample period (the tests of update, elementwise).
-            ts = t[j:]
-            prev = np.concatenate(([w["t_last"]], ts[:-1]))
-            plain = ((prev < ts) & (ts <= prev + 10.0 * s.window)
-                     & (ts - w["times"][-1] < s.sample_period - 1e-9))
-            stop = int(np.argmin(plain)) if not plain.all() else plain.shape[0]
-            if stop:
-                steps = effort[j:j + stop] * (ts[:stop] - prev[:stop])[:, None]
-                w["int_tau"] = np.add.accumulate(
-                    np.concatenate((w["int_tau"][None, :], steps)), axis=0)[-1]
-                w["t_last"] = float(ts[stop - 1])
-                j += stop
-            if j < m:
-                self.update(float(t[j]), q[j], qdot[j], effort[j], known)
-                j += 1
-                if after_sample is not None and not after_sample():
-                    return False
+            w["int_tau"] = int_tau[j].copy()
+            w["t_last"] = float(t[j])
+            self._sampled(w, float(t[j]), q[j], qdot[j], tuple(terms[j]))
+            if self._window is not w and after_window is not None and not after_window():
+                return False
+        w = self._window
+        w["int_tau"] = np.array(int_tau_last, dtype=float)
+        w["t_last"] = float(t_last)
         return True
 
     def _open(self, t, q, qdot, known, terms=None) -> dict:
