@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import inspect
 import json
 import subprocess
 import sys
@@ -46,7 +47,11 @@ def measure() -> dict:
             values = dict(experiment.values)
             values.update({f"experiment.{k}": v for k, v in changes.items()})
             experiment = dataclasses.replace(experiment, values=values)
-        times = np.asarray(run_offline(experiment).compute_times, dtype=float) * 1e6
+        # (every tick in Python: the compiled loop's ticks have no compute time each)
+        python_only = ({"fused": False} if "fused" in inspect.signature(run_offline).parameters
+                       else {})
+        times = np.asarray(run_offline(experiment, **python_only).compute_times,
+                           dtype=float) * 1e6
         out[law] = {"n": int(times.size), "p50": float(np.median(times)),
                     "p99": float(np.percentile(times, 99))}
     return out

@@ -107,8 +107,9 @@ def laws_section() -> dict:
                 "faults.fractions": [], "criteria.expected_faults": []}
     runs = {"iterative_steering": run_offline(experiment("pr_setpoint")),
             "dfl_tracking": run_offline(experiment("xyrr_dfl")),
-            # the fully actuated robot with no fault: computed torque all along
-            "computed_torque": run_offline(experiment("pr_fault", **no_fault))}
+            # the fully actuated robot with no fault: computed torque all along, every
+            # tick in Python (the compiled loop's have no compute time each)
+            "computed_torque": run_offline(experiment("pr_fault", **no_fault), fused=False)}
     return {law: percentiles(res.compute_times, 1e6) for law, res in runs.items()}
 
 

@@ -4,9 +4,13 @@ two, each beside the MuJoCo floor measured in the same run.
 
 * ``mujoco_floor``: ``mj_step`` of the robot's model in a tight loop (bench/floors.py),
   as a real-time factor at the experiment's physics step (steps/s x dt).
-* ``offline``: ``run_offline(pr_setpoint)`` (iterative steering) with the supervisor's
-  momentum observer and detector on, and off; best of ``--repeats`` runs each (the
-  machine's other load only slows a run down), with the median too.
+* ``offline_pr_setpoint``: ``run_offline(pr_setpoint)`` (iterative steering, every tick
+  in Python) with the supervisor's momentum observer and detector on, and off;
+* ``offline_pr_full_regulate``: ``run_offline(pr_full_regulate)`` (computed torque, 3.5 s
+  kept after the goal: 4.8 s of sim time) in the compiled loop (observer and model
+  calibration on, as the experiment has them; and without the calibration) and in Python
+  (``fused=False``), side by side; best of ``--repeats`` runs each (the machine's other
+  load only slows a run down), with the median too, and the share of the floor.
 * ``sweep``: config/sweeps/ct_start_grid.yaml (200 cases: computed torque on pr_full from a
   20 x 10 grid of starts, the observer on) on a local cluster of 1 worker, then 2; cases/s
   from the first task submitted to the last row written (the cluster's start-up apart).
@@ -40,21 +44,29 @@ CONFIG = REPO / "config"
 PHYSICS_DT = 1e-3      # s, the experiments' (sim_node physics_dt default)
 
 
-def offline_factors(repeats: int) -> dict:
-    experiment = load_experiment(str(CONFIG / "experiments" / "pr_setpoint.yaml"))
-    out = {}
-    for label, overrides in (("with_fault_observer", {}),
-                             ("without_fault_observer",
-                              {"supervisor_node": {"fault_detection.enabled": False}})):
-        factors = []
-        for _ in range(repeats):
-            result = run_offline(experiment, overrides=overrides, record_every=10)
+def offline_factors(name: str, configurations, repeats: int, **run) -> dict:
+    """``{label: factors}`` of ``run_offline(name)`` for each ``(label, kwargs)``, the
+    configurations alternated run by run (side by side in time)."""
+    experiment = load_experiment(str(CONFIG / "experiments" / f"{name}.yaml"))
+    run_offline(experiment, record_every=10)      # kernels and the compiled loop ready
+    factors = {label: [] for label, _ in configurations}
+    last = {}
+    for _ in range(repeats):
+        for label, kwargs in configurations:
+            result = run_offline(experiment, record_every=10, **run, **kwargs)
             assert result.goal_success, result.goal_message
-            factors.append(result.sim_time / result.wall_time)
-        out[label] = {"realtime_factor_best": max(factors),
-                      "realtime_factor_median": statistics.median(factors),
-                      "sim_s": result.sim_time, "runs": repeats}
-    return out
+            factors[label].append(result.sim_time / result.wall_time)
+            last[label] = result
+    return {label: {"realtime_factor_best": max(f),
+                    "realtime_factor_median": statistics.median(f),
+                    "sim_s": last[label].sim_time, "runs": repeats,
+                    "compiled_ticks": last[label].fused_ticks,
+                    "compiled_note": last[label].fused_note}
+            for label, f in factors.items()}
+
+
+NO_OBSERVER = {"supervisor_node": {"fault_detection.enabled": False}}
+NO_CALIBRATION = {"controller_node": {"calibration.enabled": False}}
 
 
 def sweep_rates(cases: int) -> dict:
@@ -82,18 +94,27 @@ def measure(cases: int = 200, repeats: int = 3) -> dict:
     began = time.strftime("%Y-%m-%d %H:%M:%S")
     floor_pr = floors.mujoco_step_rate("pr")
     floor_full = floors.mujoco_step_rate("pr_full")
-    offline = offline_factors(repeats)
+    offline = offline_factors("pr_setpoint", [("with_fault_observer", {}),
+                                              ("without_fault_observer",
+                                               {"overrides": NO_OBSERVER})], repeats)
+    ct = offline_factors("pr_full_regulate", [
+        ("compiled_loop", {}), ("compiled_loop_without_calibration",
+                                {"overrides": NO_CALIBRATION}),
+        ("python", {"fused": False})], repeats, stop_after_goal=3.5)
     sweep = sweep_rates(cases)
     floor_end = floors.mujoco_step_rate("pr")
     floor = {"pr_steps_per_s": floor_pr, "pr_full_steps_per_s": floor_full,
              "pr_steps_per_s_end": floor_end,
              "pr_realtime_factor": floor_pr * PHYSICS_DT,
              "pr_full_realtime_factor": floor_full * PHYSICS_DT}
-    for entry in offline.values():
-        entry["fraction_of_mujoco_floor"] = (entry["realtime_factor_best"]
-                                             / floor["pr_realtime_factor"])
+    for entries, robot in ((offline, "pr"), (ct, "pr_full")):
+        for entry in entries.values():
+            entry["fraction_of_mujoco_floor"] = (entry["realtime_factor_best"]
+                                                 / floor[f"{robot}_realtime_factor"])
+    ct["compiled_over_python"] = (ct["compiled_loop"]["realtime_factor_median"]
+                                  / ct["python"]["realtime_factor_median"])
     return {"date": began, "mujoco_floor": floor, "offline_pr_setpoint": offline,
-            "sweep_ct_start_grid": sweep}
+            "offline_pr_full_regulate": ct, "sweep_ct_start_grid": sweep}
 
 
 def lines(result: dict) -> list[str]:
@@ -102,10 +123,15 @@ def lines(result: dict) -> list[str]:
            f"({floor['pr_realtime_factor']:.0f}x real time; "
            f"{floor['pr_steps_per_s_end'] / 1e3:.1f} k at the end), pr_full "
            f"{floor['pr_full_steps_per_s'] / 1e3:.1f} k"]
-    for label, entry in result["offline_pr_setpoint"].items():
-        out.append(f"offline pr_setpoint {label}: {entry['realtime_factor_best']:.1f}x real "
-                   f"time (median {entry['realtime_factor_median']:.1f}x), "
-                   f"{entry['fraction_of_mujoco_floor']:.3f} of the floor")
+    for section in ("offline_pr_setpoint", "offline_pr_full_regulate"):
+        for label, entry in result[section].items():
+            if not isinstance(entry, dict):
+                continue
+            out.append(f"{section} {label}: {entry['realtime_factor_best']:.1f}x real time "
+                       f"(median {entry['realtime_factor_median']:.1f}x), "
+                       f"{entry['fraction_of_mujoco_floor']:.3f} of the floor")
+    out.append(f"pr_full_regulate compiled loop over Python (medians): "
+               f"{result['offline_pr_full_regulate']['compiled_over_python']:.1f}x")
     s = result["sweep_ct_start_grid"]
     for workers in (1, 2):
         w = s[f"workers_{workers}"]

@@ -19,5 +19,8 @@ for exe in uam_sim/lib/uam_sim/sim_node uam_control/lib/uam_control/controller_n
 done
 # The numba kernels into numba's on-disk cache beside the installed modules, so that a node
 # loads them at its start-up (~0.5 s) instead of compiling them (~30 s on a cold cache).
+# The same for the offline runner's compiled loop (~5 s to compile, 0.15 s to load).
 ( set +u; source install/setup.bash; cd /; python -c "from uam_control.kernels import compile_all
-print(f'build: numba kernels compiled (or loaded from their cache) in {compile_all():.1f} s')" )
+print(f'build: numba kernels compiled (or loaded from their cache) in {compile_all():.1f} s')
+from uam_experiments.fused_offline import compile_fused
+print(f'build: the offline compiled loop compiled (or loaded) in {compile_fused():.1f} s')" )

@@ -13,6 +13,8 @@ import pytest
 
 from uam_common.robot_spec import load_robot
 from uam_control.kernels.computed_torque_kernels import pr_parameters
+from uam_control.kernels import compile_all, registered
+from uam_control.kernels.jit import expected_signatures
 from uam_control.kernels.model_kernels import pr_momentum_terms
 from uam_control.models.pr_model import PRModel
 from uam_experiments.experiment_config import load_experiment
@@ -115,6 +117,23 @@ def test_runs_the_compiled_loop_cannot_take_say_why_and_run_in_python(experiment
     e = _experiment(experiment, duration=1.5)
     result = run_offline(e, record_every=10, **kwargs)
     assert result.fused_ticks == 0 and why in result.fused_note, result.fused_note
+
+
+def test_the_compiled_loop_calls_the_kernels_with_the_types_compile_all_made():
+    compile_all()
+    result = run_offline(_experiment(), record_every=10)
+    assert result.fused_ticks > 1000
+    for compiled in registered():
+        assert set(compiled.signatures) <= expected_signatures(compiled), compiled.__name__
+
+
+def test_the_loops_disk_cache_is_keyed_on_every_module_it_calls():
+    """numba invalidates a cached function by its own file only: the loop's cache key
+    holds a digest of the sources of every module whose kernels it calls."""
+    called = {value.py_func.__module__ for value in vars(_loop).values()
+              if hasattr(value, "py_func") and value is not _loop.fused_ct_run}
+    assert called and called <= {module.__name__ for module in _loop._CALLEES}
+    assert "uam_sim.native_step" in {module.__name__ for module in _loop._CALLEES}
 
 
 def test_pr_momentum_terms_kernel_is_the_model_to_the_bit():

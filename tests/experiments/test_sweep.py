@@ -325,3 +325,13 @@ def test_the_benchmarks_sweep_counts_cases_on_one_worker_and_on_two():
         w = out[f"workers_{workers}"]
         assert w["success_fraction"] == 1.0 and w["errors"] == 0 and w["cases_per_s"] > 0
     assert len(load_sweep(str(SWEEPS / "ct_start_grid.yaml")).cases) == 200
+
+
+def test_the_benchmarks_offline_figures_run_compiled_and_in_python_side_by_side():
+    sys.path.insert(0, str(REPO / "bench"))
+    import sweep_scale
+    out = sweep_scale.offline_factors("pr_full_regulate", [("compiled", {}),
+                                                           ("python", {"fused": False})], 1)
+    assert out["compiled"]["compiled_ticks"] > 1000 and out["compiled"]["compiled_note"] == ""
+    assert out["python"]["compiled_ticks"] == 0
+    assert out["compiled"]["sim_s"] == out["python"]["sim_s"]

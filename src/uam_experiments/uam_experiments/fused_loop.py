@@ -20,13 +20,14 @@ that is reached, and the run's end, are handled here.
 State layout: the scalars are in ``F`` (float64) and ``I`` (int64) at the ``F_*`` and
 ``I_*`` indices below; the arrays are arguments of their own (robot order, SI units).
 
-Not cached on disk (numba's cache of a function is keyed on its own file, and this one
-calls kernels of other modules): :func:`fused_ct_run` is compiled once per process, at
+Compiled by ``make build`` into numba's on-disk cache, keyed also on the sources of the
+kernels it calls (:func:`_callee_digest`), and loaded (or compiled) once per process at
 the first offline run that uses it, before its loop (``OfflineResult.kernel_compile_time``).
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 
 import numba
@@ -40,7 +41,32 @@ from uam_control.kernels.filter_kernels import position_filter_step
 from uam_control.kernels.model_kernels import pr_momentum_terms
 from uam_control.kernels.monitor_kernels import end_stops, expected_effort, measured_acceleration
 from uam_control.kernels.observer_kernels import momentum_step
-from uam_sim.native_step import MJ_STEP
+from uam_control.kernels import (bound_kernels, computed_torque_kernels, detector_kernels,
+                                 filter_kernels, jit, model_kernels, monitor_kernels,
+                                 observer_kernels)
+from uam_sim import native_step
+
+
+def _mj_step():
+    """``mj_step(const mjModel*, mjData*)`` as a C symbol numba links to (the addresses
+    passed as 64-bit integers, the same registers as pointers on x86-64 and arm64), or
+    None. A symbol by name, unlike a ctypes pointer, lets numba cache the loop on disk."""
+    if native_step.LIBRARY is None:
+        return None
+    try:
+        import llvmlite.binding
+        llvmlite.binding.load_library_permanently(native_step.LIBRARY)
+    except (ImportError, RuntimeError):
+        return None
+    return numba.types.ExternalFunction("mj_step", numba.types.void(numba.types.int64,
+                                                                     numba.types.int64))
+
+
+MJ_STEP = _mj_step()
+
+#: The modules whose code the compiled loop holds (see :func:`_callee_digest`).
+_CALLEES = (bound_kernels, computed_torque_kernels, detector_kernels, filter_kernels, jit,
+            model_kernels, monitor_kernels, observer_kernels, native_step)
 
 __all__ = ["fused_ct_run", "FLOATS", "INTS", "AVAILABLE"]
 
@@ -71,323 +97,347 @@ _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 
 
-@numba.njit(cache=False, nogil=True, fastmath=False, error_model="numpy")
-def fused_ct_run(m_addr, d_addr, qpos, qvel, ctrl, act_joint, plant_limit, F, I,
-                 filt_q, filt_v, ct_ref, ct_gains, ct_params, ct_M, ct_h, eff_limit,
-                 last_cmd, recent, mlimit, dgain, stuck, qdot_prev, obs_params, betas,
-                 momentum, residual, inertia, coriolis, believed_p, pmin, pmax, settle,
-                 stop_until, part_p, uncertainty, dM, dc, fric_unc, noise, rows, at_me_q,
-                 at_me_v, at_ns_q, at_ns_v, bgain, det_gain, dbound, ddemand, goal_pos,
-                 hinges, applied, limit_peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
-                 held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau):
-    """Run ticks until the run's end or an abort; returns 0 (the end) or the reason
-    (:data:`~uam_experiments.fused_offline.ABORT_REASONS`).
+def _callee_digest() -> int:
+    """A number that changes whenever the source of a module this loop calls does.
 
-    Every argument is read and updated in place (see the module docstring); on an abort
-    the arrays hold the state of the aborted tick's start or later, which the caller
-    discards.
-    """
-    n = qpos.shape[0]
-    steps = I[I_STEPS]
-    # Scratch, allocated once per call (none in the loop).
-    q = np.empty(n)
-    v = np.empty(n)
-    qf = np.empty(n)
-    out_ct = np.empty((4, n))
-    cmd = np.empty(n)
-    told = np.empty(n)
-    obs_out = np.empty((3, n))
-    M = np.empty((n, n))
-    c = np.empty(n)
-    g = np.empty(n)
-    ct = np.empty(n)
-    Mp = np.empty((n, n))
-    cp = np.empty(n)
-    gp = np.empty(n)
-    ctp = np.empty(n)
-    qdd = np.empty(n)
-    unjudged = np.empty(n, dtype=np.bool_)
-    bound = np.empty(n)
-    extra = np.empty(n)
-    det_out = np.empty((4, n))
-    tests = np.empty((2, n), dtype=np.bool_)
-    shifted = np.empty(n)
-    effort = np.empty(n)
-    cal_pb = np.empty((3, 2, n))
-    W = recent.shape[0]
-    nparts = part_p.shape[0]
-    while True:
-        t = F[F_T0] + I[I_K_ENG] * F[F_DT]
-        if not t <= F[F_END] + 1e-9:
-            return 0
-        for i in range(n):
-            q[i] = qpos[i]
-            v[i] = qvel[i]
-        # ---- ControllerCore.on_state: ModelCalibration.update (the window's effort
-        # integral, and at its samples the model's terms, taken by ModelCalibration.
-        # take_samples after the run), the position filter, the tick's schedule
-        if I[I_CALIB] != 0:
-            tl = F[F_CAL_T_LAST]
-            if not (tl < t <= tl + 10.0 * F[F_CAL_WINDOW]):
-                I[I_REASON] = 9
-                return 9
+    numba's on-disk cache of a function is invalidated by its own file only, and a
+    compiled caller holds the code of its callees: this number, a closure constant of
+    the loop, is part of the cache's key (numba hashes a function's closure), so the
+    loop is compiled again after any change of its callees, and loaded otherwise."""
+    digest = hashlib.sha256()
+    for module in _CALLEES:
+        with open(module.__file__, "rb") as source:
+            digest.update(source.read())
+    return int(digest.hexdigest()[:15], 16)
+
+
+def _build(digest: int):
+    @numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+    def fused_ct_run(m_addr, d_addr, qpos, qvel, ctrl, act_joint, plant_limit, F, I,
+                     filt_q, filt_v, ct_ref, ct_gains, ct_params, ct_M, ct_h, eff_limit,
+                     last_cmd, recent, mlimit, dgain, stuck, qdot_prev, obs_params, betas,
+                     momentum, residual, inertia, coriolis, believed_p, pmin, pmax, settle,
+                     stop_until, part_p, uncertainty, dM, dc, fric_unc, noise, rows, at_me_q,
+                     at_me_v, at_ns_q, at_ns_v, bgain, det_gain, dbound, ddemand, goal_pos,
+                     hinges, applied, limit_peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
+                     held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau):
+        """Run ticks until the run's end or an abort; returns 0 (the end) or the reason
+        (:data:`~uam_experiments.fused_offline.ABORT_REASONS`).
+
+        Every argument is read and updated in place (see the module docstring); on an abort
+        the arrays hold the state of the aborted tick's start or later, which the caller
+        discards.
+        """
+        if digest < 0:          # (never: it keys numba's cache to the callees' sources)
+            return -1
+        n = qpos.shape[0]
+        steps = I[I_STEPS]
+        # Scratch, allocated once per call (none in the loop).
+        q = np.empty(n)
+        v = np.empty(n)
+        qf = np.empty(n)
+        out_ct = np.empty((4, n))
+        cmd = np.empty(n)
+        told = np.empty(n)
+        obs_out = np.empty((3, n))
+        M = np.empty((n, n))
+        c = np.empty(n)
+        g = np.empty(n)
+        ct = np.empty(n)
+        Mp = np.empty((n, n))
+        cp = np.empty(n)
+        gp = np.empty(n)
+        ctp = np.empty(n)
+        qdd = np.empty(n)
+        unjudged = np.empty(n, dtype=np.bool_)
+        bound = np.empty(n)
+        extra = np.empty(n)
+        det_out = np.empty((4, n))
+        tests = np.empty((2, n), dtype=np.bool_)
+        shifted = np.empty(n)
+        effort = np.empty(n)
+        cal_pb = np.empty((3, 2, n))
+        W = recent.shape[0]
+        # (True, but not a literal: a literal argument would compile a kernel's other
+        # specialization, one compile_all does not make)
+        yes = n > 0
+        nparts = part_p.shape[0]
+        while True:
+            t = F[F_T0] + I[I_K_ENG] * F[F_DT]
+            if not t <= F[F_END] + 1e-9:
+                return 0
             for i in range(n):
-                int_tau[i] += held[i] * (t - tl)
-            F[F_CAL_T_LAST] = t
-            if not t - F[F_CAL_TIMES_LAST] < F[F_CAL_SP] - 1e-9:
-                cc = I[I_CAL_COUNT]
-                if cc >= ev_t.shape[0]:
-                    I[I_REASON] = 8
-                    return 8
-                # ModelCalibration._terms: p = M qdot and beta = C^T qdot - g of the model
-                # and of it with the masses, then the inertias, doubled; differences
-                for k in range(3):
-                    pr_momentum_terms(cal_p[k], q, v, Mp, cp, gp, ctp)
-                    pk = np.dot(Mp, v)     # (BLAS, as numpy's @ in the reference)
-                    for i in range(n):
-                        cal_pb[k, 0, i] = pk[i]
-                        cal_pb[k, 1, i] = ctp[i] - gp[i]
-                ev_t[cc] = t
+                q[i] = qpos[i]
+                v[i] = qvel[i]
+            # ---- ControllerCore.on_state: ModelCalibration.update (the window's effort
+            # integral, and at its samples the model's terms, taken by ModelCalibration.
+            # take_samples after the run), the position filter, the tick's schedule
+            if I[I_CALIB] != 0:
+                tl = F[F_CAL_T_LAST]
+                if not (tl < t <= tl + 10.0 * F[F_CAL_WINDOW]):
+                    I[I_REASON] = 9
+                    return 9
                 for i in range(n):
-                    ev_q[cc, i] = q[i]
-                    ev_v[cc, i] = v[i]
-                    ev_terms[cc, 0, i] = cal_pb[1, 0, i] - cal_pb[0, 0, i]
-                    ev_terms[cc, 1, i] = cal_pb[2, 0, i] - cal_pb[0, 0, i]
-                    ev_terms[cc, 2, i] = cal_pb[1, 1, i] - cal_pb[0, 1, i]
-                    ev_terms[cc, 3, i] = cal_pb[2, 1, i] - cal_pb[0, 1, i]
-                    ev_tau[cc, i] = int_tau[i]
-                I[I_CAL_COUNT] = cc + 1
-                F[F_CAL_TIMES_LAST] = t
-                if not t - F[F_CAL_T_A] < F[F_CAL_WINDOW] - 1e-9:
-                    F[F_CAL_T_A] = t        # the window's row is formed: the next opens
+                    int_tau[i] += held[i] * (t - tl)
+                F[F_CAL_T_LAST] = t
+                if not t - F[F_CAL_TIMES_LAST] < F[F_CAL_SP] - 1e-9:
+                    cc = I[I_CAL_COUNT]
+                    if cc >= ev_t.shape[0]:
+                        I[I_REASON] = 8
+                        return 8
+                    # ModelCalibration._terms: p = M qdot and beta = C^T qdot - g of the model
+                    # and of it with the masses, then the inertias, doubled; differences
+                    for k in range(3):
+                        pr_momentum_terms(cal_p[k], q, v, Mp, cp, gp, ctp)
+                        pk = np.dot(Mp, v)     # (BLAS, as numpy's @ in the reference)
+                        for i in range(n):
+                            cal_pb[k, 0, i] = pk[i]
+                            cal_pb[k, 1, i] = ctp[i] - gp[i]
+                    ev_t[cc] = t
                     for i in range(n):
-                        int_tau[i] = 0.0
-        if I[I_FILT_ON] != 0:
-            if not t > F[F_FILT_T] or t - F[F_FILT_T] > 0.1:
-                I[I_REASON] = 9
-                return 9
-            position_filter_step(q, v, filt_q, filt_v, t - F[F_FILT_T], F[F_FILT_BW], qf)
-            F[F_FILT_T] = t
-        else:
-            for i in range(n):
-                qf[i] = q[i]
-        if t + 1e-9 < F[F_NEXT_TICK]:
-            I[I_REASON] = 1
-            return 1
-        kk = int((t - F[F_ANCHOR]) / F[F_PERIOD] + 1e-6) + 1
-        F[F_NEXT_TICK] = F[F_ANCHOR] + kk * F[F_PERIOD]
-        quintic = I[I_QUINTIC] != 0
-        valid, saturated, done = computed_torque(    # (ComputedTorque._update_compiled)
-            out_ct, qf, v, ct_ref, t if quintic else 0.0, F[F_CT_START], F[F_CT_DURATION], quintic,
-            ct_gains, F[F_CT_TOL], F[F_CT_VTOL], I[I_CT_KIND], ct_params, ct_M, ct_h)
-        if not valid:
-            I[I_REASON] = 2
-            return 2
-        total = 0.0
-        for i in range(n):
-            total += out_ct[0, i]
-        if not math.isfinite(total):
-            I[I_REASON] = 3
-            return 3
-        for i in range(n):      # np.minimum(np.maximum(effort, -limit), limit)
-            e = out_ct[0, i]
-            lo = -eff_limit[i]
-            e = e if (e >= lo or e != e) else lo
-            hi = eff_limit[i]
-            effort[i] = e if (e <= hi or e != e) else hi
-        # ---- FaultSupervision.on_state (lockstep: the command held is the last tick's)
-        if I[I_MONITOR] != 0:
-            interval = t - F[F_SUP_PREV]
-            if interval > 1.5 * F[F_SUP_PERIOD]:
-                I[I_REASON] = 5
-                return 5
-            if interval < F[F_SUP_PERIOD]:
-                F[F_SUP_PERIOD] = interval
-            head = I[I_RECENT_HEAD]
-            for i in range(n):
-                recent[head, i] = last_cmd[i]
-            I[I_RECENT_HEAD] = (head + 1) % W
-            if I[I_RECENT_COUNT] < W:
-                I[I_RECENT_COUNT] += 1
-            count = I[I_RECENT_COUNT]
-            has_extra = F[F_PAIR_MARGIN] > 0.0 and count > 1
-            if has_extra:
+                        ev_q[cc, i] = q[i]
+                        ev_v[cc, i] = v[i]
+                        ev_terms[cc, 0, i] = cal_pb[1, 0, i] - cal_pb[0, 0, i]
+                        ev_terms[cc, 1, i] = cal_pb[2, 0, i] - cal_pb[0, 0, i]
+                        ev_terms[cc, 2, i] = cal_pb[1, 1, i] - cal_pb[0, 1, i]
+                        ev_terms[cc, 3, i] = cal_pb[2, 1, i] - cal_pb[0, 1, i]
+                        ev_tau[cc, i] = int_tau[i]
+                    I[I_CAL_COUNT] = cc + 1
+                    F[F_CAL_TIMES_LAST] = t
+                    if not t - F[F_CAL_T_A] < F[F_CAL_WINDOW] - 1e-9:
+                        F[F_CAL_T_A] = t        # the window's row is formed: the next opens
+                        for i in range(n):
+                            int_tau[i] = 0.0
+            if I[I_FILT_ON] != 0:
+                if not t > F[F_FILT_T] or t - F[F_FILT_T] > 0.1:
+                    I[I_REASON] = 9
+                    return 9
+                position_filter_step(q, v, filt_q, filt_v, t - F[F_FILT_T], F[F_FILT_BW], qf)
+                F[F_FILT_T] = t
+            else:
                 for i in range(n):
-                    hi = -np.inf
-                    lo = np.inf
-                    for r in range(count):
-                        x = recent[r, i]
-                        if x > hi:
-                            hi = x
-                        if x < lo:
-                            lo = x
-                    extra[i] = F[F_PAIR_MARGIN] * (hi - lo) / F[F_BOUND_MARGIN]
-            # ---- FaultMonitor.update
-            expected_effort(last_cmd, mlimit, dgain, stuck, cmd, told)
-            t_prev = F[F_OBS_TIME]
-            dt = t - t_prev
-            if not dt > 0.0:
-                I[I_REASON] = 9
-                return 9
-            pr_momentum_terms(believed_p, q, v, M, c, g, ct)
-            momentum_step(dt, F[F_OBS_DT_PREV], I[I_TWO_SAMPLES] != 0 and I[I_QUADRATIC] != 0,
-                          M, v, told, c, g, ct, obs_params, betas, momentum, residual, obs_out)
+                    qf[i] = q[i]
+            if t + 1e-9 < F[F_NEXT_TICK]:
+                I[I_REASON] = 1
+                return 1
+            kk = int((t - F[F_ANCHOR]) / F[F_PERIOD] + 1e-6) + 1
+            F[F_NEXT_TICK] = F[F_ANCHOR] + kk * F[F_PERIOD]
+            quintic = I[I_QUINTIC] != 0
+            valid, saturated, done = computed_torque(    # (ComputedTorque._update_compiled)
+                out_ct, qf, v, ct_ref, t if quintic else 0.0, F[F_CT_START],
+                F[F_CT_DURATION], quintic, ct_gains, F[F_CT_TOL], F[F_CT_VTOL], I[I_CT_KIND], ct_params, ct_M, ct_h)
+            if not valid:
+                I[I_REASON] = 2
+                return 2
+            total = 0.0
             for i in range(n):
-                momentum[i] = obs_out[0, i]
-                residual[i] = obs_out[1, i]
-                coriolis[i] = obs_out[2, i]
-                for j in range(n):
-                    inertia[i, j] = M[i, j]
-            I[I_TWO_SAMPLES] = 1
-            F[F_OBS_DT_PREV] = dt
-            F[F_OBS_TIME] = t
-            measured = I[I_HAS_QDOT_PREV] != 0
-            if measured:
-                measured_acceleration(v, qdot_prev, dt, qdd)
-            for i in range(n):
-                qdot_prev[i] = v[i]
-            I[I_HAS_QDOT_PREV] = 1
-            end_stops(t, q, pmin, pmax, F[F_STOP_MARGIN], settle, stop_until, unjudged)
-            # ResidualBounds.model_error: the parameters' shares, refreshed when due
-            if nparts > 0:
-                due = (I[I_CALLS_ME] % I[I_REFRESH] == 0 or I[I_HAS_AT_ME] == 0
-                       or moved(q, v, at_me_q, at_me_v, F[F_MOVE_Q], F[F_MOVE_V]))
-                I[I_CALLS_ME] = 1 if due else I[I_CALLS_ME] + 1
+                total += out_ct[0, i]
+            if not math.isfinite(total):
+                I[I_REASON] = 3
+                return 3
+            for i in range(n):      # np.minimum(np.maximum(effort, -limit), limit)
+                e = out_ct[0, i]
+                lo = -eff_limit[i]
+                e = e if (e >= lo or e != e) else lo
+                hi = eff_limit[i]
+                effort[i] = e if (e <= hi or e != e) else hi
+            # ---- FaultSupervision.on_state (lockstep: the command held is the last tick's)
+            if I[I_MONITOR] != 0:
+                interval = t - F[F_SUP_PREV]
+                if interval > 1.5 * F[F_SUP_PERIOD]:
+                    I[I_REASON] = 5
+                    return 5
+                if interval < F[F_SUP_PERIOD]:
+                    F[F_SUP_PERIOD] = interval
+                head = I[I_RECENT_HEAD]
+                for i in range(n):
+                    recent[head, i] = last_cmd[i]
+                I[I_RECENT_HEAD] = (head + 1) % W
+                if I[I_RECENT_COUNT] < W:
+                    I[I_RECENT_COUNT] += 1
+                count = I[I_RECENT_COUNT]
+                has_extra = F[F_PAIR_MARGIN] > 0.0 and count > 1
+                if has_extra:
+                    for i in range(n):
+                        hi = -np.inf
+                        lo = np.inf
+                        for r in range(count):
+                            x = recent[r, i]
+                            if x > hi:
+                                hi = x
+                            if x < lo:
+                                lo = x
+                        extra[i] = F[F_PAIR_MARGIN] * (hi - lo) / F[F_BOUND_MARGIN]
+                # ---- FaultMonitor.update
+                expected_effort(last_cmd, mlimit, dgain, stuck, cmd, told)
+                t_prev = F[F_OBS_TIME]
+                dt = t - t_prev
+                if not dt > 0.0:
+                    I[I_REASON] = 9
+                    return 9
+                pr_momentum_terms(believed_p, q, v, M, c, g, ct)
+                momentum_step(dt, F[F_OBS_DT_PREV], I[I_TWO_SAMPLES] != 0 and I[I_QUADRATIC] != 0,
+                              M, v, told, c, g, ct, obs_params, betas, momentum, residual, obs_out)
+                for i in range(n):
+                    momentum[i] = obs_out[0, i]
+                    residual[i] = obs_out[1, i]
+                    coriolis[i] = obs_out[2, i]
+                    for j in range(n):
+                        inertia[i, j] = M[i, j]
+                I[I_TWO_SAMPLES] = 1
+                F[F_OBS_DT_PREV] = dt
+                F[F_OBS_TIME] = t
+                measured = I[I_HAS_QDOT_PREV] != 0
+                if measured:
+                    measured_acceleration(v, qdot_prev, dt, qdd)
+                for i in range(n):
+                    qdot_prev[i] = v[i]
+                I[I_HAS_QDOT_PREV] = 1
+                end_stops(t, q, pmin, pmax, F[F_STOP_MARGIN], settle, stop_until, unjudged)
+                # ResidualBounds.model_error: the parameters' shares, refreshed when due
+                if nparts > 0:
+                    due = (I[I_CALLS_ME] % I[I_REFRESH] == 0 or I[I_HAS_AT_ME] == 0
+                           or moved(q, v, at_me_q, at_me_v, F[F_MOVE_Q], F[F_MOVE_V]))
+                    I[I_CALLS_ME] = 1 if due else I[I_CALLS_ME] + 1
+                    if due:
+                        for i in range(n):
+                            at_me_q[i] = q[i]
+                            at_me_v[i] = v[i]
+                        I[I_HAS_AT_ME] = 1
+                        for k in range(nparts):
+                            pr_momentum_terms(part_p[k], q, v, Mp, cp, gp, ctp)
+                            part_difference(Mp, cp, gp, inertia, coriolis, k, dM, dc)
+                model_error_bound(inertia, told, coriolis, v, fric_unc, uncertainty, dM, dc, qdd,
+                                  measured, bound)
+                if has_extra:
+                    for i in range(n):
+                        bound[i] = bound[i] + extra[i]
+                # ResidualBounds.noise_std, refreshed when due
+                due = (I[I_CALLS_NS] % I[I_REFRESH] == 0 or I[I_HAS_AT_NS] == 0
+                       or moved(q, v, at_ns_q, at_ns_v, F[F_MOVE_Q], F[F_MOVE_V]))
+                I[I_CALLS_NS] = 1 if due else I[I_CALLS_NS] + 1
                 if due:
                     for i in range(n):
-                        at_me_q[i] = q[i]
-                        at_me_v[i] = v[i]
-                    I[I_HAS_AT_ME] = 1
-                    for k in range(nparts):
-                        pr_momentum_terms(part_p[k], q, v, Mp, cp, gp, ctp)
-                        part_difference(Mp, cp, gp, inertia, coriolis, k, dM, dc)
-            model_error_bound(inertia, told, coriolis, v, fric_unc, uncertainty, dM, dc, qdd,
-                              measured, bound)
-            if has_extra:
+                        at_ns_q[i] = q[i]
+                        at_ns_v[i] = v[i]
+                    I[I_HAS_AT_NS] = 1
+                    pr_momentum_terms(believed_p, q, v, Mp, cp, gp, ctp)
+                    if F[F_POS_NOISE] > 0.0:
+                        for j in range(n):
+                            for i in range(n):
+                                shifted[i] = q[i]
+                            shifted[j] += F[F_DQ]
+                            pr_momentum_terms(believed_p, shifted, v, M, c, g, ct)
+                            noise_row(M, Mp, v, F[F_DQ], j, rows)
+                    noise_std(Mp, rows, F[F_VEL_NOISE], F[F_POS_NOISE], bgain, dt, noise)
+                # FaultDetector.update: thresholds and tests; any residual above ends the run
+                dtd = t - F[F_DET_T] if I[I_DET_K] >= 0 else dt
+                if not dtd > 0.0:
+                    I[I_REASON] = 9
+                    return 9
+                I[I_DET_K] += 1
+                detector_step(dtd, yes, det_gain, bound, told, residual, noise, yes,
+                              F[F_FLOOR], F[F_SIGMAS], F[F_DET_MARGIN], dbound, ddemand, det_out,
+                              tests)
                 for i in range(n):
-                    bound[i] = bound[i] + extra[i]
-            # ResidualBounds.noise_std, refreshed when due
-            due = (I[I_CALLS_NS] % I[I_REFRESH] == 0 or I[I_HAS_AT_NS] == 0
-                   or moved(q, v, at_ns_q, at_ns_v, F[F_MOVE_Q], F[F_MOVE_V]))
-            I[I_CALLS_NS] = 1 if due else I[I_CALLS_NS] + 1
-            if due:
+                    dbound[i] = det_out[0, i]
+                    ddemand[i] = det_out[1, i]
+                    if tests[1, i]:
+                        I[I_REASON] = 4
+                        return 4
+                F[F_DET_T] = t
+                F[F_SUP_PREV] = t
+                for i in range(n):      # FaultSupervision.on_command: held over the next interval
+                    last_cmd[i] = effort[i]
+            # ---- PhaseMachine.on_controller_status, then on_state
+            if I[I_GOAL_ON] != 0:
+                I[I_LAW_DONE] = 1 if done else 0
+                within = True
+                emax = 0.0
+                vmax = 0.0
                 for i in range(n):
-                    at_ns_q[i] = q[i]
-                    at_ns_v[i] = v[i]
-                I[I_HAS_AT_NS] = 1
-                pr_momentum_terms(believed_p, q, v, Mp, cp, gp, ctp)
-                if F[F_POS_NOISE] > 0.0:
-                    for j in range(n):
-                        for i in range(n):
-                            shifted[i] = q[i]
-                        shifted[j] += F[F_DQ]
-                        pr_momentum_terms(believed_p, shifted, v, M, c, g, ct)
-                        noise_row(M, Mp, v, F[F_DQ], j, rows)
-                noise_std(Mp, rows, F[F_VEL_NOISE], F[F_POS_NOISE], bgain, dt, noise)
-            # FaultDetector.update: thresholds and tests; any residual above ends the run
-            dtd = t - F[F_DET_T] if I[I_DET_K] >= 0 else dt
-            if not dtd > 0.0:
-                I[I_REASON] = 9
-                return 9
-            I[I_DET_K] += 1
-            detector_step(dtd, True, det_gain, bound, told, residual, noise, True,
-                          F[F_FLOOR], F[F_SIGMAS], F[F_DET_MARGIN], dbound, ddemand, det_out,
-                          tests)
+                    e = goal_pos[i] - q[i]
+                    if hinges[i] != 0.0:
+                        e = (e + _PI) % _TWO_PI - _PI
+                    if not abs(e) <= F[F_PTOL]:
+                        within = False
+                    if not abs(-v[i]) <= F[F_VTOL]:
+                        within = False
+                    if abs(e) > emax or i == 0:
+                        emax = abs(e)
+                    if abs(v[i]) > vmax or i == 0:
+                        vmax = abs(v[i])
+                time_ok = I[I_TRACK] == 0 or t >= F[F_ACCEPTED] + F[F_GOAL_DURATION] - 1e-9
+                finished = False
+                if within and time_ok:
+                    if F[F_WITHIN_SINCE] != F[F_WITHIN_SINCE]:
+                        F[F_WITHIN_SINCE] = t
+                    hold = F[F_SETTLE] if I[I_LAW_DONE] != 0 else F[F_LONG_SETTLE]
+                    if t - F[F_WITHIN_SINCE] >= hold - 1e-9:
+                        finished = True
+                else:
+                    F[F_WITHIN_SINCE] = np.nan
+                if finished:
+                    I[I_GOAL_ON] = 0
+                    I[I_RUNNING] = 0
+                    F[F_GOAL_TIME] = t
+                    F[F_FINISH_EMAX] = emax
+                    F[F_FINISH_VMAX] = vmax
+                    I[I_FINISH_TICK] = I[I_TICK]
+                elif t - F[F_ACCEPTED] > F[F_TIMEOUT]:
+                    I[I_REASON] = 6
+                    return 6
+            # ---- the law's phase, the recording, the command to the plant, the steps
+            d = 1 if done else 0
+            if d != I[I_LAST_DONE]:
+                fc = I[I_FLIP_COUNT]
+                if fc >= flip_t.shape[0]:
+                    I[I_REASON] = 8
+                    return 8
+                flip_t[fc] = t
+                flip_done[fc] = d
+                I[I_FLIP_COUNT] = fc + 1
+                I[I_LAST_DONE] = d
+            if I[I_TICK] % I[I_RECORD_EVERY] == 0:
+                rc = I[I_REC_COUNT]
+                if rc >= rec_t.shape[0]:
+                    I[I_REASON] = 8
+                    return 8
+                rec_t[rc] = t
+                for i in range(n):
+                    rec_q[rc, i] = q[i]
+                    rec_v[rc, i] = v[i]
+                    rec_e[rc, i] = applied[i]
+                I[I_REC_COUNT] = rc + 1
             for i in range(n):
-                dbound[i] = det_out[0, i]
-                ddemand[i] = det_out[1, i]
-                if tests[1, i]:
-                    I[I_REASON] = 4
-                    return 4
-            F[F_DET_T] = t
-            F[F_SUP_PREV] = t
-            for i in range(n):      # FaultSupervision.on_command: held over the next interval
-                last_cmd[i] = effort[i]
-        # ---- PhaseMachine.on_controller_status, then on_state
-        if I[I_GOAL_ON] != 0:
-            I[I_LAW_DONE] = 1 if done else 0
-            within = True
-            emax = 0.0
-            vmax = 0.0
+                held[i] = effort[i]     # (ControllerCore._last.effort)
+            for i in range(n):      # SimEngine.set_command: np.clip to the plant's limits
+                e = effort[i]
+                lo = -plant_limit[i]
+                hi = plant_limit[i]
+                e = e if (e >= lo or e != e) else lo
+                e = e if (e <= hi or e != e) else hi
+                applied[i] = e
+                a = abs(e)
+                if a > limit_peak[i] or a != a:
+                    limit_peak[i] = a
+            for k in range(act_joint.shape[0]):
+                ctrl[k] = applied[act_joint[k]]
+            for s in range(steps):
+                MJ_STEP(m_addr, d_addr)
+            I[I_K_ENG] += steps
+            total = 0.0
             for i in range(n):
-                e = goal_pos[i] - q[i]
-                if hinges[i] != 0.0:
-                    e = (e + _PI) % _TWO_PI - _PI
-                if not abs(e) <= F[F_PTOL]:
-                    within = False
-                if not abs(-v[i]) <= F[F_VTOL]:
-                    within = False
-                if abs(e) > emax or i == 0:
-                    emax = abs(e)
-                if abs(v[i]) > vmax or i == 0:
-                    vmax = abs(v[i])
-            time_ok = I[I_TRACK] == 0 or t >= F[F_ACCEPTED] + F[F_GOAL_DURATION] - 1e-9
-            finished = False
-            if within and time_ok:
-                if F[F_WITHIN_SINCE] != F[F_WITHIN_SINCE]:
-                    F[F_WITHIN_SINCE] = t
-                hold = F[F_SETTLE] if I[I_LAW_DONE] != 0 else F[F_LONG_SETTLE]
-                if t - F[F_WITHIN_SINCE] >= hold - 1e-9:
-                    finished = True
-            else:
-                F[F_WITHIN_SINCE] = np.nan
-            if finished:
-                I[I_GOAL_ON] = 0
-                I[I_RUNNING] = 0
-                F[F_GOAL_TIME] = t
-                F[F_FINISH_EMAX] = emax
-                F[F_FINISH_VMAX] = vmax
-                I[I_FINISH_TICK] = I[I_TICK]
-            elif t - F[F_ACCEPTED] > F[F_TIMEOUT]:
-                I[I_REASON] = 6
-                return 6
-        # ---- the law's phase, the recording, the command to the plant, the steps
-        d = 1 if done else 0
-        if d != I[I_LAST_DONE]:
-            fc = I[I_FLIP_COUNT]
-            if fc >= flip_t.shape[0]:
-                I[I_REASON] = 8
-                return 8
-            flip_t[fc] = t
-            flip_done[fc] = d
-            I[I_FLIP_COUNT] = fc + 1
-            I[I_LAST_DONE] = d
-        if I[I_TICK] % I[I_RECORD_EVERY] == 0:
-            rc = I[I_REC_COUNT]
-            if rc >= rec_t.shape[0]:
-                I[I_REASON] = 8
-                return 8
-            rec_t[rc] = t
+                total += qpos[i]
             for i in range(n):
-                rec_q[rc, i] = q[i]
-                rec_v[rc, i] = v[i]
-                rec_e[rc, i] = applied[i]
-            I[I_REC_COUNT] = rc + 1
-        for i in range(n):
-            held[i] = effort[i]     # (ControllerCore._last.effort)
-        for i in range(n):      # SimEngine.set_command: np.clip to the plant's limits
-            e = effort[i]
-            lo = -plant_limit[i]
-            hi = plant_limit[i]
-            e = e if (e >= lo or e != e) else lo
-            e = e if (e <= hi or e != e) else hi
-            applied[i] = e
-            a = abs(e)
-            if a > limit_peak[i] or a != a:
-                limit_peak[i] = a
-        for k in range(act_joint.shape[0]):
-            ctrl[k] = applied[act_joint[k]]
-        for s in range(steps):
-            MJ_STEP(m_addr, d_addr)
-        I[I_K_ENG] += steps
-        total = 0.0
-        for i in range(n):
-            total += qpos[i]
-        for i in range(n):
-            total += qvel[i]
-        if not math.isfinite(total):
-            I[I_REASON] = 7
-            return 7
-        I[I_TICK] += 1
-        if I[I_RUNNING] == 0 and t >= max(F[F_GOAL_TIME] + F[F_STOP_AFTER], F[F_RUN_UNTIL]):
-            return 0
+                total += qvel[i]
+            if not math.isfinite(total):
+                I[I_REASON] = 7
+                return 7
+            I[I_TICK] += 1
+            if I[I_RUNNING] == 0 and t >= max(F[F_GOAL_TIME] + F[F_STOP_AFTER], F[F_RUN_UNTIL]):
+                return 0
+    return fused_ct_run
+
+
+fused_ct_run = _build(_callee_digest())
