@@ -11,6 +11,9 @@ two, each beside the MuJoCo floor measured in the same run.
   calibration on, as the experiment has them; and without the calibration) and in Python
   (``fused=False``), side by side; best of ``--repeats`` runs each (the machine's other
   load only slows a run down), with the median too, and the share of the floor.
+* ``cases_in_process``: the first ``--in-process`` cases of that sweep run one after the
+  other in this process, in the compiled loop and in Python (``fused=False``), alternated
+  case by case: the loop's gain per case on the same machine, without Dask.
 * ``sweep``: config/sweeps/ct_start_grid.yaml (200 cases: computed torque on pr_full from a
   20 x 10 grid of starts, the observer on) on a local cluster of 1 worker, then 2; cases/s
   from the first task submitted to the last row written (the cluster's start-up apart).
@@ -69,6 +72,27 @@ NO_OBSERVER = {"supervisor_node": {"fault_detection.enabled": False}}
 NO_CALIBRATION = {"controller_node": {"calibration.enabled": False}}
 
 
+def in_process_rates(cases: int) -> dict:
+    """Cases/s of the sweep's first ``cases`` run here, compiled and in Python."""
+    from uam_experiments.experiment_config import experiment_from_document
+    sweep = load_sweep(str(CONFIG / "sweeps" / "ct_start_grid.yaml"))
+    walls = {"compiled_loop": [], "python": []}
+    for case in sweep.cases[:cases]:
+        experiment = experiment_from_document(case.document, case.experiment)
+        for label, fused in (("compiled_loop", True), ("python", False)):
+            began = time.perf_counter()
+            result = run_offline(experiment, record_every=case.run["record_every"],
+                                 stop_after_goal=case.run["stop_after_goal"], fused=fused)
+            walls[label].append(time.perf_counter() - began)
+            assert result.goal_success, result.goal_message
+    out = {label: {"cases_per_s": len(w) / sum(w), "case_wall_s_median": statistics.median(w)}
+           for label, w in walls.items()}
+    out["cases"] = cases
+    out["compiled_over_python"] = (out["compiled_loop"]["cases_per_s"]
+                                   / out["python"]["cases_per_s"])
+    return out
+
+
 def sweep_rates(cases: int) -> dict:
     sweep = load_sweep(str(CONFIG / "sweeps" / "ct_start_grid.yaml"))
     sweep = dataclasses.replace(sweep, cases=sweep.cases[:cases])
@@ -89,7 +113,7 @@ def sweep_rates(cases: int) -> dict:
     return out
 
 
-def measure(cases: int = 200, repeats: int = 3) -> dict:
+def measure(cases: int = 200, repeats: int = 3, in_process: int = 50) -> dict:
     """Every figure of this script, with the floors before and after."""
     began = time.strftime("%Y-%m-%d %H:%M:%S")
     floor_pr = floors.mujoco_step_rate("pr")
@@ -101,6 +125,7 @@ def measure(cases: int = 200, repeats: int = 3) -> dict:
         ("compiled_loop", {}), ("compiled_loop_without_calibration",
                                 {"overrides": NO_CALIBRATION}),
         ("python", {"fused": False})], repeats, stop_after_goal=3.5)
+    here = in_process_rates(in_process)
     sweep = sweep_rates(cases)
     floor_end = floors.mujoco_step_rate("pr")
     floor = {"pr_steps_per_s": floor_pr, "pr_full_steps_per_s": floor_full,
@@ -114,7 +139,8 @@ def measure(cases: int = 200, repeats: int = 3) -> dict:
     ct["compiled_over_python"] = (ct["compiled_loop"]["realtime_factor_median"]
                                   / ct["python"]["realtime_factor_median"])
     return {"date": began, "mujoco_floor": floor, "offline_pr_setpoint": offline,
-            "offline_pr_full_regulate": ct, "sweep_ct_start_grid": sweep}
+            "offline_pr_full_regulate": ct, "cases_in_process": here,
+            "sweep_ct_start_grid": sweep}
 
 
 def lines(result: dict) -> list[str]:
@@ -132,6 +158,10 @@ def lines(result: dict) -> list[str]:
                        f"{entry['fraction_of_mujoco_floor']:.3f} of the floor")
     out.append(f"pr_full_regulate compiled loop over Python (medians): "
                f"{result['offline_pr_full_regulate']['compiled_over_python']:.1f}x")
+    h = result["cases_in_process"]
+    out.append(f"{h['cases']} cases in this process: compiled loop "
+               f"{h['compiled_loop']['cases_per_s']:.1f} cases/s, Python "
+               f"{h['python']['cases_per_s']:.2f} cases/s ({h['compiled_over_python']:.1f}x)")
     s = result["sweep_ct_start_grid"]
     for workers in (1, 2):
         w = s[f"workers_{workers}"]
@@ -148,8 +178,10 @@ def main(argv=None) -> int:
                         help="JSON file whose 'sweep_scale' section is (re)written")
     parser.add_argument("--cases", type=int, default=200, help="cases of the sweep")
     parser.add_argument("--repeats", type=int, default=3, help="offline runs per figure")
+    parser.add_argument("--in-process", type=int, default=50,
+                        help="cases run in this process, compiled and in Python")
     args = parser.parse_args(argv)
-    result = measure(args.cases, args.repeats)
+    result = measure(args.cases, args.repeats, args.in_process)
     path = Path(args.out)
     data = json.loads(path.read_text()) if path.exists() else {}
     data["sweep_scale"] = result

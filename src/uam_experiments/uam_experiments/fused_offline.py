@@ -272,7 +272,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     rec_rows = max(left // record_every + 2, 2)
     rec_t, rec_q = np.zeros(rec_rows), np.zeros((rec_rows, n))
     rec_v, rec_e = np.zeros((rec_rows, n)), np.zeros((rec_rows, n))
-    flip_t, flip_done = np.zeros(64), np.zeros(64, dtype=np.int64)
+    flip_t, flip_done = np.zeros(4096), np.zeros(4096, dtype=np.int64)
     applied = engine._applied.astype(float).copy()
     peak = np.asarray(limit_peak, dtype=float).copy()
     plant_limit = np.asarray(engine._limit, dtype=float).copy()
