@@ -131,7 +131,7 @@ def test_the_loops_disk_cache_is_keyed_on_every_module_it_calls():
     """numba invalidates a cached function by its own file only: the loop's cache key
     holds a digest of the sources of every module whose kernels it calls."""
     called = {value.py_func.__module__ for value in vars(_loop).values()
-              if hasattr(value, "py_func") and value is not _loop.fused_ct_run}
+              if hasattr(value, "py_func")} - {_loop.__name__}     # (its own file: numba's)
     assert called and called <= {module.__name__ for module in _loop._CALLEES}
     assert "uam_sim.native_step" in {module.__name__ for module in _loop._CALLEES}
 

@@ -111,6 +111,23 @@ def _callee_digest() -> int:
     return int(digest.hexdigest()[:15], 16)
 
 
+@numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+def _due(I, calls, has_at, F, q, v, at_q, at_v):
+    """``ResidualBounds._due``: whether a cached part is evaluated again at ``(q, v)``
+    (every ``refresh`` calls, the first time, or once the state moved); counts the call
+    and keeps the state it is evaluated at (``I[calls]``, ``I[has_at]``, ``at_q``,
+    ``at_v``)."""
+    due = (I[calls] % I[I_REFRESH] == 0 or I[has_at] == 0
+           or moved(q, v, at_q, at_v, F[F_MOVE_Q], F[F_MOVE_V]))
+    I[calls] = 1 if due else I[calls] + 1
+    if due:
+        for i in range(q.shape[0]):
+            at_q[i] = q[i]
+            at_v[i] = v[i]
+        I[has_at] = 1
+    return due
+
+
 def _build(digest: int):
     @numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
     def fused_ct_run(m_addr, d_addr, qpos, qvel, ctrl, act_joint, plant_limit, F, I,
@@ -296,14 +313,7 @@ def _build(digest: int):
                 end_stops(t, q, pmin, pmax, F[F_STOP_MARGIN], settle, stop_until, unjudged)
                 # ResidualBounds.model_error: the parameters' shares, refreshed when due
                 if nparts > 0:
-                    due = (I[I_CALLS_ME] % I[I_REFRESH] == 0 or I[I_HAS_AT_ME] == 0
-                           or moved(q, v, at_me_q, at_me_v, F[F_MOVE_Q], F[F_MOVE_V]))
-                    I[I_CALLS_ME] = 1 if due else I[I_CALLS_ME] + 1
-                    if due:
-                        for i in range(n):
-                            at_me_q[i] = q[i]
-                            at_me_v[i] = v[i]
-                        I[I_HAS_AT_ME] = 1
+                    if _due(I, I_CALLS_ME, I_HAS_AT_ME, F, q, v, at_me_q, at_me_v):
                         for k in range(nparts):
                             pr_momentum_terms(part_p[k], q, v, Mp, cp, gp, ctp)
                             part_difference(Mp, cp, gp, inertia, coriolis, k, dM, dc)
@@ -313,14 +323,7 @@ def _build(digest: int):
                     for i in range(n):
                         bound[i] = bound[i] + extra[i]
                 # ResidualBounds.noise_std, refreshed when due
-                due = (I[I_CALLS_NS] % I[I_REFRESH] == 0 or I[I_HAS_AT_NS] == 0
-                       or moved(q, v, at_ns_q, at_ns_v, F[F_MOVE_Q], F[F_MOVE_V]))
-                I[I_CALLS_NS] = 1 if due else I[I_CALLS_NS] + 1
-                if due:
-                    for i in range(n):
-                        at_ns_q[i] = q[i]
-                        at_ns_v[i] = v[i]
-                    I[I_HAS_AT_NS] = 1
+                if _due(I, I_CALLS_NS, I_HAS_AT_NS, F, q, v, at_ns_q, at_ns_v):
                     pr_momentum_terms(believed_p, q, v, Mp, cp, gp, ctp)
                     if F[F_POS_NOISE] > 0.0:
                         for j in range(n):

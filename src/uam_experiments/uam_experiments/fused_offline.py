@@ -52,33 +52,27 @@ FUSED_START = 2
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
-_compile_time: list[float] = []
+#: A short computed-torque regulation of ``pr_full`` (0.3 s of sim time) that runs the loop.
+_WARM_UP = {"experiment": {
+    "name": "compiled_loop_warm_up", "robot": "pr_full", "mode": "lockstep", "duration": 0.3,
+    "figures": "pr", "start": {"position": [0.1, 0.1]},
+    "goal": {"action": "regulate", "positions": [0.0, 0.0], "position_tolerance": 1e-3,
+             "velocity_tolerance": 1e-3}},
+    "supervisor_node": {"ros__parameters": {"regulate_duration": 0.2}}}
 
 
 def compile_fused() -> float:
-    """Compile the loop (once per process); returns the s it took (0 after the first)."""
-    if _compile_time:
+    """Compile the loop, or load it from numba's cache, by running it once (a short
+    computed-torque run); returns the s that took (about 0 once the process has it).
+    ``make build`` calls it to fill the cache."""
+    from uam_experiments.experiment_config import experiment_from_document
+    from uam_experiments.offline_runner import run_offline
+    if _loop is None or not _loop.AVAILABLE:
         return 0.0
-    started = _time.perf_counter()
-    _loop.fused_ct_run.compile(_signature())
-    _compile_time.append(_time.perf_counter() - started)
-    return _compile_time[0]
-
-
-def _signature():
-    import numba
-    f1 = numba.float64[::1]
-    f2 = numba.float64[:, ::1]
-    f3 = numba.float64[:, :, ::1]
-    i1 = numba.int64[::1]
-    return (numba.int64, numba.int64, f1, f1, f1, i1, f1, f1, i1,
-            f1, f1, f2, f2, f1, f2, f1, f1,
-            f1, f2, f1, f1, f1, f1, f2, f2,
-            f1, f1, f2, f1, f1, f1, f1, f1,
-            f1, f2, f1, f3, f2, f1, f1, f2, f1,
-            f1, f1, f1, f1, f1, f1, f1, f1,
-            f1, f1, f1, f1, f2, f2, f2, f1, i1,
-            f1, f2, f1, f1, f2, f2, f3, f2)
+    experiment = experiment_from_document(copy.deepcopy(_WARM_UP), "compiled loop warm-up")
+    result = run_offline(experiment, record_every=100)
+    assert result.fused_ticks > 0, result.fused_note
+    return result.kernel_compile_time
 
 
 @dataclass
@@ -96,6 +90,7 @@ class FusedStretch:
     limit_peak: np.ndarray = field(default_factory=lambda: np.zeros(0))
     last_tick: int = 0               # the runner's k after the stretch
     wall_time: float = 0.0
+    compile_time: float = 0.0        # s compiling (or loading) the loop, before it ran
 
 
 def fused_blocker(*, engine, core, faults, machine, steps, delay_steps, position_noise,
@@ -297,8 +292,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     saved = np.empty(mujoco.mj_stateSize(m, _STATE))
     mujoco.mj_getState(m, d, saved, _STATE)
     m_addr, d_addr = addresses(m, d)
-    began = _time.perf_counter()
-    reason = fl.fused_ct_run(
+    arguments = (
         m_addr, d_addr, d.qpos, d.qvel, d.ctrl, act_joint, plant_limit, F, I,
         filt_q, filt_v, ct_ref, ct_gains, ct_params, ct_M, ct_h, eff_limit,
         last_cmd, recent, mlimit, dgain, stuck, qdot_prev, obs_params, betas,
@@ -307,6 +301,9 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         at_me_v, at_ns_q, at_ns_v, bgain, det_gain, dbound, ddemand, goal_pos,
         hinges, applied, peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
         held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau)
+    compile_time = _compile(arguments)
+    began = _time.perf_counter()
+    reason = fl.fused_ct_run(*arguments)
     if not reason and calibration is not None:
         cc = int(I[fl.INTS.index("cal_count")])
         samples = (ev_t[:cc], ev_q[:cc], ev_v[:cc], ev_terms[:cc], ev_tau[:cc])
@@ -316,7 +313,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     wall = _time.perf_counter() - began
     if reason:
         mujoco.mj_setState(m, d, saved, _STATE)
-        return FusedStretch(reason=int(reason), wall_time=wall)
+        return FusedStretch(reason=int(reason), wall_time=wall, compile_time=compile_time)
 
     def geti(name):
         return int(I[fl.INTS.index(name)])
@@ -337,7 +334,20 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         reason=0, ticks=geti("tick") - k, t=rec_t[:rc].copy(), position=rec_q[:rc].copy(),
         velocity=rec_v[:rc].copy(), effort=rec_e[:rc].copy(),
         phase_flips=[(float(flip_t[i]), bool(flip_done[i])) for i in range(fc)],
-        finished=finished, limit_peak=peak, last_tick=geti("tick"), wall_time=wall)
+        finished=finished, limit_peak=peak, last_tick=geti("tick"), wall_time=wall,
+        compile_time=compile_time)
+
+
+def _compile(arguments) -> float:
+    """Compile the loop for the types of ``arguments`` (or load it from the cache), if
+    this process has not; returns the s it took, 0 if nothing was to do."""
+    import numba
+    signature = tuple(numba.typeof(a) for a in arguments)
+    if signature in _loop.fused_ct_run.overloads:
+        return 0.0
+    started = _time.perf_counter()
+    _loop.fused_ct_run.compile(signature)
+    return _time.perf_counter() - started
 
 
 def _replay_calibration(core, samples, t_last, int_tau_last) -> bool:

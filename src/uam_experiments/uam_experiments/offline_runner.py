@@ -35,8 +35,7 @@ from uam_control.controller.controller_core import ControllerCore
 from uam_control.controller.controller_parameters import (CONTROLLER_PARAMETERS,
                                                          model_calibration_from)
 from uam_experiments.experiment_config import Experiment
-from uam_experiments.fused_offline import (ABORT_REASONS, FUSED_START, compile_fused,
-                                           fused_blocker, run_fused)
+from uam_experiments.fused_offline import ABORT_REASONS, FUSED_START, fused_blocker, run_fused
 from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_settings import fault_settings_from
 from uam_control.faults.fault_supervision import FaultSupervision
@@ -250,7 +249,6 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                                 velocity_noise=sim_p["velocity_noise"], schedule=schedule,
                                 running=running[0])
             if not why:
-                fused_compile = compile_fused()     # once per process, before its loop
                 stretch = run_fused(
                     engine=engine, core=core, faults=faults, machine=machine, steps=steps,
                     k=k, record_every=record_every, end_time=end_time,
@@ -258,6 +256,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                     run_until=experiment["run_until"],
                     last_phase_done=last_phase == (core.law_name, "hold"),
                     limit_peak=limit_peak)
+                fused_compile = stretch.compile_time    # (once per process, before its loop)
                 if stretch.reason == 0:
                     _take_stretch(stretch, result, core, times, qs, vs, es)
                     if stretch.finished is not None:
