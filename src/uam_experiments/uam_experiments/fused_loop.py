@@ -242,7 +242,8 @@ def _build(digest: int):
             quintic = I[I_QUINTIC] != 0
             valid, saturated, done = computed_torque(    # (ComputedTorque._update_compiled)
                 out_ct, qf, v, ct_ref, t if quintic else 0.0, F[F_CT_START],
-                F[F_CT_DURATION], quintic, ct_gains, F[F_CT_TOL], F[F_CT_VTOL], I[I_CT_KIND], ct_params, ct_M, ct_h)
+                F[F_CT_DURATION], quintic, ct_gains, F[F_CT_TOL], F[F_CT_VTOL], I[I_CT_KIND],
+                ct_params, ct_M, ct_h)
             if not valid:
                 I[I_REASON] = 2
                 return 2
