@@ -22,5 +22,5 @@ done
 # The same for the offline runner's compiled loop (~5 s to compile, 0.15 s to load).
 ( set +u; source install/setup.bash; cd /; python -c "from uam_control.kernels import compile_all
 print(f'build: numba kernels compiled (or loaded from their cache) in {compile_all():.1f} s')
-from uam_experiments.fused_offline import compile_fused
-print(f'build: the offline compiled loop compiled (or loaded) in {compile_fused():.1f} s')" )
+from uam_experiments.offline_runner import warm_up_compiled_loop
+print(f'build: the offline compiled loop compiled (or loaded) in {warm_up_compiled_loop():.1f} s')" )

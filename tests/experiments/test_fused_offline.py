@@ -6,7 +6,10 @@ Python run's."""
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import inspect
 import math
+import random
 
 import numpy as np
 import pytest
@@ -16,13 +19,24 @@ from uam_control.kernels.computed_torque_kernels import pr_parameters
 from uam_control.kernels import compile_all, registered
 from uam_control.kernels.jit import expected_signatures
 from uam_control.kernels.model_kernels import pr_momentum_terms
+from uam_control.controller.controller_core import ControllerCore
+from uam_control.estimation.model_calibration import ModelCalibration
+from uam_control.estimation.momentum_observer import MomentumObserver
+from uam_control.estimation.position_filter import PositionFilter
+from uam_control.faults.fault_detection import FaultDetector
+from uam_control.faults.fault_monitor import FaultMonitor
+from uam_control.faults.fault_supervision import FaultSupervision
+from uam_control.faults.residual_bounds import ResidualBounds
+from uam_control.laws.computed_torque.computed_torque import ComputedTorque
+from uam_control.supervisor.phase_machine import PhaseMachine, position_error
+from uam_sim.engine import SimEngine
 from uam_control.models.pr_model import PRModel
 from uam_experiments.experiment_config import load_experiment
 from uam_experiments.fused_offline import ABORT_REASONS, _loop
 from uam_experiments import offline_runner
 from uam_experiments.offline_runner import run_offline
 
-pytestmark = pytest.mark.skipif(_loop is None or not _loop.AVAILABLE,
+pytestmark = pytest.mark.skipif(not _loop.AVAILABLE,
                                 reason="numba or MuJoCo's C library missing")
 
 RESULT_ARRAYS = ("t", "position", "velocity", "effort", "max_abs_effort", "final_position",
@@ -123,8 +137,11 @@ def test_the_compiled_loop_calls_the_kernels_with_the_types_compile_all_made():
     compile_all()
     result = run_offline(_experiment(), record_every=10)
     assert result.fused_ticks > 1000
+    # (helpers called only from other kernels, such as _horner, get signatures when the
+    # loop compiles on a cold cache: they are compiled into it, they say nothing)
     for compiled in registered():
-        assert set(compiled.signatures) <= expected_signatures(compiled), compiled.__name__
+        if expected_signatures(compiled):
+            assert set(compiled.signatures) <= expected_signatures(compiled), compiled.__name__
 
 
 def test_the_loops_disk_cache_is_keyed_on_every_module_it_calls():
@@ -181,3 +198,64 @@ def test_the_model_calibration_after_a_compiled_run_is_the_python_runs(monkeypat
         assert cores[1].calibration.rows > 0
         assert (_calibration_state(cores[0].calibration)
                 == _calibration_state(cores[1].calibration))
+
+
+#: The Python the compiled loop (fused_loop.py) does again in its own code: a change in
+#: any of these must be made there too.
+REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
+              ComputedTorque._update_compiled, PositionFilter.__call__,
+              FaultSupervision.on_state, FaultSupervision._judge, FaultSupervision.on_command,
+              FaultMonitor.update, FaultMonitor._clipped, MomentumObserver.update,
+              ResidualBounds.model_error, ResidualBounds.noise_std, ResidualBounds._due,
+              FaultDetector.update, PhaseMachine.on_controller_status, PhaseMachine.on_state,
+              position_error, ModelCalibration.update, ModelCalibration._sampled,
+              ModelCalibration._terms, SimEngine.set_command, SimEngine.step,
+              SimEngine._update_applied, offline_runner.run_offline)
+REPLICATED_DIGEST = "5f7fcb1769cbfbf7"
+
+
+def test_the_python_the_compiled_loop_copies_changes_only_with_it():
+    digest = hashlib.sha256("".join(inspect.getsource(f) for f in REPLICATED)
+                            .encode()).hexdigest()[:16]
+    assert digest == REPLICATED_DIGEST, (
+        "code the offline compiled loop copies changed (REPLICATED): make the same change "
+        "in uam_experiments/fused_loop.py, run this file's tests, then set "
+        f"REPLICATED_DIGEST = {digest!r}")
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_settings_give_the_python_run_to_the_bit(seed):
+    """Starts and goals anywhere (hinge errors of several turns), start velocities, track
+    goals, tolerances, gains, observer and calibration settings, rates, plant friction."""
+    rng = random.Random(seed)
+    values = {"start.position": [rng.uniform(-2, 2), rng.uniform(-9, 9)],
+              "goal.positions": [rng.uniform(-2, 2), rng.uniform(-9, 9)],
+              "start.velocity": [rng.uniform(-1, 1), rng.uniform(-2, 2)],
+              "duration": 3.0}
+    if rng.random() < 0.4:
+        values.update({"goal.action": "track", "goal.duration": rng.uniform(0.5, 2.0)})
+    sup = {"regulate_duration": rng.choice([0.3, 1.0, 2.0]),
+           "goal.settle_time": rng.choice([0.0, 0.05, 0.5]),
+           "fault_detection.lockstep_delay_cover": rng.choice([0, 1, 3]),
+           "fault_detection.gain": [rng.choice([20.0, 50.0]), rng.choice([50.0, 150.0])],
+           "fault_detection.mass_uncertainty": rng.choice([0.0, 0.05, 0.3])}
+    ctl = {"position_filter_bandwidth": rng.choice([0.0, 10.0, 200.0]),
+           "calibration.window": rng.choice([0.01, 0.05]),
+           "calibration.sample_period": rng.choice([0.002, 0.005])}
+    sim = {"friction": [rng.uniform(0, 0.05), rng.uniform(0, 0.05)]}
+    if rng.random() < 0.4:
+        rate = rng.choice([250.0, 500.0])
+        sim["publish_rate"] = ctl["control_rate"] = rate
+    e = _experiment(**values)
+    fused, python = _both(e, overrides={"supervisor_node": sup, "controller_node": ctl,
+                                        "sim_node": sim},
+                          record_every=rng.choice([1, 7, 50]),
+                          stop_after_goal=rng.choice([0.0, 0.5]))
+    assert fused.fused_ticks > 0, fused.fused_note
+    assert_same_run(fused, python)
+
+
+def test_a_record_every_that_is_no_whole_number_is_refused_naming_it():
+    for bad in (2.5, 0, True):
+        with pytest.raises(ValueError, match="record_every"):
+            run_offline(_experiment(), record_every=bad)

@@ -20,6 +20,14 @@ that is reached, and the run's end, are handled here.
 State layout: the scalars are in ``F`` (float64) and ``I`` (int64) at the ``F_*`` and
 ``I_*`` indices below; the arrays are arguments of their own (robot order, SI units).
 
+Assumed, and true of every robot file: the plant's dynamics do not depend on the sim
+time. MuJoCo's own clock advances by a timestep per ``mj_step`` in the loop, where
+:meth:`SimEngine.step <uam_sim.engine.SimEngine.step>` sets it to ``t0 + k dt`` after
+each tick (the caller sets it so after the loop). After a run to the end, only the engine
+and the model calibration are brought up to date; the runner returns at once, and the
+other objects (controller core, fault supervision, phase machine) stay as the loop found
+them.
+
 Compiled by ``make build`` into numba's on-disk cache, keyed also on the sources of the
 kernels it calls (:func:`_callee_digest`), and loaded (or compiled) once per process at
 the first offline run that uses it, before its loop (``OfflineResult.kernel_compile_time``).
@@ -30,8 +38,12 @@ from __future__ import annotations
 import hashlib
 import math
 
-import numba
 import numpy as np
+
+try:  # numba is optional: without it the offline runner runs every tick in Python
+    import numba
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    numba = None
 
 from uam_control.kernels.bound_kernels import (model_error_bound, moved, noise_row, noise_std,
                                                part_difference)
@@ -51,7 +63,7 @@ def _mj_step():
     """``mj_step(const mjModel*, mjData*)`` as a C symbol numba links to (the addresses
     passed as 64-bit integers, the same registers as pointers on x86-64 and arm64), or
     None. A symbol by name, unlike a ctypes pointer, lets numba cache the loop on disk."""
-    if native_step.LIBRARY is None:
+    if numba is None or native_step.LIBRARY is None:
         return None
     try:
         import llvmlite.binding
@@ -63,6 +75,11 @@ def _mj_step():
 
 
 MJ_STEP = _mj_step()
+
+#: numba.njit with the kernels' options (the Python function itself without numba: the
+#: loop is then not AVAILABLE and never called)
+_njit = (numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+         if numba is not None else (lambda function: function))
 
 #: The modules whose code the compiled loop holds (see :func:`_callee_digest`).
 _CALLEES = (bound_kernels, computed_torque_kernels, detector_kernels, filter_kernels, jit,
@@ -111,7 +128,7 @@ def _callee_digest() -> int:
     return int(digest.hexdigest()[:15], 16)
 
 
-@numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+@_njit
 def _due(I, calls, has_at, F, q, v, at_q, at_v):
     """``ResidualBounds._due``: whether a cached part is evaluated again at ``(q, v)``
     (every ``refresh`` calls, the first time, or once the state moved); counts the call
@@ -129,7 +146,7 @@ def _due(I, calls, has_at, F, q, v, at_q, at_v):
 
 
 def _build(digest: int):
-    @numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+    @_njit
     def fused_ct_run(m_addr, d_addr, qpos, qvel, ctrl, act_joint, plant_limit, F, I,
                      filt_q, filt_v, ct_ref, ct_gains, ct_params, ct_M, ct_h, eff_limit,
                      last_cmd, recent, mlimit, dgain, stuck, qdot_prev, obs_params, betas,
@@ -206,9 +223,11 @@ def _build(digest: int):
                     # and of it with the masses, then the inertias, doubled; differences
                     for k in range(3):
                         pr_momentum_terms(cal_p[k], q, v, Mp, cp, gp, ctp)
-                        pk = np.dot(Mp, v)     # (BLAS, as numpy's @ in the reference)
-                        for i in range(n):
-                            cal_pb[k, 0, i] = pk[i]
+                        for i in range(n):   # ((M * qdot).sum(axis=1), as the reference)
+                            pk = 0.0
+                            for j in range(n):
+                                pk += Mp[i, j] * v[j]
+                            cal_pb[k, 0, i] = pk
                             cal_pb[k, 1, i] = ctp[i] - gp[i]
                     ev_t[cc] = t
                     for i in range(n):

@@ -30,12 +30,9 @@ from uam_control.models.pr_model import PRModel
 from uam_control.supervisor.phase_machine import Phase, _hinges
 from uam_sim.native_step import addresses
 
-try:  # numba is optional: without it every tick runs in Python
-    from uam_experiments import fused_loop as _loop
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    _loop = None
+from uam_experiments import fused_loop as _loop
 
-__all__ = ["FusedStretch", "fused_blocker", "run_fused", "compile_fused", "ABORT_REASONS"]
+__all__ = ["FusedStretch", "fused_blocker", "run_fused", "ABORT_REASONS"]
 
 #: Why a compiled run stopped before the run's end (the loop's return value; 0: it did
 #: not): the caller then goes on in Python from where it started.
@@ -51,29 +48,6 @@ ABORT_REASONS = {1: "the controller holds a tick (control rate below the state r
 FUSED_START = 2
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
-
-#: A short computed-torque regulation of ``pr_full`` (0.3 s of sim time) that runs the loop.
-_WARM_UP = {"experiment": {
-    "name": "compiled_loop_warm_up", "robot": "pr_full", "mode": "lockstep", "duration": 0.3,
-    "figures": "pr", "start": {"position": [0.1, 0.1]},
-    "goal": {"action": "regulate", "positions": [0.0, 0.0], "position_tolerance": 1e-3,
-             "velocity_tolerance": 1e-3}},
-    "supervisor_node": {"ros__parameters": {"regulate_duration": 0.2}}}
-
-
-def compile_fused() -> float:
-    """Compile the loop, or load it from numba's cache, by running it once (a short
-    computed-torque run); returns the s that took (about 0 once the process has it).
-    ``make build`` calls it to fill the cache."""
-    from uam_experiments.experiment_config import experiment_from_document
-    from uam_experiments.offline_runner import run_offline
-    if _loop is None or not _loop.AVAILABLE:
-        return 0.0
-    experiment = experiment_from_document(copy.deepcopy(_WARM_UP), "compiled loop warm-up")
-    result = run_offline(experiment, record_every=100)
-    assert result.fused_ticks > 0, result.fused_note
-    return result.kernel_compile_time
-
 
 @dataclass
 class FusedStretch:
@@ -96,7 +70,7 @@ class FusedStretch:
 def fused_blocker(*, engine, core, faults, machine, steps, delay_steps, position_noise,
                   velocity_noise, schedule, running) -> str:
     """Why the run cannot go on in the compiled loop now ("" when it can)."""
-    if _loop is None or not _loop.AVAILABLE:
+    if not _loop.AVAILABLE:
         return "numba or MuJoCo's C library is missing"
     law = core.law
     if not isinstance(law, ComputedTorque) or core.request.law != "computed_torque":

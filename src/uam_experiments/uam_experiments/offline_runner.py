@@ -24,7 +24,9 @@ same result to the bit, several times faster. ``fused=False`` runs every tick in
 
 from __future__ import annotations
 
+import copy
 import math
+import numbers
 import time as _time
 from collections import deque
 from dataclasses import dataclass, field, replace
@@ -34,7 +36,8 @@ import numpy as np
 from uam_control.controller.controller_core import ControllerCore
 from uam_control.controller.controller_parameters import (CONTROLLER_PARAMETERS,
                                                          model_calibration_from)
-from uam_experiments.experiment_config import Experiment
+from uam_experiments import fused_loop
+from uam_experiments.experiment_config import Experiment, experiment_from_document
 from uam_experiments.fused_offline import ABORT_REASONS, FUSED_START, fused_blocker, run_fused
 from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_settings import fault_settings_from
@@ -125,6 +128,9 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     fused : bool
         Let the compiled loop take the ticks it can (same result); False: Python only.
     """
+    if isinstance(record_every, bool) or not isinstance(record_every, numbers.Integral) \
+            or record_every < 1:
+        raise ValueError(f"record_every: must be an integer >= 1, got {record_every!r}")
     overrides = overrides or {}
     robot = experiment.robot
     sim_p = _node_values(experiment, "sim_node", SIM_PARAMETERS)
@@ -337,3 +343,24 @@ def _take_stretch(stretch, result, core, times, qs, vs, es) -> None:
     for t, done in stretch.phase_flips:
         result.phases.append((t, core.law_name, "hold" if done else "regulation"))
     result.fused_ticks = stretch.ticks
+
+
+#: A short computed-torque regulation of ``pr_full`` (0.3 s of sim time) that runs the loop.
+_WARM_UP = {"experiment": {
+    "name": "compiled_loop_warm_up", "robot": "pr_full", "mode": "lockstep", "duration": 0.3,
+    "figures": "pr", "start": {"position": [0.1, 0.1]},
+    "goal": {"action": "regulate", "positions": [0.0, 0.0], "position_tolerance": 1e-3,
+             "velocity_tolerance": 1e-3}},
+    "supervisor_node": {"ros__parameters": {"regulate_duration": 0.2}}}
+
+
+def warm_up_compiled_loop() -> float:
+    """Compile the offline compiled loop, or load it from numba's cache, by running it
+    once (a short computed-torque run); returns the s the kernels and the loop took
+    (about 0 once the process has them). ``make build`` calls it to fill the cache."""
+    if not fused_loop.AVAILABLE:
+        return 0.0
+    experiment = experiment_from_document(copy.deepcopy(_WARM_UP), "compiled loop warm-up")
+    result = run_offline(experiment, record_every=100)
+    assert result.fused_ticks > 0, result.fused_note
+    return result.kernel_compile_time

@@ -22,8 +22,17 @@ __all__ = ["LIBRARY", "addresses"]
 
 
 def _library() -> str | None:
+    """The libmujoco this process has mapped (the binding's), else the one beside it."""
+    try:
+        with open("/proc/self/maps") as maps:
+            mapped = {line.split()[-1] for line in maps if "libmujoco" in line}
+    except OSError:
+        mapped = set()
+    mapped = [path for path in mapped if os.path.isfile(path)]
+    if len(mapped) == 1:
+        return mapped[0]
     found = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))
-    return found[0] if found else None
+    return found[0] if len(found) == 1 else None
 
 
 #: Path of the libmujoco the binding loaded, or None.

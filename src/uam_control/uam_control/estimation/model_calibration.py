@@ -147,7 +147,9 @@ class ModelCalibration:
         out = []
         for model in self._models:
             inertia, _c, gravity, ct_qdot = model.momentum_terms(q, qdot)
-            out.append((inertia @ qdot, ct_qdot - gravity))
+            # (a product and a sum per row, not BLAS: BLAS builds round M qdot differently,
+            # e.g. with FMA, and the offline compiled loop forms the same sums)
+            out.append(((inertia * qdot).sum(axis=1), ct_qdot - gravity))
         (p1, b1), (pm, bm), (pi, bi) = out
         return pm - p1, pi - p1, bm - b1, bi - b1
 
