@@ -97,6 +97,19 @@ def test_the_compiled_loop_follows_the_settings_as_python_does(overrides):
     assert_same_run(fused, python)
 
 
+@pytest.mark.parametrize("sim, seed", [
+    ({"position_noise": 1e-5}, 3), ({"velocity_noise": 1e-4}, 4),
+    ({"position_noise": 1e-5, "velocity_noise": 1e-4}, 5)])
+def test_sensor_noise_is_the_runners_draws_to_the_bit(sim, seed):
+    """The loop draws from a copy of the runner's generator, in its order; the observer
+    is told of the noise as a user would (else its residuals cross and Python runs)."""
+    sup = {"fault_detection.position_noise": 2e-5, "fault_detection.velocity_noise": 2e-4}
+    fused, python = _both(_experiment(), overrides={"sim_node": sim, "supervisor_node": sup},
+                          noise_seed=seed, record_every=3, stop_after_goal=1.0)
+    assert fused.fused_ticks > 1000, fused.fused_note
+    assert_same_run(fused, python)
+
+
 def test_a_longer_stay_after_the_goal_is_the_python_run_to_the_bit():
     fused, python = _both(_experiment(), stop_after_goal=2.0, record_every=11)
     assert fused.fused_ticks > 3000
@@ -124,8 +137,7 @@ def test_the_compiled_loop_gives_way_to_python_and_the_run_is_unchanged(override
     ("pr_setpoint", {}, "law iterative_steering"),
     ("pr_fault", {}, "an actuator fault"),
     ("pr_full_regulate", {"delay_steps": 1}, "a command delay"),
-    ("pr_full_regulate", {"noise_seed": 3, "overrides": {"sim_node": {"position_noise": 1e-5}}},
-     "sensor noise"),
+    ("pr_full_regulate", {"then": [(0.5, {"positions": [0.1, 0.0]})]}, "later goals"),
 ])
 def test_runs_the_compiled_loop_cannot_take_say_why_and_run_in_python(experiment, kwargs, why):
     e = _experiment(experiment, duration=1.5)
@@ -211,7 +223,7 @@ REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
               position_error, ModelCalibration.update, ModelCalibration._sampled,
               ModelCalibration._terms, SimEngine.set_command, SimEngine.step,
               SimEngine._update_applied, offline_runner.run_offline)
-REPLICATED_DIGEST = "5f7fcb1769cbfbf7"
+REPLICATED_DIGEST = "288ce956fcb9a8b6"
 
 
 def test_the_python_the_compiled_loop_copies_changes_only_with_it():

@@ -104,7 +104,7 @@ INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "r
         "recent_head", "has_qdot_prev", "two_samples", "quadratic", "refresh", "calls_me",
         "has_at_me", "calls_ns", "has_at_ns", "det_k", "goal_on", "track", "law_done",
         "running", "record_every", "rec_count", "flip_count", "last_done", "reason",
-        "finish_tick", "calib", "cal_count")
+        "finish_tick", "calib", "cal_count", "noisy", "noise_start")
 for _i, _name in enumerate(FLOATS):
     globals()[f"F_{_name.upper()}"] = _i
 for _i, _name in enumerate(INTS):
@@ -154,7 +154,8 @@ def _build(digest: int):
                      stop_until, part_p, uncertainty, dM, dc, fric_unc, noise, rows, at_me_q,
                      at_me_v, at_ns_q, at_ns_v, bgain, det_gain, dbound, ddemand, goal_pos,
                      hinges, applied, limit_peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
-                     held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau):
+                     held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q,
+                     noise_v):
         """Run ticks until the run's end or an abort; returns 0 (the end) or the reason
         (:data:`~uam_experiments.fused_offline.ABORT_REASONS`).
 
@@ -169,6 +170,8 @@ def _build(digest: int):
         # Scratch, allocated once per call (none in the loop).
         q = np.empty(n)
         v = np.empty(n)
+        qt = np.empty(n)
+        vt = np.empty(n)
         qf = np.empty(n)
         out_ct = np.empty((4, n))
         cmd = np.empty(n)
@@ -200,9 +203,19 @@ def _build(digest: int):
             t = F[F_T0] + I[I_K_ENG] * F[F_DT]
             if not t <= F[F_END] + 1e-9:
                 return 0
+            # The measured state: the plant's plus the sensor noise the caller drew (rows of
+            # zeros without: the runner adds 0.0 then too)
+            row = 0
+            if I[I_NOISY] != 0:
+                row = I[I_TICK] - I[I_NOISE_START]
+                if row >= noise_q.shape[0]:
+                    I[I_REASON] = 8
+                    return 8
             for i in range(n):
-                q[i] = qpos[i]
-                v[i] = qvel[i]
+                qt[i] = qpos[i]
+                vt[i] = qvel[i]
+                q[i] = qt[i] + noise_q[row, i]
+                v[i] = vt[i] + noise_v[row, i]
             # ---- ControllerCore.on_state: ModelCalibration.update (the window's effort
             # integral, and at its samples the model's terms, taken by ModelCalibration.
             # take_samples after the run), the position filter, the tick's schedule
@@ -428,8 +441,8 @@ def _build(digest: int):
                     return 8
                 rec_t[rc] = t
                 for i in range(n):
-                    rec_q[rc, i] = q[i]
-                    rec_v[rc, i] = v[i]
+                    rec_q[rc, i] = qt[i]
+                    rec_v[rc, i] = vt[i]
                     rec_e[rc, i] = applied[i]
                 I[I_REC_COUNT] = rc + 1
             for i in range(n):

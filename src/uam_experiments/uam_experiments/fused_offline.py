@@ -3,9 +3,8 @@ what it hands back (see :mod:`uam_experiments.fused_loop`).
 
 :func:`fused_blocker` says why a run cannot go on in the compiled loop ("" when it can):
 it runs computed torque with the PR closed forms (``pr``-structure robots, e.g.
-``pr_full``) in exact lockstep, with no sensor noise, no command delay, no actuator
-fault, no later goal, no model calibration, at the state rate, with a quiet fault
-detector. :func:`run_fused` copies the Python objects' state into arrays, runs the
+``pr_full``) in exact lockstep, with no command delay, no actuator fault, no later goal,
+at the state rate, with a quiet fault detector. :func:`run_fused` copies the Python objects' state into arrays, runs the
 compiled loop on the plant's own ``mjData`` and returns what it recorded; the objects
 are left as they were. On an abort the plant is put back (``mj_setState``) and the
 caller goes on in Python from the same tick: the result is the Python run's either way.
@@ -67,8 +66,8 @@ class FusedStretch:
     compile_time: float = 0.0        # s compiling (or loading) the loop, before it ran
 
 
-def fused_blocker(*, engine, core, faults, machine, steps, delay_steps, position_noise,
-                  velocity_noise, schedule, running) -> str:
+def fused_blocker(*, engine, core, faults, machine, steps, delay_steps, schedule,
+                  running) -> str:
     """Why the run cannot go on in the compiled loop now ("" when it can)."""
     if not _loop.AVAILABLE:
         return "numba or MuJoCo's C library is missing"
@@ -77,8 +76,8 @@ def fused_blocker(*, engine, core, faults, machine, steps, delay_steps, position
         return f"law {core.request.law} (the compiled loop runs computed torque)"
     if not law.compiled or law._kind != ctk.PR or not (law.reference is None or law._quintic):
         return "computed torque without the PR closed forms or with a general reference"
-    if delay_steps or position_noise > 0 or velocity_noise > 0 or schedule:
-        return "a command delay, sensor noise or later goals"
+    if delay_steps or schedule:
+        return "a command delay or later goals"
     if engine._faults or engine._brake is not None:
         return "an actuator fault or the brake"
     if (core._build is not None or core._pending is not None or core._last is None
@@ -115,10 +114,14 @@ def fused_blocker(*, engine, core, faults, machine, steps, delay_steps, position
 
 
 def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time, goal_time,
-              stop_after_goal, run_until, last_phase_done, limit_peak) -> FusedStretch:
+              stop_after_goal, run_until, last_phase_done, limit_peak, rng, position_noise,
+              velocity_noise) -> FusedStretch:
     """Run the compiled loop from the runner's tick ``k``; returns what it did.
 
-    On an abort (``reason`` > 0) nothing of it is kept: the plant is as it was."""
+    ``rng`` is the runner's generator of the sensor noise (std ``position_noise``,
+    ``velocity_noise``; 0: none): the loop's noise is drawn from a copy of it, in the
+    runner's order (per tick the positions', then the velocities'), so ``rng`` is left as
+    it was. On an abort (``reason`` > 0) nothing of it is kept: the plant is as it was."""
     fl = _loop
     robot_n = engine._qpos.shape[0]
     n = robot_n
@@ -262,6 +265,21 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     ev_t, ev_q, ev_v = np.zeros(events), np.zeros((events, n)), np.zeros((events, n))
     ev_terms, ev_tau = np.zeros((events, 4, n)), np.zeros((events, n))
 
+    noise_q, noise_v = np.zeros((1, n)), np.zeros((1, n))
+    if position_noise > 0 or velocity_noise > 0:
+        draws = copy.deepcopy(rng)
+        seti("noisy", 1), seti("noise_start", k)
+        # The runner draws rng.normal(0.0, std, n) per tick, positions' first: numpy forms
+        # each as 0.0 + std * z from the same stream of standard normals, drawn here at once.
+        parts = [std for std in (position_noise, velocity_noise) if std > 0]
+        z = draws.standard_normal((left, len(parts) * n))
+        noise_q, noise_v = np.zeros((left, n)), np.zeros((left, n))
+        column = 0
+        for std, out in ((position_noise, noise_q), (velocity_noise, noise_v)):
+            if std > 0:
+                out[:] = 0.0 + std * z[:, column:column + n]
+                column += n
+
     m, d = engine._model, engine._data
     saved = np.empty(mujoco.mj_stateSize(m, _STATE))
     mujoco.mj_getState(m, d, saved, _STATE)
@@ -274,7 +292,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         stop_until, part_p, uncertainty, dM, dc, fric_unc, noise, rows, at_me_q,
         at_me_v, at_ns_q, at_ns_v, bgain, det_gain, dbound, ddemand, goal_pos,
         hinges, applied, peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
-        held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau)
+        held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q, noise_v)
     compile_time = _compile(arguments)
     began = _time.perf_counter()
     reason = fl.fused_ct_run(*arguments)

@@ -250,9 +250,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     while engine.time <= end_time + 1e-9:
         if fused and k == FUSED_START:
             why = fused_blocker(engine=engine, core=core, faults=faults, machine=machine,
-                                steps=steps, delay_steps=delay_steps,
-                                position_noise=sim_p["position_noise"],
-                                velocity_noise=sim_p["velocity_noise"], schedule=schedule,
+                                steps=steps, delay_steps=delay_steps, schedule=schedule,
                                 running=running[0])
             if not why:
                 stretch = run_fused(
@@ -261,7 +259,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                     goal_time=result.goal_time, stop_after_goal=stop_after_goal,
                     run_until=experiment["run_until"],
                     last_phase_done=last_phase == (core.law_name, "hold"),
-                    limit_peak=limit_peak)
+                    limit_peak=limit_peak, rng=rng, position_noise=sim_p["position_noise"],
+                    velocity_noise=sim_p["velocity_noise"])
                 fused_compile = stretch.compile_time    # (once per process, before its loop)
                 if stretch.reason == 0:
                     _take_stretch(stretch, result, core, times, qs, vs, es)
