@@ -110,6 +110,19 @@ def test_sensor_noise_is_the_runners_draws_to_the_bit(sim, seed):
     assert_same_run(fused, python)
 
 
+@pytest.mark.parametrize("delay_steps", [1, 2, 5])
+def test_a_command_delay_is_the_runners_delay_line_to_the_bit(delay_steps):
+    """Each command reaches the plant delay_steps ticks late. The calibration, which takes
+    the command as what was delivered, is off: with it the delay looks like a heavier
+    robot and the loop gives way (the same result, in Python); a delay longer than the
+    observer's lockstep_delay_cover makes its residuals cross, and the same."""
+    fused, python = _both(_experiment(), delay_steps=delay_steps, record_every=2,
+                          overrides={"controller_node": {"calibration.enabled": False}})
+    if delay_steps <= 2:
+        assert fused.fused_ticks > 1000, fused.fused_note
+    assert_same_run(fused, python)
+
+
 def test_a_longer_stay_after_the_goal_is_the_python_run_to_the_bit():
     fused, python = _both(_experiment(), stop_after_goal=2.0, record_every=11)
     assert fused.fused_ticks > 3000
@@ -136,7 +149,6 @@ def test_the_compiled_loop_gives_way_to_python_and_the_run_is_unchanged(override
 @pytest.mark.parametrize("experiment, kwargs, why", [
     ("pr_setpoint", {}, "law iterative_steering"),
     ("pr_fault", {}, "an actuator fault"),
-    ("pr_full_regulate", {"delay_steps": 1}, "a command delay"),
     ("pr_full_regulate", {"then": [(0.5, {"positions": [0.1, 0.0]})]}, "later goals"),
 ])
 def test_runs_the_compiled_loop_cannot_take_say_why_and_run_in_python(experiment, kwargs, why):
@@ -223,7 +235,7 @@ REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
               position_error, ModelCalibration.update, ModelCalibration._sampled,
               ModelCalibration._terms, SimEngine.set_command, SimEngine.step,
               SimEngine._update_applied, offline_runner.run_offline)
-REPLICATED_DIGEST = "288ce956fcb9a8b6"
+REPLICATED_DIGEST = "388f16f997cdb8c6"
 
 
 def test_the_python_the_compiled_loop_copies_changes_only_with_it():

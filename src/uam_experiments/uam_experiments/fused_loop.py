@@ -104,7 +104,8 @@ INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "r
         "recent_head", "has_qdot_prev", "two_samples", "quadratic", "refresh", "calls_me",
         "has_at_me", "calls_ns", "has_at_ns", "det_k", "goal_on", "track", "law_done",
         "running", "record_every", "rec_count", "flip_count", "last_done", "reason",
-        "finish_tick", "calib", "cal_count", "noisy", "noise_start")
+        "finish_tick", "calib", "cal_count", "noisy", "noise_start", "pending_head",
+        "pending_count")
 for _i, _name in enumerate(FLOATS):
     globals()[f"F_{_name.upper()}"] = _i
 for _i, _name in enumerate(INTS):
@@ -155,7 +156,7 @@ def _build(digest: int):
                      at_me_v, at_ns_q, at_ns_v, bgain, det_gain, dbound, ddemand, goal_pos,
                      hinges, applied, limit_peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
                      held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q,
-                     noise_v):
+                     noise_v, pending):
         """Run ticks until the run's end or an abort; returns 0 (the end) or the reason
         (:data:`~uam_experiments.fused_offline.ABORT_REASONS`).
 
@@ -447,14 +448,26 @@ def _build(digest: int):
                 I[I_REC_COUNT] = rc + 1
             for i in range(n):
                 held[i] = effort[i]     # (ControllerCore._last.effort)
-            for i in range(n):      # SimEngine.set_command: np.clip to the plant's limits
-                e = effort[i]
-                lo = -plant_limit[i]
-                hi = plant_limit[i]
-                e = e if (e >= lo or e != e) else lo
-                e = e if (e <= hi or e != e) else hi
-                applied[i] = e
-                a = abs(e)
+            # The runner's delay line (``delay_steps``): the command reaches the plant once
+            # ``delay`` newer ones wait behind it; until then the plant holds what it had.
+            delay = pending.shape[0] - 1
+            tail = (I[I_PENDING_HEAD] + I[I_PENDING_COUNT]) % pending.shape[0]
+            for i in range(n):
+                pending[tail, i] = effort[i]
+            I[I_PENDING_COUNT] += 1
+            if I[I_PENDING_COUNT] > delay:
+                head = I[I_PENDING_HEAD]
+                I[I_PENDING_HEAD] = (head + 1) % pending.shape[0]
+                I[I_PENDING_COUNT] -= 1
+                for i in range(n):      # SimEngine.set_command: np.clip to the plant's limits
+                    e = pending[head, i]
+                    lo = -plant_limit[i]
+                    hi = plant_limit[i]
+                    e = e if (e >= lo or e != e) else lo
+                    e = e if (e <= hi or e != e) else hi
+                    applied[i] = e
+            for i in range(n):
+                a = abs(applied[i])
                 if a > limit_peak[i] or a != a:
                     limit_peak[i] = a
             for k in range(act_joint.shape[0]):

@@ -3,8 +3,8 @@ what it hands back (see :mod:`uam_experiments.fused_loop`).
 
 :func:`fused_blocker` says why a run cannot go on in the compiled loop ("" when it can):
 it runs computed torque with the PR closed forms (``pr``-structure robots, e.g.
-``pr_full``) in exact lockstep, with no command delay, no actuator fault, no later goal,
-at the state rate, with a quiet fault detector. :func:`run_fused` copies the Python objects' state into arrays, runs the
+``pr_full``) in exact lockstep, with no actuator fault and no later goal, at the state
+rate, with a quiet fault detector. :func:`run_fused` copies the Python objects' state into arrays, runs the
 compiled loop on the plant's own ``mjData`` and returns what it recorded; the objects
 are left as they were. On an abort the plant is put back (``mj_setState``) and the
 caller goes on in Python from the same tick: the result is the Python run's either way.
@@ -66,8 +66,7 @@ class FusedStretch:
     compile_time: float = 0.0        # s compiling (or loading) the loop, before it ran
 
 
-def fused_blocker(*, engine, core, faults, machine, steps, delay_steps, schedule,
-                  running) -> str:
+def fused_blocker(*, engine, core, faults, machine, steps, schedule, running) -> str:
     """Why the run cannot go on in the compiled loop now ("" when it can)."""
     if not _loop.AVAILABLE:
         return "numba or MuJoCo's C library is missing"
@@ -76,8 +75,8 @@ def fused_blocker(*, engine, core, faults, machine, steps, delay_steps, schedule
         return f"law {core.request.law} (the compiled loop runs computed torque)"
     if not law.compiled or law._kind != ctk.PR or not (law.reference is None or law._quintic):
         return "computed torque without the PR closed forms or with a general reference"
-    if delay_steps or schedule:
-        return "a command delay or later goals"
+    if schedule:
+        return "later goals"
     if engine._faults or engine._brake is not None:
         return "an actuator fault or the brake"
     if (core._build is not None or core._pending is not None or core._last is None
@@ -115,13 +114,14 @@ def fused_blocker(*, engine, core, faults, machine, steps, delay_steps, schedule
 
 def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time, goal_time,
               stop_after_goal, run_until, last_phase_done, limit_peak, rng, position_noise,
-              velocity_noise) -> FusedStretch:
+              velocity_noise, pending, delay_steps) -> FusedStretch:
     """Run the compiled loop from the runner's tick ``k``; returns what it did.
 
     ``rng`` is the runner's generator of the sensor noise (std ``position_noise``,
     ``velocity_noise``; 0: none): the loop's noise is drawn from a copy of it, in the
     runner's order (per tick the positions', then the velocities'), so ``rng`` is left as
-    it was. On an abort (``reason`` > 0) nothing of it is kept: the plant is as it was."""
+    it was. ``pending`` is the runner's delay line of ``delay_steps`` commands (oldest
+    first). On an abort (``reason`` > 0) nothing of it is kept: the plant is as it was."""
     fl = _loop
     robot_n = engine._qpos.shape[0]
     n = robot_n
@@ -280,6 +280,11 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
                 out[:] = 0.0 + std * z[:, column:column + n]
                 column += n
 
+    waiting = np.zeros((delay_steps + 1, n))
+    for i, effort in enumerate(pending):
+        waiting[i] = effort
+    seti("pending_count", len(pending))
+
     m, d = engine._model, engine._data
     saved = np.empty(mujoco.mj_stateSize(m, _STATE))
     mujoco.mj_getState(m, d, saved, _STATE)
@@ -292,7 +297,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         stop_until, part_p, uncertainty, dM, dc, fric_unc, noise, rows, at_me_q,
         at_me_v, at_ns_q, at_ns_v, bgain, det_gain, dbound, ddemand, goal_pos,
         hinges, applied, peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
-        held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q, noise_v)
+        held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q, noise_v, waiting)
     compile_time = _compile(arguments)
     began = _time.perf_counter()
     reason = fl.fused_ct_run(*arguments)

@@ -250,8 +250,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     while engine.time <= end_time + 1e-9:
         if fused and k == FUSED_START:
             why = fused_blocker(engine=engine, core=core, faults=faults, machine=machine,
-                                steps=steps, delay_steps=delay_steps, schedule=schedule,
-                                running=running[0])
+                                steps=steps, schedule=schedule, running=running[0])
             if not why:
                 stretch = run_fused(
                     engine=engine, core=core, faults=faults, machine=machine, steps=steps,
@@ -260,7 +259,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                     run_until=experiment["run_until"],
                     last_phase_done=last_phase == (core.law_name, "hold"),
                     limit_peak=limit_peak, rng=rng, position_noise=sim_p["position_noise"],
-                    velocity_noise=sim_p["velocity_noise"])
+                    velocity_noise=sim_p["velocity_noise"], pending=pending,
+                    delay_steps=delay_steps)
                 fused_compile = stretch.compile_time    # (once per process, before its loop)
                 if stretch.reason == 0:
                     _take_stretch(stretch, result, core, times, qs, vs, es)
