@@ -4,9 +4,10 @@ what it hands back (see :mod:`uam_experiments.fused_loop`).
 :func:`fused_blocker` says why a run cannot go on in the compiled loop ("" when it can):
 it runs computed torque with the PR closed forms (``pr``-structure robots, e.g.
 ``pr_full``) in exact lockstep, with no actuator fault and no later goal, at the state
-rate, with a quiet fault detector. :func:`run_fused` copies the Python objects' state into arrays, runs the
-compiled loop on the plant's own ``mjData`` and returns what it recorded; the objects
-are left as they were. On an abort the plant is put back (``mj_setState``) and the
+rate, with a quiet fault detector (sensor noise and a command delay are in the loop).
+:func:`run_fused` copies the Python objects' state into arrays, runs the compiled loop on
+the plant's own ``mjData`` and returns what it recorded; the objects are left as they
+were. On an abort the plant is put back (``mj_setState``) and the
 caller goes on in Python from the same tick: the result is the Python run's either way.
 """
 
