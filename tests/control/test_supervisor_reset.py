@@ -150,7 +150,10 @@ def test_a_torque_loss_after_a_reset_is_still_isolated_within_50_ms(processes, r
                          Regulate.Goal(positions=[0.0, math.pi / 4]))
     wait_progressing(spin_until, lambda: status and status[-1].law == "computed_torque",
                      progress, "computed torque for the first goal", STALL)
-    spin_until(lambda: False, 0.5)
+    started = progress.time
+    # The reset comes 0.3 s of sim time into the 2 s motion, at any pace of the machine.
+    assert spin_until(lambda: progress.time is not None and started is not None
+                      and progress.time >= started + 0.3, 60)
     reset(node, spin_until, (0.5, 0.5), velocities=[0.3, 0.0], reset_time=True)
     assert not result_of(spin_until, first, timeout=1500, progress=progress,
                          stall=STALL).success
@@ -209,9 +212,14 @@ def test_clear_faults_restores_goal_acceptance_after_an_isolated_fault(processes
     _, running = send_goal(node, spin_until, Regulate, "/regulate",
                            Regulate.Goal(positions=[0.0, math.pi / 4]))
     assert spin_until(lambda: status and status[-1].law == "computed_torque", 20)
+    started = progress.time
     refused = clear_faults(node, spin_until)
     assert not refused.success and "goal is running" in refused.message, refused.message
-    spin_until(lambda: False, 0.5)
+    # The fault strikes 0.5 s of sim time into the 3 s motion, near its peak effort, at
+    # any pace of the machine (a fixed wall-time wait let a fast one finish the motion
+    # first, and the goal succeeded).
+    assert spin_until(lambda: progress.time is not None and started is not None
+                      and progress.time >= started + 0.5, 60)
     reply = call(node, spin_until, InjectFault, "/sim/inject_fault", InjectFault.Request(
         joint_name="q1", kind=InjectFault.Request.TORQUE_LOSS, at_once=True))
     assert reply.success, reply.message
