@@ -148,12 +148,9 @@ def test_a_torque_loss_after_a_reset_is_still_isolated_within_50_ms(processes, r
     assert spin_until(injector.service_is_ready, 20)
     _, first = send_goal(node, spin_until, Regulate, "/regulate",
                          Regulate.Goal(positions=[0.0, math.pi / 4]))
-    wait_progressing(spin_until, lambda: status and status[-1].law == "computed_torque",
-                     progress, "computed torque for the first goal", STALL)
-    started = progress.time
-    # The reset comes 0.3 s of sim time into the 2 s motion, at any pace of the machine.
-    assert spin_until(lambda: progress.time is not None and started is not None
-                      and progress.time >= started + 0.3, 60)
+    # At once: the goal is then surely running (a lockstep stack may be seconds of sim
+    # time ahead of what this node has read of /clock and /controller/status, so a wait
+    # for its law, or for a time, may find its 2 s motion over).
     reset(node, spin_until, (0.5, 0.5), velocities=[0.3, 0.0], reset_time=True)
     assert not result_of(spin_until, first, timeout=1500, progress=progress,
                          stall=STALL).success
@@ -211,20 +208,21 @@ def test_clear_faults_restores_goal_acceptance_after_an_isolated_fault(processes
     node.create_subscription(SupervisorState, "/supervisor/state", supervisor.append, RELIABLE)
     _, running = send_goal(node, spin_until, Regulate, "/regulate",
                            Regulate.Goal(positions=[0.0, math.pi / 4]))
-    assert spin_until(lambda: status and status[-1].law == "computed_torque", 20)
-    started = progress.time
-    refused = clear_faults(node, spin_until)
+    refused = clear_faults(node, spin_until)      # (at once: the 3 s goal surely runs)
     assert not refused.success and "goal is running" in refused.message, refused.message
-    # The fault strikes 0.5 s of sim time into the 3 s motion, near its peak effort, at
-    # any pace of the machine (a fixed wall-time wait let a fast one finish the motion
-    # first, and the goal succeeded).
-    assert spin_until(lambda: progress.time is not None and started is not None
-                      and progress.time >= started + 0.5, 60)
+    done = result_of(spin_until, running, timeout=1500, progress=progress, stall=STALL)
+    assert done.success, done.message
+    # The actuator fails at rest, where it carries no effort; the next goal asks for its
+    # effort and finds it lost. In sim time, whatever the pace of the machine (a fault
+    # sent a wall-time wait into a motion could land after it, on a fast machine).
     reply = call(node, spin_until, InjectFault, "/sim/inject_fault", InjectFault.Request(
         joint_name="q1", kind=InjectFault.Request.TORQUE_LOSS, at_once=True))
     assert reply.success, reply.message
-    result = result_of(spin_until, running, timeout=1500, progress=progress, stall=STALL)
+    _, moving = send_goal(node, spin_until, Regulate, "/regulate",
+                          Regulate.Goal(positions=[1.0, -math.pi / 4]))
+    result = result_of(spin_until, moving, timeout=1500, progress=progress, stall=STALL)
     assert not result.success and "no regulate controller" in result.message, result.message
+    assert any(s.law == "computed_torque" for s in status)
     # (/faults and the action's result are two topics: either may arrive first)
     assert spin_until(lambda: [f.joint_name for f in faults] == ["q1"], 10), \
         [f.message for f in faults]
