@@ -112,9 +112,9 @@ def test_goals_resets_and_new_goals_in_lockstep_raise_no_fault(processes, ros_no
     # A goal running when the state is reset ends, saying so; the next one runs.
     _, handle = send_goal(node, spin_until, TrackTrajectory, "/track",
                           TrackTrajectory.Goal(positions=[0.0, 0.0], duration=3.0))
-    wait_progressing(spin_until, lambda: supervisor and supervisor[-1].phase == "tracking",
-                     progress, "the tracking phase", STALL)
-    spin_until(lambda: False, 0.5)
+    # At once: the goal is then surely running (a lockstep stack may be seconds of sim
+    # time ahead of what this node has read, so a wait for its phase, then for a wall
+    # time, could find its 3 s motion over).
     reset_and_check((1.0, 1.0), velocities=[0.2, -0.3])
     result = result_of(spin_until, handle, timeout=1500, progress=progress, stall=STALL)
     assert not result.success and "reset" in result.message, result.message
@@ -157,8 +157,8 @@ def test_a_torque_loss_after_a_reset_is_still_isolated_within_50_ms(processes, r
     since = len(status)
     # The new goal's law by its command sequence: on a slow machine the old goal's law
     # still answers the first states of the new start before the supervisor aborts it.
-    wait_progressing(spin_until, lambda: status[-1].law != "computed_torque", progress,
-                     "the end of the first goal's law", STALL)
+    wait_progressing(spin_until, lambda: status and status[-1].law != "computed_torque",
+                     progress, "the end of the first goal's law", STALL)
     old_sequence = status[-1].command_sequence
     send_goal(node, spin_until, Regulate, "/regulate", Regulate.Goal(positions=[-1.5, 3.0]))
 
