@@ -104,7 +104,7 @@ INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "r
         "recent_head", "has_qdot_prev", "two_samples", "quadratic", "refresh", "calls_me",
         "has_at_me", "calls_ns", "has_at_ns", "det_k", "goal_on", "track", "law_done",
         "running", "record_every", "rec_count", "flip_count", "last_done", "reason",
-        "finish_tick", "calib", "cal_count", "noisy", "noise_start", "pending_head",
+        "calib", "cal_count", "noisy", "noise_start", "pending_head",
         "pending_count")
 for _i, _name in enumerate(FLOATS):
     globals()[f"F_{_name.upper()}"] = _i
@@ -420,7 +420,6 @@ def _build(digest: int):
                     F[F_GOAL_TIME] = t
                     F[F_FINISH_EMAX] = emax
                     F[F_FINISH_VMAX] = vmax
-                    I[I_FINISH_TICK] = I[I_TICK]
                 elif t - F[F_ACCEPTED] > F[F_TIMEOUT]:
                     I[I_REASON] = 6
                     return 6

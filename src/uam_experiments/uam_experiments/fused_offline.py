@@ -63,7 +63,6 @@ class FusedStretch:
     finished: tuple | None = None    # (t, |e| max, |v| max) if the goal was reached
     limit_peak: np.ndarray = field(default_factory=lambda: np.zeros(0))
     last_tick: int = 0               # the runner's k after the stretch
-    wall_time: float = 0.0
     compile_time: float = 0.0        # s compiling (or loading) the loop, before it ran
 
 
@@ -300,7 +299,6 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         hinges, applied, peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
         held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q, noise_v, waiting)
     compile_time = _compile(arguments)
-    began = _time.perf_counter()
     reason = fl.fused_ct_run(*arguments)
     if not reason and calibration is not None:
         cc = int(I[fl.INTS.index("cal_count")])
@@ -308,10 +306,9 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         if not _replay_calibration(core, samples, float(F[fl.FLOATS.index("cal_t_last")]),
                                    int_tau):
             reason = 10
-    wall = _time.perf_counter() - began
     if reason:
         mujoco.mj_setState(m, d, saved, _STATE)
-        return FusedStretch(reason=int(reason), wall_time=wall, compile_time=compile_time)
+        return FusedStretch(reason=int(reason), compile_time=compile_time)
 
     def geti(name):
         return int(I[fl.INTS.index(name)])
@@ -332,7 +329,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         reason=0, ticks=geti("tick") - k, t=rec_t[:rc].copy(), position=rec_q[:rc].copy(),
         velocity=rec_v[:rc].copy(), effort=rec_e[:rc].copy(),
         phase_flips=[(float(flip_t[i]), bool(flip_done[i])) for i in range(fc)],
-        finished=finished, limit_peak=peak, last_tick=geti("tick"), wall_time=wall,
+        finished=finished, limit_peak=peak, last_tick=geti("tick"),
         compile_time=compile_time)
 
 
