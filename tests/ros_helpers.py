@@ -82,18 +82,30 @@ class SimProgress:
     ----------
     time : float or None
         The newest sim time seen, s (None before any).
+    elapsed : float
+        s of sim time seen going forward, summed across resets.
     """
 
     def __init__(self, node):
         self.time: float | None = None
         self.changes = 0
+        self.elapsed = 0.0
         node.create_subscription(Clock, "/clock", self._on_clock, RELIABLE)
 
     def _on_clock(self, msg) -> None:
         t = seconds(msg.clock)
         if t != self.time:
+            if self.time is not None and t > self.time:
+                self.elapsed += t - self.time
             self.changes += 1
             self.time = t
+
+    def after(self, sim_seconds: float):
+        """``() -> bool``: true once ``sim_seconds`` more of sim time have been seen go by
+        (a ``past`` for :func:`wait_progressing`, so that an event that never comes fails
+        the wait instead of waiting while the run goes on forever)."""
+        mark = self.elapsed + sim_seconds
+        return lambda: self.elapsed > mark
 
     def __call__(self) -> int:
         return self.changes

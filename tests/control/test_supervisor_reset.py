@@ -28,7 +28,7 @@ from test_supervisor_node import result_of, send_goal, start_stack, \
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(300)]
 #: The lockstep tests: a guard against a hang only (each wait fails on its own once the
 #: run stops advancing), as long as the slowest machine needs.
-LOCKSTEP_HANG_GUARD = pytest.mark.timeout(1800)
+LOCKSTEP_HANG_GUARD = pytest.mark.timeout(1200)
 #: s of wall time in which a lockstep run must advance, or a wait for it fails.
 STALL = 30.0
 
@@ -91,7 +91,8 @@ def test_goals_resets_and_new_goals_in_lockstep_raise_no_fault(processes, ros_no
         # this test, waits until /supervisor/state says the state was reset.
         wait_progressing(spin_until, lambda: any("reset" in m.message
                                                  for m in supervisor[since:]),
-                         progress, "the supervisor saying the state was reset", STALL)
+                         progress, "the supervisor saying the state was reset", STALL,
+                         past=progress.after(5.0))
 
     def goal_succeeds(action_type, name, goal):
         _, handle = send_goal(node, spin_until, action_type, name, goal)
@@ -144,8 +145,6 @@ def test_a_torque_loss_after_a_reset_is_still_isolated_within_50_ms(processes, r
     status, faults = [], []
     node.create_subscription(ControllerStatus, "/controller/status", status.append, RELIABLE)
     node.create_subscription(ActuatorFault, "/faults", faults.append, RELIABLE)
-    injector = node.create_client(InjectFault, "/sim/inject_fault")
-    assert spin_until(injector.service_is_ready, 20)
     _, first = send_goal(node, spin_until, Regulate, "/regulate",
                          Regulate.Goal(positions=[0.0, math.pi / 4]))
     # At once: the goal is then surely running (a lockstep stack may be seconds of sim
@@ -154,42 +153,50 @@ def test_a_torque_loss_after_a_reset_is_still_isolated_within_50_ms(processes, r
     reset(node, spin_until, (0.5, 0.5), velocities=[0.3, 0.0], reset_time=True)
     assert not result_of(spin_until, first, timeout=1500, progress=progress,
                          stall=STALL).success
-    since = len(status)
-    # The new goal's law by its command sequence: on a slow machine the old goal's law
-    # still answers the first states of the new start before the supervisor aborts it.
-    wait_progressing(spin_until, lambda: status and status[-1].law != "computed_torque",
-                     progress, "the end of the first goal's law", STALL)
+
+    def at_rest_under_hold():
+        last = status[-1] if status else None
+        return last is not None and last.law == "hold" and \
+            max(map(abs, last.feedback_velocity)) < 1e-3 and \
+            max(map(abs, last.output_effort)) < 1e-3
+
+    # The actuator fails at rest, where it carries no effort, so the loss cannot show yet;
+    # the next goal asks for its effort and must find it lost within 50 ms of sim time. A
+    # fault sent into a running motion would race a lockstep stack, which may be seconds
+    # of sim time ahead of what this node has read.
+    wait_progressing(spin_until, at_rest_under_hold, progress,
+                     "the robot at rest under hold after the reset", STALL,
+                     past=progress.after(20.0))
     old_sequence = status[-1].command_sequence
+    reply = call(node, spin_until, InjectFault, "/sim/inject_fault", InjectFault.Request(
+        joint_name="q2", kind=InjectFault.Request.TORQUE_LOSS, at_once=True))
+    assert reply.success, reply.message
+    onset = reply.onset_time
     send_goal(node, spin_until, Regulate, "/regulate", Regulate.Goal(positions=[-1.5, 3.0]))
+    after_goal = progress.after(5.0)
 
     def new_motion():
-        return [seconds(m.header.stamp) for m in status[since:]
-                if m.law == "computed_torque" and m.command_sequence > old_sequence
-                and seconds(m.header.stamp) < 0.5]
+        # (by its command sequence: the hold's last ticks may still come in)
+        return [seconds(m.header.stamp) for m in status
+                if m.law == "computed_torque" and m.command_sequence > old_sequence]
 
     wait_progressing(spin_until, lambda: bool(new_motion()), progress,
-                     "computed torque for the second goal", STALL)
-    # Into the motion, far past the reset's settle time, where q2 carries its largest
-    # torque (near the peak acceleration of the 2 s quintic): lost, it shows at once.
+                     "computed torque for the second goal", STALL,
+                     past=lambda: bool(faults) or after_goal())
     started = new_motion()[0]
-    reply = injector.call_async(InjectFault.Request(
-        joint_name="q2", kind=InjectFault.Request.TORQUE_LOSS, at_time=started + 0.5))
-    assert spin_until(reply.done, 10) and reply.result().success, reply.result().message
-    onset = reply.result().onset_time
-    assert onset == pytest.approx(started + 0.5, abs=2e-3), "the fault came too late"
-    assert faults == [], [f.message for f in faults]
+    assert onset < started, (onset, started)
     # Reported within 50 ms of sim time (below), so it is due once the controller is a
     # good way past that; how long that takes in wall time is the machine's business.
     wait_progressing(spin_until, lambda: bool(faults), progress,
                      "the torque loss report", STALL,
-                     past=lambda: seconds(status[-1].header.stamp) > onset + 1.0)
+                     past=lambda: seconds(status[-1].header.stamp) > started + 1.0)
     assert [f.joint_name for f in faults] == ["q2"], [f.message for f in faults]
     assert faults[0].kind == ActuatorFault.KIND_TORQUE_LOSS, faults[0].message
-    isolated = faults[0].header.stamp.sec + faults[0].header.stamp.nanosec * 1e-9
-    assert onset <= faults[0].detection_time and isolated <= onset + 0.05, \
-        (onset, faults[0].message)
+    isolated = seconds(faults[0].header.stamp)
+    assert onset <= faults[0].detection_time and started <= isolated <= started + 0.05, \
+        (onset, started, faults[0].message)
     wait_progressing(spin_until, lambda: status[-1].law == "iterative_steering", progress,
-                     "iterative steering after the loss", STALL)
+                     "iterative steering after the loss", STALL, past=progress.after(5.0))
 
 
 @LOCKSTEP_HANG_GUARD
@@ -244,7 +251,8 @@ def test_clear_faults_restores_goal_acceptance_after_an_isolated_fault(processes
     _, handle = send_goal(node, spin_until, Regulate, "/regulate",
                           Regulate.Goal(positions=[0.5, 0.0]))
     wait_progressing(spin_until, lambda: status[-1].law == "computed_torque", progress,
-                     "computed torque after the faults were cleared", STALL)
+                     "computed torque after the faults were cleared", STALL,
+                     past=progress.after(5.0))
     result = result_of(spin_until, handle, timeout=1500, progress=progress, stall=STALL)
     assert result.success, (result.message, logs(processes))
     # (injected at a wall-clock moment, the loss may strike where q1 carries little
