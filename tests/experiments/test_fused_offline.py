@@ -63,7 +63,9 @@ def assert_same_run(fused, python) -> None:
     assert (fused.goal_success, fused.goal_message) == (python.goal_success, python.goal_message)
     assert fused.goal_time == python.goal_time or (math.isnan(fused.goal_time)
                                                    and math.isnan(python.goal_time))
-    assert [r.message() for r in fused.faults] == [r.message() for r in python.faults]
+    # (every field, to the bit: the fits of a report made after a hand-back read the
+    # detector's history the loop kept)
+    assert [repr(r) for r in fused.faults] == [repr(r) for r in python.faults]
 
 
 def _both(experiment, **kwargs):
@@ -134,26 +136,85 @@ def test_a_longer_stay_after_the_goal_is_the_python_run_to_the_bit():
     ({"sim_node": {"friction": [8.0, 0.0]}}, {}, 4),
     # the goal's time runs out mid-motion: the supervisor holds (a law switch)
     ({}, {"timeout": 0.4}, 6),
-    # the controller's model is 10 % heavy: the calibration would scale the efforts
-    ({"controller_node": {"model.mass_scale": 1.1, "model.inertia_scale": 1.1}}, {}, 10),
-], ids=["residual_above_threshold", "goal_timeout", "calibration_applied"])
-def test_the_compiled_loop_gives_way_to_python_and_the_run_is_unchanged(overrides, kwargs,
-                                                                        reason):
+], ids=["residual_above_threshold", "goal_timeout"])
+def test_the_compiled_loop_hands_back_at_the_tick_python_must_take_and_the_run_is_unchanged(
+        overrides, kwargs, reason):
+    """The loop runs again up to the start of the tick that needed Python and leaves the
+    Python objects as their own ticks would have: the fault detector's history, the
+    observer, the phase machine, the delay line; Python takes that tick and goes on."""
     experiment = _experiment(**{f"goal.{k}": v for k, v in kwargs.items()})
     fused, python = _both(experiment, overrides=overrides, record_every=3)
+    assert fused.fused_ticks > 50
+    assert fused.fused_note.startswith(f"handed back to Python at tick "
+                                       f"{fused.fused_ticks + 2}: {ABORT_REASONS[reason]}")
+    assert_same_run(fused, python)
+
+
+def test_a_calibration_that_would_scale_the_efforts_sends_the_run_back_to_python():
+    """The controller's model is 10 % heavy: the calibration applies a common factor. Which
+    tick that happens at is the calibration's business, so the run goes on in Python from
+    where the loop took over."""
+    overrides = {"controller_node": {"model.mass_scale": 1.1, "model.inertia_scale": 1.1}}
+    fused, python = _both(_experiment(), overrides=overrides, record_every=3)
     assert fused.fused_ticks == 0
-    assert fused.fused_note.endswith(ABORT_REASONS[reason]), fused.fused_note
+    assert fused.fused_note.endswith(ABORT_REASONS[10]), fused.fused_note
+    assert_same_run(fused, python)
+
+
+FAULTS = {
+    "torque_loss_q2": (["q2"], ["torque_loss"], [1.0], [0.0]),
+    "partial_q1": (["q1"], ["partial"], [0.7], [0.3]),
+    "stuck_q2_and_torque_loss_q1": (["q2", "q1"], ["stuck", "torque_loss"], [0.55, 1.3],
+                                    [0.0, 0.0]),
+}
+
+
+@pytest.mark.parametrize("fault", FAULTS, ids=list(FAULTS))
+@pytest.mark.parametrize("sim, delay_steps", [({}, 0), ({"velocity_noise": 1e-4}, 0),
+                                              ({}, 1)], ids=["exact", "noise", "delay"])
+def test_a_run_with_an_actuator_fault_is_compiled_until_it_strikes_and_is_the_python_run(
+        fault, sim, delay_steps):
+    """pr_fault's story on pr_full: the loop runs computed torque up to the tick before the
+    fault's onset and hands back; Python sees the fault, isolates it (onset, kind and fit
+    from the detector's history, which the loop kept) and switches law, as in a Python
+    run to the bit."""
+    joints, kinds, at_times, fractions = FAULTS[fault]
+    e = _experiment(**{"faults.joints": joints, "faults.kinds": kinds,
+                       "faults.at_times": at_times, "faults.fractions": fractions,
+                       "duration": 4.0})
+    sup = {"fault_detection.velocity_noise": 2e-4} if sim else {}
+    ctl = {"calibration.enabled": False} if delay_steps else {}
+    fused, python = _both(e, overrides={"sim_node": sim, "supervisor_node": sup,
+                                        "controller_node": ctl},
+                          noise_seed=11, delay_steps=delay_steps, record_every=2)
+    first = min(at_times)
+    assert fused.fused_ticks >= int(first * 1000) - 5, fused.fused_note
+    assert fused.fused_note.startswith("handed back to Python"), fused.fused_note
+    assert python.faults, "the fault was not isolated"
+    assert_same_run(fused, python)
+
+
+@pytest.mark.parametrize("then", [
+    [(0.5, {"positions": [0.1, 0.0]})],
+    [(2.5, {"positions": [-0.4, 1.0]}), (3.0, {"action": "track", "positions": [0.0, 0.5],
+                                               "duration": 1.0})],
+], ids=["mid_motion", "after_the_goal"])
+def test_later_goals_are_sent_by_python_where_the_loop_hands_back(then):
+    fused, python = _both(_experiment(duration=5.0), then=then, record_every=4)
+    assert fused.fused_ticks >= int(then[0][0] * 1000) - 5, fused.fused_note
+    assert len(fused.goal_ends) == len(then) + 1
     assert_same_run(fused, python)
 
 
 @pytest.mark.parametrize("experiment, kwargs, why", [
     ("pr_setpoint", {}, "law iterative_steering"),
-    ("pr_fault", {}, "an actuator fault"),
-    ("pr_full_regulate", {"then": [(0.5, {"positions": [0.1, 0.0]})]}, "later goals"),
+    ("pr_full_regulate", {"faults.joints": ["q1"], "faults.kinds": ["torque_loss"],
+                          "faults.at_times": [0.0], "faults.fractions": [0.0]},
+     "an actuator fault"),
 ])
 def test_runs_the_compiled_loop_cannot_take_say_why_and_run_in_python(experiment, kwargs, why):
-    e = _experiment(experiment, duration=1.5)
-    result = run_offline(e, record_every=10, **kwargs)
+    e = _experiment(experiment, duration=1.5, **kwargs)
+    result = run_offline(e, record_every=10)
     assert result.fused_ticks == 0 and why in result.fused_note, result.fused_note
 
 
@@ -235,7 +296,7 @@ REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
               position_error, ModelCalibration.update, ModelCalibration._sampled,
               ModelCalibration._terms, SimEngine.set_command, SimEngine.step,
               SimEngine._update_applied, offline_runner.run_offline)
-REPLICATED_DIGEST = "388f16f997cdb8c6"
+REPLICATED_DIGEST = "1eef26dd03b203c2"
 
 
 def test_the_python_the_compiled_loop_copies_changes_only_with_it():
@@ -283,3 +344,86 @@ def test_a_record_every_that_is_no_whole_number_is_refused_naming_it():
     for bad in (2.5, 0, True):
         with pytest.raises(ValueError, match="record_every"):
             run_offline(_experiment(), record_every=bad)
+
+
+def _state(obj, seen=None, depth=0) -> object:
+    """An object's attributes, recursively, as plain values (arrays to the bit)."""
+    seen = set() if seen is None else seen
+    if isinstance(obj, np.ndarray):
+        return ("array", obj.dtype.str, obj.shape, obj.tobytes())
+    if isinstance(obj, float) and math.isnan(obj):
+        return "nan"
+    if obj is None or isinstance(obj, (bool, int, float, str, np.generic)):
+        return obj
+    if isinstance(obj, dict):
+        return {k: _state(v, seen, depth + 1) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)) or type(obj).__name__ == "deque":
+        return [_state(v, seen, depth + 1) for v in obj]
+    if id(obj) in seen or depth > 6 or callable(obj) and not hasattr(obj, "__dict__"):
+        return type(obj).__name__
+    seen.add(id(obj))
+    attributes = getattr(obj, "__dict__", None)
+    if attributes is None and dataclasses.is_dataclass(obj):
+        attributes = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+    if not isinstance(attributes, dict) or type(obj).__module__.startswith("numba"):
+        return type(obj).__name__
+    return {k: _state(v, seen, depth + 1) for k, v in attributes.items()}
+
+
+#: What the hand-back leaves as it is, and why it may: the store of past commands keeps
+#: only the last (pairing reads the newest; lockstep has no lag), the compiled ticks have
+#: no compute time, and the law's objects are the same Python objects in both runs.
+NOT_HANDED_BACK = {"_commands", "_command_times", "compute_time_max", "clock", "factory",
+                   "law", "_law_scales", "switch_log"}
+
+
+@pytest.mark.parametrize("then_at, overrides", [
+    (1.0, {}),
+    (0.8, {"sim_node": {"velocity_noise": 1e-4},
+           "supervisor_node": {"fault_detection.velocity_noise": 2e-4,
+                               "fault_detection.position_noise": 1e-5}}),
+    (2.6, {"controller_node": {"position_filter_bandwidth": 50.0}}),
+], ids=["mid_motion", "noise_terms", "after_the_goal_filtered"])
+def test_after_a_hand_back_the_python_objects_hold_what_their_own_ticks_would_have(
+        monkeypatch, then_at, overrides):
+    """The controller core, the fault supervision (observer, bounds, detector with its
+    history) and the phase machine, attribute by attribute, at the start of the tick the
+    loop handed back at, against a run that was Python all along."""
+    kept = {"core": [], "faults": [], "machine": []}
+    snapshots = []
+
+    def keep(name, base):
+        class Kept(base):
+            def __init__(self, *args, **kwargs):
+                super().__init__(*args, **kwargs)
+                kept[name].append(self)
+        Kept.__name__ = base.__name__
+        monkeypatch.setattr(offline_runner, base.__name__, Kept)
+        return Kept
+
+    keep("faults", offline_runner.FaultSupervision)
+    keep("machine", offline_runner.PhaseMachine)
+    Core = keep("core", offline_runner.ControllerCore)
+    on_state = Core.on_state
+
+    def spying(self, stamp, q, qdot):
+        if abs(stamp - then_at) < 5e-7 and len(snapshots) < len(kept["core"]):
+            state = {name: _state(objects[-1]) for name, objects in kept.items()}
+            for part in state.values():
+                for key in NOT_HANDED_BACK:
+                    part.pop(key, None)
+            state["core"]["_last"].pop("compute_time")     # (no compute time: as above)
+            snapshots.append(state)
+        return on_state(self, stamp, q, qdot)
+
+    monkeypatch.setattr(Core, "on_state", spying)
+    then = [(then_at, {"positions": [0.2, -0.3]})]
+    fused, python = _both(_experiment(duration=3.0), overrides=overrides, then=then,
+                          record_every=5)
+    assert fused.fused_note.startswith(f"handed back to Python at tick {int(then_at * 1000)}")
+    assert len(snapshots) == 2
+    for name in kept:
+        a, b = snapshots[0][name], snapshots[1][name]
+        differ = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+        assert not differ, (name, differ)
+    assert_same_run(fused, python)

@@ -13,9 +13,11 @@ their Python code does, in the same order, so a run is the Python run to the bit
 It runs only while nothing happens that needs the Python objects: a tick the controller
 holds, an invalid state, a residual above its threshold, a gap in the states, a goal's
 timeout or a diverged plant end it with a reason
-(:data:`uam_experiments.fused_offline.ABORT_REASONS`), and the caller
-restores the plant and goes on in Python from where the compiled run started. A goal
-that is reached, and the run's end, are handled here.
+(:data:`uam_experiments.fused_offline.ABORT_REASONS`); the caller then runs it again up to
+the start of that tick, where it returns 11 (also at a tick or sim time given beforehand:
+an actuator fault's onset, a later goal), and hands the state back to the Python objects
+(:func:`uam_experiments.fused_offline._hand_back`). A goal that is reached, and the run's
+end, are handled here.
 
 State layout: the scalars are in ``F`` (float64) and ``I`` (int64) at the ``F_*`` and
 ``I_*`` indices below; the arrays are arguments of their own (robot order, SI units).
@@ -24,9 +26,8 @@ Assumed, and true of every robot file: the plant's dynamics do not depend on the
 time. MuJoCo's own clock advances by a timestep per ``mj_step`` in the loop, where
 :meth:`SimEngine.step <uam_sim.engine.SimEngine.step>` sets it to ``t0 + k dt`` after
 each tick (the caller sets it so after the loop). After a run to the end, only the engine
-and the model calibration are brought up to date; the runner returns at once, and the
-other objects (controller core, fault supervision, phase machine) stay as the loop found
-them.
+and the model calibration are brought up to date (the runner returns at once); after a
+hand-back, every object.
 
 Compiled by ``make build`` into numba's on-disk cache, keyed also on the sources of the
 kernels it calls (:func:`_callee_digest`), and loaded (or compiled) once per process at
@@ -98,14 +99,14 @@ FLOATS = ("t0", "dt", "end", "period", "anchor", "next_tick", "filt_bw", "filt_t
           "det_margin", "ptol", "vtol", "accepted", "goal_duration", "timeout",
           "within_since", "settle", "long_settle", "stop_after", "run_until", "goal_time",
           "finish_emax", "finish_vmax", "cal_t_a", "cal_t_last", "cal_times_last",
-          "cal_window", "cal_sp")
+          "cal_window", "cal_sp", "stop_time", "t_last")
 #: Names of the int scalars in ``I``, in order.
 INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "recent_count",
         "recent_head", "has_qdot_prev", "two_samples", "quadratic", "refresh", "calls_me",
         "has_at_me", "calls_ns", "has_at_ns", "det_k", "goal_on", "track", "law_done",
         "running", "record_every", "rec_count", "flip_count", "last_done", "reason",
         "calib", "cal_count", "noisy", "noise_start", "pending_head",
-        "pending_count")
+        "pending_count", "stop_tick", "hist_head", "hist_count", "last_sat", "any_moving")
 for _i, _name in enumerate(FLOATS):
     globals()[f"F_{_name.upper()}"] = _i
 for _i, _name in enumerate(INTS):
@@ -156,8 +157,12 @@ def _build(digest: int):
                      at_me_v, at_ns_q, at_ns_v, bgain, det_gain, dbound, ddemand, goal_pos,
                      hinges, applied, limit_peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
                      held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q,
-                     noise_v, pending):
-        """Run ticks until the run's end or an abort; returns 0 (the end) or the reason
+                     noise_v, pending, last_out, det_last, checkable, checkable_since,
+                     hist_t, hist_r, hist_u, hist_c, hist_th, last_state):
+        """Run ticks until the run's end, a hand-back or an abort; returns 0 (the end),
+        11 (the hand-back: at the start of tick ``I[I_STOP_TICK]`` or of the first tick
+        at or after ``F[F_STOP_TIME]``, every argument then holds the state the Python
+        objects would have there) or the reason of an abort
         (:data:`~uam_experiments.fused_offline.ABORT_REASONS`).
 
         Every argument is read and updated in place (see the module docstring); on an abort
@@ -204,6 +209,9 @@ def _build(digest: int):
             t = F[F_T0] + I[I_K_ENG] * F[F_DT]
             if not t <= F[F_END] + 1e-9:
                 return 0
+            if I[I_TICK] >= I[I_STOP_TICK] or t >= F[F_STOP_TIME]:
+                I[I_REASON] = 11
+                return 11
             # The measured state: the plant's plus the sensor noise the caller drew (rows of
             # zeros without: the runner adds 0.0 then too)
             row = 0
@@ -280,6 +288,12 @@ def _build(digest: int):
             if not valid:
                 I[I_REASON] = 2
                 return 2
+            for r in range(4):
+                for i in range(n):
+                    last_out[r, i] = out_ct[r, i]
+            I[I_LAST_SAT] = 1 if saturated else 0
+            if not done:
+                I[I_ANY_MOVING] = 1
             total = 0.0
             for i in range(n):
                 total += out_ct[0, i]
@@ -377,11 +391,32 @@ def _build(digest: int):
                               F[F_FLOOR], F[F_SIGMAS], F[F_DET_MARGIN], dbound, ddemand, det_out,
                               tests)
                 for i in range(n):
-                    dbound[i] = det_out[0, i]
-                    ddemand[i] = det_out[1, i]
                     if tests[1, i]:
                         I[I_REASON] = 4
                         return 4
+                # (what FaultDetector.update keeps: its filters, the last sample, the
+                # history its reports are fitted on, when each joint became checkable)
+                hh = I[I_HIST_HEAD]
+                hist_t[hh] = t
+                for i in range(n):
+                    dbound[i] = det_out[0, i]
+                    ddemand[i] = det_out[1, i]
+                    det_last[0, i] = det_out[2, i]
+                    det_last[1, i] = det_out[3, i]
+                    det_last[2, i] = residual[i]
+                    hist_r[hh, i] = residual[i]
+                    hist_u[hh, i] = told[i]
+                    hist_c[hh, i] = cmd[i]
+                    hist_th[hh, i] = det_out[3, i]
+                    if unjudged[i]:
+                        checkable[i] = 0
+                    else:
+                        if tests[0, i] and checkable[i] == 0:
+                            checkable_since[i] = t
+                        checkable[i] = 1 if tests[0, i] else 0
+                I[I_HIST_HEAD] = (hh + 1) % hist_t.shape[0]
+                if I[I_HIST_COUNT] < hist_t.shape[0]:
+                    I[I_HIST_COUNT] += 1
                 F[F_DET_T] = t
                 F[F_SUP_PREV] = t
                 for i in range(n):      # FaultSupervision.on_command: held over the next interval
@@ -447,6 +482,9 @@ def _build(digest: int):
                 I[I_REC_COUNT] = rc + 1
             for i in range(n):
                 held[i] = effort[i]     # (ControllerCore._last.effort)
+                last_state[0, i] = q[i]
+                last_state[1, i] = v[i]
+                last_state[2, i] = qf[i]
             # The runner's delay line (``delay_steps``): the command reaches the plant once
             # ``delay`` newer ones wait behind it; until then the plant holds what it had.
             delay = pending.shape[0] - 1
@@ -483,6 +521,7 @@ def _build(digest: int):
                 I[I_REASON] = 7
                 return 7
             I[I_TICK] += 1
+            F[F_T_LAST] = t
             if I[I_RUNNING] == 0 and t >= max(F[F_GOAL_TIME] + F[F_STOP_AFTER], F[F_RUN_UNTIL]):
                 return 0
     return fused_ct_run

@@ -3,16 +3,26 @@ what it hands back (see :mod:`uam_experiments.fused_loop`).
 
 :func:`fused_blocker` says why a run cannot go on in the compiled loop ("" when it can):
 it runs computed torque with the PR closed forms (``pr``-structure robots, e.g.
-``pr_full``) in exact lockstep, with no actuator fault and no later goal, at the state
-rate, with a quiet fault detector (sensor noise and a command delay are in the loop).
+``pr_full``) in exact lockstep, with no actuator fault acting yet, at the state rate,
+with a quiet fault detector (sensor noise and a command delay are in the loop).
 :func:`run_fused` copies the Python objects' state into arrays, runs the compiled loop on
-the plant's own ``mjData`` and returns what it recorded; the objects are left as they
-were. On an abort the plant is put back (``mj_setState``) and the
-caller goes on in Python from the same tick: the result is the Python run's either way.
+the plant's own ``mjData`` and returns what it recorded.
+
+The hand-back: the loop stops at the start of the tick where Python must take over, and
+:func:`_hand_back` writes into the Python objects (controller core, fault supervision
+with the observer, bounds and detector history, phase machine, delay line) the state
+their own ticks would have left; the run goes on in Python from that tick, and the runner
+tries the loop again a few ticks later. That tick is known beforehand for an actuator
+fault's onset and a later goal (:func:`stop_time`); for an event the loop meets (a
+residual above its threshold, the goal's timeout...) it runs again from its start up to
+that tick (the plant put back by ``mj_setState``). Only a model calibration that would
+scale the efforts sends the run back to where the loop took over. The result is the
+Python run's, to the bit, either way.
 """
 
 from __future__ import annotations
 
+import bisect
 import copy
 import math
 import time as _time
@@ -21,18 +31,22 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from uam_control.faults.fault_detection import HISTORY
 from uam_control.faults.fault_monitor import END_STOP_MARGIN
 from uam_control.faults.residual_bounds import _DQ, REFRESH_MOVE
 from uam_control.kernels import computed_torque_kernels as ctk
 from uam_control.kernels.computed_torque_kernels import pr_parameters
 from uam_control.laws.computed_torque.computed_torque import ComputedTorque
 from uam_control.models.pr_model import PRModel
-from uam_control.supervisor.phase_machine import Phase, _hinges
+from uam_control.controller.controller_core import Tick
+from uam_control.laws.control_law import ControlOutput
+from uam_control.supervisor.phase_machine import (Errors, Phase, _hinges, goal_reached_message,
+                                                  position_error)
 from uam_sim.native_step import addresses
 
 from uam_experiments import fused_loop as _loop
 
-__all__ = ["FusedStretch", "fused_blocker", "run_fused", "ABORT_REASONS"]
+__all__ = ["FusedStretch", "fused_blocker", "run_fused", "stop_time", "ABORT_REASONS"]
 
 #: Why a compiled run stopped before the run's end (the loop's return value; 0: it did
 #: not): the caller then goes on in Python from where it started.
@@ -41,7 +55,8 @@ ABORT_REASONS = {1: "the controller holds a tick (control rate below the state r
                  4: "a residual above its threshold", 5: "a gap in the states",
                  6: "the goal's timeout", 7: "the plant diverged",
                  8: "the recording is full", 9: "a state not after the last",
-                 10: "the model calibration moved the efforts"}
+                 10: "the model calibration moved the efforts",
+                 11: "handed back to Python"}
 
 #: The compiled loop takes over at this tick: the ticks before it start the observer,
 #: the filter and the detector in Python (their first samples are special cases).
@@ -64,9 +79,12 @@ class FusedStretch:
     limit_peak: np.ndarray = field(default_factory=lambda: np.zeros(0))
     last_tick: int = 0               # the runner's k after the stretch
     compile_time: float = 0.0        # s compiling (or loading) the loop, before it ran
+    #: after a hand-back (``reason`` 11): the runner's delay line then (oldest first)
+    pending: list | None = None
+    why: str = ""                    # what the hand-back was for
 
 
-def fused_blocker(*, engine, core, faults, machine, steps, schedule, running) -> str:
+def fused_blocker(*, engine, core, faults, machine, steps, running) -> str:
     """Why the run cannot go on in the compiled loop now ("" when it can)."""
     if not _loop.AVAILABLE:
         return "numba or MuJoCo's C library is missing"
@@ -75,9 +93,8 @@ def fused_blocker(*, engine, core, faults, machine, steps, schedule, running) ->
         return f"law {core.request.law} (the compiled loop runs computed torque)"
     if not law.compiled or law._kind != ctk.PR or not (law.reference is None or law._quintic):
         return "computed torque without the PR closed forms or with a general reference"
-    if schedule:
-        return "later goals"
-    if engine._faults or engine._brake is not None:
+    if engine._brake is not None or any(f.active(engine.time, engine._tol)
+                                        for f in engine._faults):
         return "an actuator fault or the brake"
     if (core._build is not None or core._pending is not None or core._last is None
             or core.effort_scale != 1.0 or (core.gain != 1.0).any()):
@@ -112,9 +129,23 @@ def fused_blocker(*, engine, core, faults, machine, steps, schedule, running) ->
     return ""
 
 
+def stop_time(engine, schedule, steps) -> tuple[float, str]:
+    """``(sim time s, why)`` from which the compiled loop hands back to Python: the tick
+    whose steps an actuator fault strikes in (:meth:`ActuatorFault.active`, one tick
+    early), or at which a later goal of ``schedule`` (``(sim time, goal)``, sorted) is
+    sent; ``(inf, "")`` if none."""
+    times = [(f.onset - engine._tol - steps * engine._dt,
+              f"the {f.kind} fault of {f.joint_name or 'joint ' + str(f.joint)} strikes")
+             for f in engine._faults]
+    if schedule:
+        times.append((schedule[0][0] - 1e-9, "a later goal is sent"))
+    return min(times, default=(math.inf, ""), key=lambda e: e[0])
+
+
 def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time, goal_time,
               stop_after_goal, run_until, last_phase_done, limit_peak, rng, position_noise,
-              velocity_noise, pending, delay_steps) -> FusedStretch:
+              velocity_noise, pending, delay_steps, stop=(math.inf, ""),
+              stop_tick=None) -> FusedStretch:
     """Run the compiled loop from the runner's tick ``k``; returns what it did.
 
     ``rng`` is the runner's generator of the sensor noise (std ``position_noise``,
@@ -237,6 +268,8 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     hinges[_hinges(tuple(engine._spec.joint_types))] = 1.0
     setf("stop_after", stop_after_goal), setf("run_until", run_until)
     setf("goal_time", goal_time), seti("running", 1)
+    setf("stop_time", stop[0]), seti("stop_tick", 2**62 if stop_tick is None else stop_tick)
+    setf("t_last", math.nan)
     seti("record_every", record_every), seti("last_done", last_phase_done)
 
     left = int(math.floor((end_time + 1e-9 - (engine._t0 + engine._k * engine._dt))
@@ -285,6 +318,17 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         waiting[i] = effort
     seti("pending_count", len(pending))
 
+    # What the hand-back gives the Python objects: the law's last output, the detector's
+    # last sample and history, the last measured (and filtered) state.
+    last_out, det_last, last_state = np.zeros((4, n)), np.zeros((3, n)), np.zeros((3, n))
+    checkable, checkable_since = np.zeros(n, dtype=np.int64), np.full(n, math.nan)
+    hist_t, hist_r, hist_u, hist_c, hist_th = (np.zeros(HISTORY), np.zeros((HISTORY, n)),
+                                               np.zeros((HISTORY, n)), np.zeros((HISTORY, n)),
+                                               np.zeros((HISTORY, n)))
+    if faults is not None:
+        for i, st in enumerate(faults.monitor.detector._joints):
+            checkable[i], checkable_since[i] = st.checkable, st.checkable_since
+
     m, d = engine._model, engine._data
     saved = np.empty(mujoco.mj_stateSize(m, _STATE))
     mujoco.mj_getState(m, d, saved, _STATE)
@@ -297,16 +341,34 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         stop_until, part_p, uncertainty, dM, dc, fric_unc, noise, rows, at_me_q,
         at_me_v, at_ns_q, at_ns_v, bgain, det_gain, dbound, ddemand, goal_pos,
         hinges, applied, peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
-        held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q, noise_v, waiting)
+        held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q, noise_v, waiting,
+        last_out, det_last, checkable, checkable_since, hist_t, hist_r, hist_u, hist_c,
+        hist_th, last_state)
     compile_time = _compile(arguments)
     reason = fl.fused_ct_run(*arguments)
-    if not reason and calibration is not None:
+    abort_tick = int(I[fl.INTS.index("tick")])
+    if 1 <= reason <= 9 and stop_tick is None and abort_tick > k:
+        # Run again up to the start of the tick that aborted, and hand back there: the
+        # Python objects then take that tick as if they had run every one before it.
+        mujoco.mj_setState(m, d, saved, _STATE)
+        stretch = run_fused(
+            engine=engine, core=core, faults=faults, machine=machine, steps=steps, k=k,
+            record_every=record_every, end_time=end_time, goal_time=goal_time,
+            stop_after_goal=stop_after_goal, run_until=run_until,
+            last_phase_done=last_phase_done, limit_peak=limit_peak, rng=rng,
+            position_noise=position_noise, velocity_noise=velocity_noise, pending=pending,
+            delay_steps=delay_steps, stop=stop, stop_tick=abort_tick)
+        stretch.compile_time += compile_time
+        if stretch.reason == 11:
+            stretch.why = ABORT_REASONS[int(reason)]
+        return stretch
+    if reason in (0, 11) and calibration is not None:
         cc = int(I[fl.INTS.index("cal_count")])
         samples = (ev_t[:cc], ev_q[:cc], ev_v[:cc], ev_terms[:cc], ev_tau[:cc])
         if not _replay_calibration(core, samples, float(F[fl.FLOATS.index("cal_t_last")]),
                                    int_tau):
             reason = 10
-    if reason:
+    if reason not in (0, 11):
         mujoco.mj_setState(m, d, saved, _STATE)
         return FusedStretch(reason=int(reason), compile_time=compile_time)
 
@@ -322,15 +384,31 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     engine._command[:] = applied
     engine._applied[:] = applied
     rc, fc = geti("rec_count"), geti("flip_count")
+    handed = None
+    if reason == 11:
+        handed = _hand_back(engine=engine, core=core, faults=faults, machine=machine,
+                            k=k, I=I, F=F, geti=geti, getf=getf, filt_q=filt_q,
+                            filt_v=filt_v, last_out=last_out, last_state=last_state,
+                            held=held, recent=recent, qdot_prev=qdot_prev, settle=settle,
+                            stop_until=stop_until, momentum=momentum, residual=residual,
+                            inertia=inertia, coriolis=coriolis, betas=betas, ct_M=ct_M,
+                            ct_h=ct_h, at=(at_me_q, at_me_v,
+                                                                   at_ns_q, at_ns_v),
+                            noise=noise, rows=rows, dM=dM, dc=dc, dbound=dbound,
+                            ddemand=ddemand, det_last=det_last, checkable=checkable,
+                            checkable_since=checkable_since,
+                            history=(hist_t, hist_r, hist_u, hist_c, hist_th),
+                            waiting=waiting, delay_steps=delay_steps)
     finished = None
     if geti("running") == 0:
         finished = (getf("goal_time"), getf("finish_emax"), getf("finish_vmax"))
     return FusedStretch(
-        reason=0, ticks=geti("tick") - k, t=rec_t[:rc].copy(), position=rec_q[:rc].copy(),
+        reason=int(reason), ticks=geti("tick") - k, t=rec_t[:rc].copy(), position=rec_q[:rc].copy(),
         velocity=rec_v[:rc].copy(), effort=rec_e[:rc].copy(),
         phase_flips=[(float(flip_t[i]), bool(flip_done[i])) for i in range(fc)],
         finished=finished, limit_peak=peak, last_tick=geti("tick"),
-        compile_time=compile_time)
+        compile_time=compile_time, pending=handed,
+        why="" if reason == 0 else stop[1])
 
 
 def _compile(arguments) -> float:
@@ -370,3 +448,105 @@ def _replay_calibration(core, samples, t_last, int_tau_last) -> bool:
         return False
     core._rows_checked = checked[0]
     return True
+
+
+def _hand_back(*, engine, core, faults, machine, k, I, F, geti, getf, filt_q, filt_v, last_out,
+               last_state, held, recent, qdot_prev, settle, stop_until, momentum, residual,
+               inertia, coriolis, betas, ct_M, ct_h, at, noise, rows, dM, dc, dbound, ddemand, det_last,
+               checkable, checkable_since, history, waiting, delay_steps) -> list:
+    """Give the Python objects the state the compiled loop left at the start of its tick
+    ``I[tick]``, as if they had run every tick from ``k`` on; returns the runner's delay
+    line (oldest first). The plant's clock and the model calibration are the caller's."""
+    ticks = geti("tick") - k
+    t = getf("t_last")
+    if ticks == 0:
+        return None
+    q, v, qf = (last_state[i].copy() for i in range(3))
+    # ControllerCore.on_state and the law's output of the last tick
+    pf = core.position_filter
+    if pf.enabled:
+        pf._t, pf._q, pf._v = getf("filt_t"), filt_q.copy(), filt_v.copy()
+    core._state = (qf, v)
+    core._next_tick = getf("next_tick")
+    core.ticks += ticks
+    core.law._M[:], core.law._h[:] = ct_M, ct_h     # (the kernel's scratch, as it left them)
+    done = geti("last_done") != 0
+    law_effort = last_out[0].copy()
+    output = ControlOutput(effort=law_effort, acceleration=last_out[1].copy(),
+                           reference_position=last_out[2].copy(),
+                           reference_velocity=last_out[3].copy(),
+                           phase="hold" if done else "regulation", iteration=0, done=done,
+                           note="effort saturated" if geti("last_sat") else "")
+    effort = held.copy()
+    core._last = Tick(t, effort, output, True, 0.0, bool((effort != law_effort).any()))
+    if faults is not None:
+        # FaultSupervision.on_state / _judge / on_command
+        faults._newest_state = faults._prev_time = t
+        faults._period = getf("sup_period")
+        faults._times.append(t)
+        faults.samples += ticks
+        count, head, W = geti("recent_count"), geti("recent_head"), recent.shape[0]
+        faults._recent.clear()
+        for r in range(count):
+            faults._recent.append(recent[(head - count + r) % W].copy())
+        faults._newest_command = t
+        bisect.insort(faults._command_times, t)
+        faults._commands[t] = effort.copy()
+        monitor = faults.monitor
+        monitor._qdot_prev = v.copy()
+        monitor._settle[:], monitor._stop_until[:] = settle, stop_until
+        obs = monitor.observer
+        obs.time, obs._dt_prev, obs._two_samples = getf("obs_time"), getf("obs_dt_prev"), True
+        obs.momentum, obs.residual = momentum.copy(), residual.copy()
+        obs.inertia, obs.coriolis = inertia.copy(), coriolis.copy()
+        obs._betas[:] = betas
+        obs.samples += ticks
+        bounds = monitor.bounds
+        at_me_q, at_me_v, at_ns_q, at_ns_v = at
+        for what, calls, has, (qa, va) in (("model_error", "calls_me", "has_at_me",
+                                            (at_me_q, at_me_v)),
+                                           ("noise_std", "calls_ns", "has_at_ns",
+                                            (at_ns_q, at_ns_v))):
+            bounds._calls[what] = geti(calls)
+            if geti(has):
+                bounds._at[what] = (qa.copy(), va.copy())
+        bounds._noise, bounds._rows = noise.copy(), rows.copy()
+        bounds._dM, bounds._dc = dM.copy(), dc.copy()
+        det = monitor.detector
+        det._k = geti("det_k")
+        det.bound, det.demand = dbound.copy(), ddemand.copy()
+        det.noise_floor, det.thresholds = det_last[0].copy(), det_last[1].copy()
+        det.residual, det.time = det_last[2].copy(), getf("det_t")
+        hist_t, hist_r, hist_u, hist_c, hist_th = history
+        count, head, H = geti("hist_count"), geti("hist_head"), hist_t.shape[0]
+        for r in range(count):
+            p = (head - count + r) % H
+            det._t.append(float(hist_t[p]))
+            det._r.append(hist_r[p].copy())
+            det._u.append(hist_u[p].copy())
+            det._c.append(hist_c[p].copy())
+            det._th.append(hist_th[p].copy())
+        for i, st in enumerate(det._joints):
+            st.checkable, st.checkable_since = bool(checkable[i]), float(checkable_since[i])
+    # PhaseMachine.on_controller_status and on_state
+    machine._last_time = t
+    within = getf("within_since")
+    machine._within_since = None if math.isnan(within) else within
+    machine._law_done = geti("law_done") != 0
+    machine.iteration = 0
+    machine._off_since = None
+    goal = machine.goal
+    machine.errors = Errors(position_error(machine.robot, goal.position, q), -v)
+    if geti("running") == 0:       # the goal was reached in the loop
+        finished = getf("goal_time")
+        machine.phase = Phase.DONE
+        machine.message = goal_reached_message(finished, getf("finish_emax"),
+                                               getf("finish_vmax"))
+        machine.goal = None
+        if finished != t:
+            machine.errors = None
+    elif geti("any_moving"):
+        machine.phase = Phase.TRACKING
+    size = waiting.shape[0]
+    return [waiting[(geti("pending_head") + r) % size].copy()
+            for r in range(geti("pending_count"))]

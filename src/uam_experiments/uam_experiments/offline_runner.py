@@ -17,9 +17,11 @@ and ``delay_steps``: the command computed from state k is applied from step
 k + delay_steps on (a one-step transport delay).
 
 Computed torque on a PR-structure robot, the usual case of a sweep, runs its ticks in one
-compiled loop (:mod:`uam_experiments.fused_loop`) when nothing in the run needs the
-Python objects (:func:`~uam_experiments.fused_offline.fused_blocker` says what does):
-same result to the bit, several times faster. ``fused=False`` runs every tick in Python.
+compiled loop (:mod:`uam_experiments.fused_loop`) while nothing in the run needs the
+Python objects (:func:`~uam_experiments.fused_offline.fused_blocker` says what does), and
+hands the state back to them where something does (an actuator fault strikes, a later
+goal is sent, a residual crosses its threshold): same result to the bit, several times
+faster. ``fused=False`` runs every tick in Python.
 """
 
 from __future__ import annotations
@@ -38,7 +40,8 @@ from uam_control.controller.controller_parameters import (CONTROLLER_PARAMETERS,
                                                          model_calibration_from)
 from uam_experiments import fused_loop
 from uam_experiments.experiment_config import Experiment, experiment_from_document
-from uam_experiments.fused_offline import ABORT_REASONS, FUSED_START, fused_blocker, run_fused
+from uam_experiments.fused_offline import ABORT_REASONS, FUSED_START, fused_blocker, \
+    run_fused, stop_time
 from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_settings import fault_settings_from
 from uam_control.faults.fault_supervision import FaultSupervision
@@ -85,7 +88,8 @@ class OfflineResult:
     final_velocity: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: ticks run by the compiled loop (their law evaluations are not in ``compute_times``)
     fused_ticks: int = 0
-    #: why the compiled loop did not run, or gave way to Python ("" if it ran to the end)
+    #: why the compiled loop did not run, handed back to Python or gave way, each try in
+    #: order, "; "-separated ("" if it ran from its start to the end)
     fused_note: str = ""
 
     @property
@@ -247,31 +251,54 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     limit_peak = np.zeros(robot.n)
     fused_compile = 0.0
     result.fused_note = "" if fused else "fused=False"
+    # The tick at which the compiled loop is tried next (None: never again).
+    try_fused = FUSED_START if fused else None
+    notes = [] if fused else ["fused=False"]
     while engine.time <= end_time + 1e-9:
-        if fused and k == FUSED_START:
+        if k == try_fused:
+            try_fused = None
             why = fused_blocker(engine=engine, core=core, faults=faults, machine=machine,
-                                steps=steps, schedule=schedule, running=running[0])
+                                steps=steps, running=running[0])
             if not why:
                 stretch = run_fused(
                     engine=engine, core=core, faults=faults, machine=machine, steps=steps,
                     k=k, record_every=record_every, end_time=end_time,
-                    goal_time=result.goal_time, stop_after_goal=stop_after_goal,
+                    goal_time=result.goal_time,
+                    # (a later goal to send: the run goes on after this one's end)
+                    stop_after_goal=math.inf if schedule else stop_after_goal,
                     run_until=experiment["run_until"],
                     last_phase_done=last_phase == (core.law_name, "hold"),
                     limit_peak=limit_peak, rng=rng, position_noise=sim_p["position_noise"],
                     velocity_noise=sim_p["velocity_noise"], pending=pending,
-                    delay_steps=delay_steps)
+                    delay_steps=delay_steps, stop=stop_time(engine, schedule, steps))
                 fused_compile = stretch.compile_time    # (once per process, before its loop)
-                if stretch.reason == 0:
+                if stretch.reason in (0, 11):
                     _take_stretch(stretch, result, core, times, qs, vs, es)
                     if stretch.finished is not None:
                         t_end, e_max, v_max = stretch.finished
                         running[0] = False
                         finish(t_end, True, goal_reached_message(t_end, e_max, v_max))
                     limit_peak, k = stretch.limit_peak, stretch.last_tick
-                    break
-                why = f"gave way at tick {k}: {ABORT_REASONS[stretch.reason]}"
-            result.fused_note = why
+                    if stretch.reason == 0:
+                        break
+                    # Handed back: Python goes on from the tick the loop stopped at, with
+                    # the noise it drew and the delay line it left.
+                    _skip_noise(rng, stretch.ticks, robot.n, sim_p["position_noise"],
+                                sim_p["velocity_noise"])
+                    if stretch.pending is not None:
+                        pending = deque(stretch.pending)
+                    if stretch.ticks:
+                        last_phase = (core.law_name, core._last.output.phase)
+                    why = f"handed back to Python at tick {k}: {stretch.why}"
+                    # ... and back in the loop once Python has done what it was for
+                    # (e.g. sent the later goal and switched to its law), if it can.
+                    try_fused = k + RETRY_TICKS
+                else:
+                    why = f"gave way at tick {k}: {ABORT_REASONS[stretch.reason]}"
+            if why:     # (each try's outcome, in order)
+                notes.append(why if len(notes) == 0 or try_fused is not None
+                             else f"then in Python: {why}")
+            result.fused_note = "; ".join(notes)
         t = engine.time
         q_true, v_true = engine.q, engine.qdot
         q = q_true + (rng.normal(0.0, sim_p["position_noise"], robot.n)
@@ -332,6 +359,18 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     return result
 
 
+#: Ticks after a hand-back at which the compiled loop is tried again.
+RETRY_TICKS = 3
+
+
+def _skip_noise(rng, ticks, n, position_noise, velocity_noise) -> None:
+    """Draw from ``rng`` the sensor noise of ``ticks`` ticks, as the runner would have
+    (the compiled loop drew it from a copy)."""
+    parts = (position_noise > 0) + (velocity_noise > 0)
+    if ticks and parts:
+        rng.standard_normal((ticks, parts * n))
+
+
 def _take_stretch(stretch, result, core, times, qs, vs, es) -> None:
     """Append what the compiled loop recorded to the run's (the phases as the loop's
     ``(time, law, phase)`` changes would have been)."""
@@ -341,7 +380,7 @@ def _take_stretch(stretch, result, core, times, qs, vs, es) -> None:
     es.extend(stretch.effort)
     for t, done in stretch.phase_flips:
         result.phases.append((t, core.law_name, "hold" if done else "regulation"))
-    result.fused_ticks = stretch.ticks
+    result.fused_ticks += stretch.ticks
 
 
 #: A short computed-torque regulation of ``pr_full`` (0.3 s of sim time) that runs the loop.
