@@ -28,6 +28,9 @@ from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_supervision import FaultSupervision
 from uam_control.faults.residual_bounds import ResidualBounds
 from uam_control.laws.computed_torque.computed_torque import ComputedTorque
+from uam_control.laws.steering.iterative_steering import IterativeSteering
+from uam_control.estimation.velocity_filter import VelocityFilter
+from uam_sim.actuator_faults import apply_faults
 from uam_control.supervisor.phase_machine import PhaseMachine, position_error
 from uam_sim.engine import SimEngine
 from uam_control.models.pr_model import PRModel
@@ -207,10 +210,8 @@ def test_later_goals_are_sent_by_python_where_the_loop_hands_back(then):
 
 
 @pytest.mark.parametrize("experiment, kwargs, why", [
-    ("pr_setpoint", {}, "law iterative_steering"),
-    ("pr_full_regulate", {"faults.joints": ["q1"], "faults.kinds": ["torque_loss"],
-                          "faults.at_times": [0.0], "faults.fractions": [0.0]},
-     "an actuator fault"),
+    ("xyrr_dfl", {}, "law dfl_tracking"),
+    ("rr_elbow_setpoint", {}, "law elbow_steering"),
 ])
 def test_runs_the_compiled_loop_cannot_take_say_why_and_run_in_python(experiment, kwargs, why):
     e = _experiment(experiment, duration=1.5, **kwargs)
@@ -295,8 +296,9 @@ REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
               FaultDetector.update, PhaseMachine.on_controller_status, PhaseMachine.on_state,
               position_error, ModelCalibration.update, ModelCalibration._sampled,
               ModelCalibration._terms, SimEngine.set_command, SimEngine.step,
-              SimEngine._update_applied, offline_runner.run_offline)
-REPLICATED_DIGEST = "1eef26dd03b203c2"
+              SimEngine._update_applied, offline_runner.run_offline, IterativeSteering.update,
+              IterativeSteering._output, VelocityFilter.__call__, apply_faults)
+REPLICATED_DIGEST = "6361110cd2550792"
 
 
 def test_the_python_the_compiled_loop_copies_changes_only_with_it():
@@ -372,23 +374,16 @@ def _state(obj, seen=None, depth=0) -> object:
 
 #: What the hand-back leaves as it is, and why it may: the store of past commands keeps
 #: only the last (pairing reads the newest; lockstep has no lag), the compiled ticks have
-#: no compute time, and the law's objects are the same Python objects in both runs.
-NOT_HANDED_BACK = {"_commands", "_command_times", "compute_time_max", "clock", "factory",
-                   "law", "_law_scales", "switch_log"}
+#: no compute time (nor deadlines missed by one: the machine's pace), and the law's
+#: objects are compared on their own (steering) or are the same in both runs.
+NOT_HANDED_BACK = {"_commands", "_command_times", "compute_time_max", "missed_deadlines",
+                   "clock", "factory", "law", "_law_scales", "switch_log"}
 
 
-@pytest.mark.parametrize("then_at, overrides", [
-    (1.0, {}),
-    (0.8, {"sim_node": {"velocity_noise": 1e-4},
-           "supervisor_node": {"fault_detection.velocity_noise": 2e-4,
-                               "fault_detection.position_noise": 1e-5}}),
-    (2.6, {"controller_node": {"position_filter_bandwidth": 50.0}}),
-], ids=["mid_motion", "noise_terms", "after_the_goal_filtered"])
-def test_after_a_hand_back_the_python_objects_hold_what_their_own_ticks_would_have(
-        monkeypatch, then_at, overrides):
-    """The controller core, the fault supervision (observer, bounds, detector with its
-    history) and the phase machine, attribute by attribute, at the start of the tick the
-    loop handed back at, against a run that was Python all along."""
+def _states_at(monkeypatch, at, run):
+    """The controller core (with its law if ``"law"`` is asked), the fault supervision and
+    the phase machine, as :func:`_state`, at the start of the tick at sim time ``at``, in
+    each run ``run()`` makes (``run`` returns its results)."""
     kept = {"core": [], "faults": [], "machine": []}
     snapshots = []
 
@@ -407,8 +402,9 @@ def test_after_a_hand_back_the_python_objects_hold_what_their_own_ticks_would_ha
     on_state = Core.on_state
 
     def spying(self, stamp, q, qdot):
-        if abs(stamp - then_at) < 5e-7 and len(snapshots) < len(kept["core"]):
+        if abs(stamp - at) < 5e-7 and len(snapshots) < len(kept["core"]):
             state = {name: _state(objects[-1]) for name, objects in kept.items()}
+            state["law"] = _state(self.law)
             for part in state.values():
                 for key in NOT_HANDED_BACK:
                     part.pop(key, None)
@@ -417,13 +413,110 @@ def test_after_a_hand_back_the_python_objects_hold_what_their_own_ticks_would_ha
         return on_state(self, stamp, q, qdot)
 
     monkeypatch.setattr(Core, "on_state", spying)
-    then = [(then_at, {"positions": [0.2, -0.3]})]
-    fused, python = _both(_experiment(duration=3.0), overrides=overrides, then=then,
-                          record_every=5)
-    assert fused.fused_note.startswith(f"handed back to Python at tick {int(then_at * 1000)}")
+    results = run()
     assert len(snapshots) == 2
-    for name in kept:
+    for name in snapshots[0]:
         a, b = snapshots[0][name], snapshots[1][name]
         differ = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
         assert not differ, (name, differ)
+    return results
+
+
+@pytest.mark.parametrize("then_at, overrides", [
+    (1.0, {}),
+    (0.8, {"sim_node": {"velocity_noise": 1e-4},
+           "supervisor_node": {"fault_detection.velocity_noise": 2e-4,
+                               "fault_detection.position_noise": 1e-5}}),
+    (2.6, {"controller_node": {"position_filter_bandwidth": 50.0}}),
+], ids=["mid_motion", "noise_terms", "after_the_goal_filtered"])
+def test_after_a_hand_back_the_python_objects_hold_what_their_own_ticks_would_have(
+        monkeypatch, then_at, overrides):
+    """The controller core, the fault supervision (observer, bounds, detector with its
+    history) and the phase machine, attribute by attribute, at the start of the tick the
+    loop handed back at, against a run that was Python all along."""
+    then = [(then_at, {"positions": [0.2, -0.3]})]
+    fused, python = _states_at(monkeypatch, then_at, lambda: _both(
+        _experiment(duration=3.0), overrides=overrides, then=then, record_every=5))
+    assert fused.fused_note.startswith(f"handed back to Python at tick {int(then_at * 1000)}")
+    assert_same_run(fused, python)
+
+
+@pytest.mark.parametrize("which, overrides", [
+    (2, {}),
+    (5, {"sim_node": {"velocity_noise": 1e-4},
+         "supervisor_node": {"fault_detection.velocity_noise": 2e-4}}),
+], ids=["exact", "noisy_sensors"])
+def test_after_a_steering_command_the_law_holds_what_its_own_ticks_would_have(
+        monkeypatch, which, overrides):
+    """pr_setpoint: at the end of a steering command (the ``which``-th hand-back), the law
+    (its velocity filters, k2 estimator sums, peaks, last accelerations), the controller
+    core, the fault supervision and the phase machine, against a Python run."""
+    ends = []
+    real = offline_runner.run_fused
+
+    def recording(**kwargs):
+        stretch = real(**kwargs)
+        if stretch.reason == 11 and stretch.ticks:
+            ends.append(stretch.last_tick)
+        return stretch
+
+    monkeypatch.setattr(offline_runner, "run_fused", recording)
+    e = _experiment("pr_setpoint")
+    run_offline(e, overrides=overrides, noise_seed=3, record_every=50)
+    monkeypatch.setattr(offline_runner, "run_fused", real)
+    assert len(ends) > which
+    at = ends[which] * 1e-3       # (1 kHz: tick k at k ms)
+    fused, python = _states_at(monkeypatch, at, lambda: _both(
+        e, overrides=overrides, noise_seed=3, record_every=50))
+    assert_same_run(fused, python)
+
+
+def test_the_papers_steering_run_has_its_commands_compiled_and_is_the_python_run():
+    """pr_setpoint (Figs. 9-11): the contraction iterations and transition pulses run in
+    the loop, each handed back at its end for the law's decision; the PD, coast and
+    measurement maneuvers run in Python."""
+    fused, python = _both(_experiment("pr_setpoint"), record_every=2)
+    assert fused.goal_success
+    assert fused.fused_ticks > 0.6 * len(python.t) * 2, fused.fused_note
+    assert "handed back to Python" in fused.fused_note, fused.fused_note
+    assert_same_run(fused, python)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_steering_with_random_settings_gives_the_python_run_to_the_bit(seed):
+    """Starts and goals anywhere, sensor noise, k2 adaptation on and off, plant friction
+    the law does not know, a command delay, observer and calibration on and off."""
+    rng = random.Random(100 + seed)
+    values = {"start.position": [rng.uniform(-0.8, 0.8), rng.uniform(-3, 3)],
+              # (inside a quadrant: a goal on its boundary is the boundary approach's)
+              "goal.positions": [rng.uniform(-0.5, 0.5), rng.randint(-3, 2) * math.pi / 2
+                                 + rng.uniform(0.25, math.pi / 2 - 0.25)],
+              "duration": 12.0}
+    ctl = {"steering.adapt_k2": rng.random() < 0.6,
+           "steering.velocity_noise": rng.choice([0.0, 1e-4]),
+           "calibration.enabled": rng.random() < 0.5}
+    sim = {"friction": [rng.choice([0.0, 0.05]), rng.choice([0.0, 1e-3])]}
+    sup = {"fault_detection.enabled": rng.random() < 0.7,
+           "fault_detection.friction_uncertainty": [0.1, 2e-3]}
+    if rng.random() < 0.5:
+        sim["velocity_noise"] = 1e-4
+        sup["fault_detection.velocity_noise"] = 2e-4
+    delay = rng.choice([0, 0, 1])
+    if delay:
+        ctl["calibration.enabled"] = False
+    fused, python = _both(_experiment("pr_setpoint", **values), delay_steps=delay,
+                          noise_seed=seed, record_every=rng.choice([1, 5]),
+                          overrides={"sim_node": sim, "controller_node": ctl,
+                                     "supervisor_node": sup})
+    assert fused.fused_ticks > 0, fused.fused_note
+    assert_same_run(fused, python)
+
+
+def test_a_fault_run_is_compiled_before_the_fault_and_in_the_steering_after_it():
+    """pr_fault: computed torque in the loop until q2's actuator fails; Python isolates the
+    loss and switches to steering, whose commands the loop takes again."""
+    e = _experiment("pr_fault")
+    fused, python = _both(e, record_every=2)
+    assert python.goal_success and [f.joint_name for f in python.faults] == ["q2"]
+    assert fused.fused_ticks > 1000 + 0.4 * (len(python.t) * 2 - 1000), fused.fused_note
     assert_same_run(fused, python)

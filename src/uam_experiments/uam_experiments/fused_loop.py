@@ -51,12 +51,13 @@ from uam_control.kernels.bound_kernels import (model_error_bound, moved, noise_r
 from uam_control.kernels.computed_torque_kernels import computed_torque
 from uam_control.kernels.detector_kernels import detector_step
 from uam_control.kernels.filter_kernels import position_filter_step
+from uam_control.kernels.steering_kernels import command_tick, steering_effort
 from uam_control.kernels.model_kernels import pr_momentum_terms
 from uam_control.kernels.monitor_kernels import end_stops, expected_effort, measured_acceleration
 from uam_control.kernels.observer_kernels import momentum_step
 from uam_control.kernels import (bound_kernels, computed_torque_kernels, detector_kernels,
                                  filter_kernels, jit, model_kernels, monitor_kernels,
-                                 observer_kernels)
+                                 observer_kernels, steering_kernels)
 from uam_sim import native_step
 
 
@@ -84,7 +85,7 @@ _njit = (numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 #: The modules whose code the compiled loop holds (see :func:`_callee_digest`).
 _CALLEES = (bound_kernels, computed_torque_kernels, detector_kernels, filter_kernels, jit,
-            model_kernels, monitor_kernels, observer_kernels, native_step)
+            model_kernels, monitor_kernels, observer_kernels, steering_kernels, native_step)
 
 __all__ = ["fused_ct_run", "FLOATS", "INTS", "AVAILABLE"]
 
@@ -99,18 +100,29 @@ FLOATS = ("t0", "dt", "end", "period", "anchor", "next_tick", "filt_bw", "filt_t
           "det_margin", "ptol", "vtol", "accepted", "goal_duration", "timeout",
           "within_since", "settle", "long_settle", "stop_after", "run_until", "goal_time",
           "finish_emax", "finish_vmax", "cal_t_a", "cal_t_last", "cal_times_last",
-          "cal_window", "cal_sp", "stop_time", "t_last")
+          "cal_window", "cal_sp", "stop_time", "t_last", "st_t_last", "st_a_last",
+          "st_wacc_last", "st_period", "st_k2", "st_friction", "st_limit", "st_x", "st_z",
+          "st_wq", "st_peak_f", "st_peak_a")
 #: Names of the int scalars in ``I``, in order.
 INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "recent_count",
         "recent_head", "has_qdot_prev", "two_samples", "quadratic", "refresh", "calls_me",
         "has_at_me", "calls_ns", "has_at_ns", "det_k", "goal_on", "track", "law_done",
         "running", "record_every", "rec_count", "flip_count", "last_done", "reason",
         "calib", "cal_count", "noisy", "noise_start", "pending_head",
-        "pending_count", "stop_tick", "hist_head", "hist_count", "last_sat", "any_moving")
+        "pending_count", "stop_tick", "hist_head", "hist_count", "last_sat", "any_moving",
+        "law_kind", "st_filter", "st_adapt", "st_saturated", "st_ok", "st_done", "stop_why")
 for _i, _name in enumerate(FLOATS):
     globals()[f"F_{_name.upper()}"] = _i
 for _i, _name in enumerate(INTS):
     globals()[f"I_{_name.upper()}"] = _i
+
+#: The plant's actuator faults, per joint (``plant_fault``): none or one of
+#: :data:`uam_sim.actuator_faults.FAULT_KINDS`.
+FAULT_NONE, FAULT_TORQUE_LOSS, FAULT_PARTIAL, FAULT_STUCK = 0, 1, 2, 3
+FAULT_CODES = {"torque_loss": FAULT_TORQUE_LOSS, "partial": FAULT_PARTIAL, "stuck": FAULT_STUCK}
+
+#: ``I[I_LAW_KIND]``: the law the loop runs.
+LAW_COMPUTED_TORQUE, LAW_STEERING = 0, 1
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -147,6 +159,30 @@ def _due(I, calls, has_at, F, q, v, at_q, at_v):
     return due
 
 
+@_njit
+def _velocity_filter(st, j, t, measured, acceleration):
+    """``VelocityFilter.__call__`` of filter ``j`` (its row of ``st``: the sample time,
+    NaN before the first, the estimate, P, the gain, the noise variance, the relative
+    uncertainty and the acceleration floor), operation for operation."""
+    last = st[j, 0]
+    if last != last or not t > last or t - last > 0.1:
+        st[j, 0] = t
+        st[j, 1] = measured
+        st[j, 2] = st[j, 4]
+        st[j, 3] = 1.0
+        return measured
+    dt = t - last
+    predicted = st[j, 1] + dt * acceleration
+    sigma_a = st[j, 5] * abs(acceleration) + st[j, 6]
+    p = st[j, 2] + (dt * sigma_a) ** 2
+    gain = p / (p + st[j, 4])
+    st[j, 1] = predicted + gain * (measured - predicted)
+    st[j, 2] = (1.0 - gain) * p
+    st[j, 0] = t
+    st[j, 3] = gain
+    return st[j, 1]
+
+
 def _build(digest: int):
     @_njit
     def fused_ct_run(m_addr, d_addr, qpos, qvel, ctrl, act_joint, plant_limit, F, I,
@@ -158,7 +194,8 @@ def _build(digest: int):
                      hinges, applied, limit_peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
                      held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q,
                      noise_v, pending, last_out, det_last, checkable, checkable_since,
-                     hist_t, hist_r, hist_u, hist_c, hist_th, last_state):
+                     hist_t, hist_r, hist_u, hist_c, hist_th, last_state, st_cmd, st_pfl,
+                     st_filter, st_out, commanded, plant_fault, plant_fraction, det_skip):
         """Run ticks until the run's end, a hand-back or an abort; returns 0 (the end),
         11 (the hand-back: at the start of tick ``I[I_STOP_TICK]`` or of the first tick
         at or after ``F[F_STOP_TIME]``, every argument then holds the state the Python
@@ -199,6 +236,7 @@ def _build(digest: int):
         tests = np.empty((2, n), dtype=np.bool_)
         shifted = np.empty(n)
         effort = np.empty(n)
+        law_e = np.empty(n)
         cal_pb = np.empty((3, 2, n))
         W = recent.shape[0]
         # (True, but not a literal: a literal argument would compile a kernel's other
@@ -211,6 +249,10 @@ def _build(digest: int):
                 return 0
             if I[I_TICK] >= I[I_STOP_TICK] or t >= F[F_STOP_TIME]:
                 I[I_REASON] = 11
+                return 11
+            if I[I_LAW_KIND] == LAW_STEERING and t - st_cmd[0] >= st_cmd[1] - 1e-9:
+                I[I_REASON] = 11        # the steering command ends: the law decides anew
+                I[I_STOP_WHY] = 1
                 return 11
             # The measured state: the plant's plus the sensor noise the caller drew (rows of
             # zeros without: the runner adds 0.0 then too)
@@ -280,28 +322,68 @@ def _build(digest: int):
                 return 1
             kk = int((t - F[F_ANCHOR]) / F[F_PERIOD] + 1e-6) + 1
             F[F_NEXT_TICK] = F[F_ANCHOR] + kk * F[F_PERIOD]
-            quintic = I[I_QUINTIC] != 0
-            valid, saturated, done = computed_torque(    # (ComputedTorque._update_compiled)
-                out_ct, qf, v, ct_ref, t if quintic else 0.0, F[F_CT_START],
-                F[F_CT_DURATION], quintic, ct_gains, F[F_CT_TOL], F[F_CT_VTOL], I[I_CT_KIND],
-                ct_params, ct_M, ct_h)
-            if not valid:
-                I[I_REASON] = 2
-                return 2
-            for r in range(4):
+            if I[I_LAW_KIND] == LAW_COMPUTED_TORQUE:
+                quintic = I[I_QUINTIC] != 0
+                valid, saturated, done = computed_torque(  # (ComputedTorque._update_compiled)
+                    out_ct, qf, v, ct_ref, t if quintic else 0.0, F[F_CT_START],
+                    F[F_CT_DURATION], quintic, ct_gains, F[F_CT_TOL], F[F_CT_VTOL],
+                    I[I_CT_KIND], ct_params, ct_M, ct_h)
+                if not valid:
+                    I[I_REASON] = 2
+                    return 2
+                for r in range(4):
+                    for i in range(n):
+                        last_out[r, i] = out_ct[r, i]
                 for i in range(n):
-                    last_out[r, i] = out_ct[r, i]
+                    law_e[i] = out_ct[0, i]
+            else:
+                # ---- IterativeSteering.update in a STEER or PULSE maneuver (its end is a
+                # hand-back, above): the velocity filters, the command (20), the PFL (4)
+                q1, q2, v1, w = qf[0], qf[1], v[0], v[1]
+                if not (math.isfinite(t) and math.isfinite(q1) and math.isfinite(q2)
+                        and math.isfinite(v1) and math.isfinite(w)):
+                    I[I_REASON] = 2
+                    return 2
+                if t < F[F_ST_T_LAST] - 1e-9:
+                    I[I_REASON] = 9
+                    return 9
+                F[F_ST_T_LAST] = t
+                if I[I_ST_FILTER] != 0:
+                    v1 = _velocity_filter(st_filter, 0, t, v1, F[F_ST_A_LAST])
+                    w = _velocity_filter(st_filter, 1, t, w, F[F_ST_WACC_LAST])
+                a, r1, rv1, r2, rv2 = command_tick(t, F[F_ST_PERIOD], st_cmd)
+                h = 0.5 * F[F_ST_PERIOD]
+                f, w_accel, sm, saturated = steering_effort(
+                    st_out, q2, v1, w, a, r1, r2, rv1, rv2, h, F[F_ST_K2], F[F_ST_FRICTION],
+                    F[F_ST_LIMIT], st_pfl)
+                F[F_ST_A_LAST] = a
+                F[F_ST_WACC_LAST] = w_accel
+                if I[I_ST_ADAPT] != 0:
+                    dtc = F[F_ST_PERIOD]
+                    F[F_ST_X] += sm * a * dtc
+                    F[F_ST_Z] += w * dtc
+                    F[F_ST_WQ] += sm * v1 * dtc
+                if saturated:
+                    I[I_ST_SATURATED] += 1
+                    I[I_ST_OK] = 0
+                if f > F[F_ST_PEAK_F] or -f > F[F_ST_PEAK_F]:
+                    F[F_ST_PEAK_F] = abs(f)
+                if a > F[F_ST_PEAK_A] or -a > F[F_ST_PEAK_A]:
+                    F[F_ST_PEAK_A] = abs(a)
+                done = I[I_ST_DONE] != 0
+                for i in range(n):
+                    law_e[i] = st_out[i]
             I[I_LAST_SAT] = 1 if saturated else 0
             if not done:
                 I[I_ANY_MOVING] = 1
             total = 0.0
             for i in range(n):
-                total += out_ct[0, i]
+                total += law_e[i]
             if not math.isfinite(total):
                 I[I_REASON] = 3
                 return 3
             for i in range(n):      # np.minimum(np.maximum(effort, -limit), limit)
-                e = out_ct[0, i]
+                e = law_e[i]
                 lo = -eff_limit[i]
                 e = e if (e >= lo or e != e) else lo
                 hi = eff_limit[i]
@@ -391,7 +473,7 @@ def _build(digest: int):
                               F[F_FLOOR], F[F_SIGMAS], F[F_DET_MARGIN], dbound, ddemand, det_out,
                               tests)
                 for i in range(n):
-                    if tests[1, i]:
+                    if tests[1, i] and det_skip[i] == 0:    # (a reported joint: not judged)
                         I[I_REASON] = 4
                         return 4
                 # (what FaultDetector.update keeps: its filters, the last sample, the
@@ -408,7 +490,9 @@ def _build(digest: int):
                     hist_u[hh, i] = told[i]
                     hist_c[hh, i] = cmd[i]
                     hist_th[hh, i] = det_out[3, i]
-                    if unjudged[i]:
+                    if det_skip[i] != 0:
+                        pass
+                    elif unjudged[i]:
                         checkable[i] = 0
                     else:
                         if tests[0, i] and checkable[i] == 0:
@@ -502,6 +586,16 @@ def _build(digest: int):
                     hi = plant_limit[i]
                     e = e if (e >= lo or e != e) else lo
                     e = e if (e <= hi or e != e) else hi
+                    commanded[i] = e
+                    # apply_faults, every fault acting (the loop hands back before one
+                    # strikes): lost, a fraction, or held at what it applied before
+                    kind = plant_fault[i]
+                    if kind == FAULT_TORQUE_LOSS:
+                        e = 0.0
+                    elif kind == FAULT_PARTIAL:
+                        e *= plant_fraction[i]
+                    elif kind == FAULT_STUCK:
+                        e = applied[i]
                     applied[i] = e
             for i in range(n):
                 a = abs(applied[i])

@@ -37,11 +37,13 @@ from uam_control.faults.residual_bounds import _DQ, REFRESH_MOVE
 from uam_control.kernels import computed_torque_kernels as ctk
 from uam_control.kernels.computed_torque_kernels import pr_parameters
 from uam_control.laws.computed_torque.computed_torque import ComputedTorque
+from uam_control.laws.steering.iterative_steering import IterativeSteering
+from uam_control.laws.steering.records import Maneuver
 from uam_control.models.pr_model import PRModel
 from uam_control.controller.controller_core import Tick
 from uam_control.laws.control_law import ControlOutput
-from uam_control.supervisor.phase_machine import (Errors, Phase, _hinges, goal_reached_message,
-                                                  position_error)
+from uam_control.supervisor.phase_machine import (_MIRRORED, Errors, Phase, _hinges,
+                                                  goal_reached_message, position_error)
 from uam_sim.native_step import addresses
 
 from uam_experiments import fused_loop as _loop
@@ -89,25 +91,35 @@ def fused_blocker(*, engine, core, faults, machine, steps, running) -> str:
     if not _loop.AVAILABLE:
         return "numba or MuJoCo's C library is missing"
     law = core.law
-    if not isinstance(law, ComputedTorque) or core.request.law != "computed_torque":
-        return f"law {core.request.law} (the compiled loop runs computed torque)"
-    if not law.compiled or law._kind != ctk.PR or not (law.reference is None or law._quintic):
-        return "computed torque without the PR closed forms or with a general reference"
-    if engine._brake is not None or any(f.active(engine.time, engine._tol)
-                                        for f in engine._faults):
-        return "an actuator fault or the brake"
+    name = core.request.law
+    if isinstance(law, ComputedTorque) and name == "computed_torque":
+        if not law.compiled or law._kind != ctk.PR or not (law.reference is None
+                                                           or law._quintic):
+            return "computed torque without the PR closed forms or with a general reference"
+    elif type(law) is IterativeSteering and name == "iterative_steering":
+        why = _steering_blocker(law, core)
+        if why:
+            return why
+    else:
+        return f"law {name} (the compiled loop runs computed torque and steering commands)"
+    if engine._brake is not None:
+        return "the simulator's brake"
+    acting = [f for f in engine._faults if f.active(engine.time, engine._tol)]
+    if len({f.joint for f in acting}) != len(acting) or any(
+            f.kind not in _loop.FAULT_CODES for f in acting):
+        return "two actuator faults on one joint"
     if (core._build is not None or core._pending is not None or core._last is None
             or core.effort_scale != 1.0 or (core.gain != 1.0).any()):
         return "a law being built, a scaled effort or a derated actuator"
     if not math.isfinite(core._next_tick) or abs(core.period - engine._dt * steps) > 1e-12:
         return "a control rate other than the state rate"
     calibration = core.calibration
-    if calibration is not None and (calibration.window_clock() is None or not core._known.all()
+    if calibration is not None and (calibration.window_clock() is None
                                     or any(type(m) is not PRModel for m in calibration._models)):
-        return "a model calibration without an open window of known efforts, or not PR"
-    if not running or machine.goal is None or machine.active_law != "computed_torque" \
+        return "a model calibration without an open window, or not PR"
+    if not running or machine.goal is None or machine.active_law != name \
             or machine.phase == Phase.DONE or machine.sequence != core.request.sequence:
-        return "no computed-torque goal running"
+        return f"no {name} goal running"
     if faults is not None:
         monitor = faults.monitor
         det = monitor.detector
@@ -117,15 +129,29 @@ def fused_blocker(*, engine, core, faults, machine, steps, running) -> str:
                 and faults._period is not None and len(faults._times) == 1
                 and faults._times[0] in faults._commands and not faults._group):
             return "fault supervision not in a steady exact pairing"
-        if not monitor.compiled or det.reports or det._k < 0 or any(
-                st.count or st.detected >= 0 or st.reported or st.alarm for st in det._joints):
-            return "a fault detector that is not quiet"
+        if not monitor.compiled or det._k < 0 or any(
+                not st.reported and (st.count or st.detected >= 0 or st.alarm)
+                for st in det._joints):
+            return "a fault detector that is not quiet (but for the joints it reported)"
         obs = monitor.observer
         models = [obs.model] + [model for _, model in monitor.bounds._parts]
         if any(type(m) is not PRModel for m in models) or monitor.bounds.model is not obs.model:
             return "an observer model other than the PR closed form"
         if obs.time is None or getattr(monitor, "_qdot_prev", None) is None:
             return "an observer not yet started"
+    return ""
+
+
+def _steering_blocker(law, core) -> str:
+    """Why the iterative steering law's tick cannot run in the loop now ("")."""
+    if law._pfl_model is None:
+        return "steering without its compiled kernels"
+    if law._maneuver not in (Maneuver.STEER, Maneuver.PULSE) or law._cmd is None:
+        return f"steering in its {law._maneuver_name} maneuver (the loop runs its commands)"
+    if not law._started or law._t_last is None or core.robot.n != 2:
+        return "steering not started"
+    if law._estimator is None or law._estimator.k2 != law.k2:
+        return "steering with a k2 estimate the law has not taken"
     return ""
 
 
@@ -136,7 +162,7 @@ def stop_time(engine, schedule, steps) -> tuple[float, str]:
     sent; ``(inf, "")`` if none."""
     times = [(f.onset - engine._tol - steps * engine._dt,
               f"the {f.kind} fault of {f.joint_name or 'joint ' + str(f.joint)} strikes")
-             for f in engine._faults]
+             for f in engine._faults if not f.active(engine.time, engine._tol)]
     if schedule:
         times.append((schedule[0][0] - 1e-9, "a later goal is sent"))
     return min(times, default=(math.inf, ""), key=lambda e: e[0])
@@ -177,14 +203,40 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         seti("filt_on", 1), setf("filt_bw", pf.bandwidth), setf("filt_t", pf._t)
         filt_q, filt_v = pf._q.astype(float).copy(), pf._v.astype(float).copy()
     law = core.law
-    seti("quintic", law._quintic), seti("ct_kind", law._kind)
-    if law._quintic:
-        setf("ct_start", float(law.reference.start_time)), setf("ct_duration", law.reference.T)
+    steering = type(law) is IterativeSteering
+    st_cmd, st_pfl, st_filter, st_out = np.zeros(13), np.zeros(5), np.zeros((2, 7)), np.zeros(7)
+    if steering:
+        seti("law_kind", _loop.LAW_STEERING)
+        st_cmd, st_pfl = law._cmd.params.copy(), law._pfl_model.copy()
+        est = law._estimator
+        setf("st_t_last", law._t_last), setf("st_a_last", law._a_last)
+        setf("st_wacc_last", law._w_accel_last), setf("st_period", law.control_period)
+        setf("st_k2", law.k2), setf("st_friction", est.passive_friction)
+        setf("st_limit", law.effort_limit), setf("st_x", est.x), setf("st_z", est.z)
+        setf("st_wq", est.wq), setf("st_peak_f", law.peak_effort)
+        setf("st_peak_a", law.peak_acceleration)
+        seti("st_filter", law._w_filter.enabled), seti("st_adapt", law.adapt_k2)
+        seti("st_saturated", law.saturated_ticks), seti("st_ok", est.ok)
+        seti("st_done", law._done_flag)
+        for j, vf in enumerate((law._v1_filter, law._w_filter)):
+            st_filter[j] = (math.nan if vf._t is None else vf._t, vf.velocity, vf._p, vf.gain,
+                            vf.variance, vf.relative_uncertainty, vf.acceleration_floor)
+        # (the phase the runner sees is the law's own: no flip of the loop's two names)
+        last_phase_done = law._done_flag
+        ct_ref, ct_gains, ct_params = np.zeros((3, n)), np.zeros((2, n)), np.zeros(5)
+        ct_M, ct_h = np.zeros((n, n)), np.zeros(n)
+        setf("ct_duration", 1.0)
     else:
-        setf("ct_start", 0.0), setf("ct_duration", 1.0)
-    setf("ct_tol", law.tolerance), setf("ct_vtol", law.velocity_tolerance)
-    ct_ref, ct_gains = law._ref.copy(), law._gains.copy()
-    ct_params, ct_M, ct_h = law._params.copy(), law._M.copy(), law._h.copy()
+        seti("law_kind", _loop.LAW_COMPUTED_TORQUE)
+        seti("quintic", law._quintic), seti("ct_kind", law._kind)
+        if law._quintic:
+            setf("ct_start", float(law.reference.start_time))
+            setf("ct_duration", law.reference.T)
+        else:
+            setf("ct_start", 0.0), setf("ct_duration", 1.0)
+        setf("ct_tol", law.tolerance), setf("ct_vtol", law.velocity_tolerance)
+        ct_ref, ct_gains = law._ref.copy(), law._gains.copy()
+        ct_params, ct_M, ct_h = law._params.copy(), law._M.copy(), law._h.copy()
     eff_limit = np.asarray(core.effective.effort_limit, dtype=float).copy()
 
     # Fault supervision (zeros of the right shapes when the observer is off)
@@ -283,6 +335,11 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     plant_limit = np.asarray(engine._limit, dtype=float).copy()
     act_joint = np.asarray(engine._act_joint, dtype=np.int64).copy()
     held = np.asarray(core._last.effort, dtype=float).copy()
+    commanded = engine._command.astype(float).copy()
+    plant_fault, plant_fraction = np.zeros(n, dtype=np.int64), np.zeros(n)
+    for f in engine._faults:
+        if f.active(engine.time, engine._tol):     # (one that strikes later: a hand-back)
+            plant_fault[f.joint], plant_fraction[f.joint] = _loop.FAULT_CODES[f.kind], f.fraction
     calibration = core.calibration
     events = 1
     cal_p, int_tau = np.zeros((3, 5)), np.zeros(n)
@@ -325,9 +382,11 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     hist_t, hist_r, hist_u, hist_c, hist_th = (np.zeros(HISTORY), np.zeros((HISTORY, n)),
                                                np.zeros((HISTORY, n)), np.zeros((HISTORY, n)),
                                                np.zeros((HISTORY, n)))
+    det_skip = np.zeros(n, dtype=np.int64)
     if faults is not None:
         for i, st in enumerate(faults.monitor.detector._joints):
             checkable[i], checkable_since[i] = st.checkable, st.checkable_since
+            det_skip[i] = st.reported
 
     m, d = engine._model, engine._data
     saved = np.empty(mujoco.mj_stateSize(m, _STATE))
@@ -343,7 +402,8 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         hinges, applied, peak, rec_t, rec_q, rec_v, rec_e, flip_t, flip_done,
         held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q, noise_v, waiting,
         last_out, det_last, checkable, checkable_since, hist_t, hist_r, hist_u, hist_c,
-        hist_th, last_state)
+        hist_th, last_state, st_cmd, st_pfl, st_filter, st_out, commanded, plant_fault,
+        plant_fraction, det_skip)
     compile_time = _compile(arguments)
     reason = fl.fused_ct_run(*arguments)
     abort_tick = int(I[fl.INTS.index("tick")])
@@ -381,7 +441,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     # The plant's clock and applied effort as SimEngine.step and set_command leave them.
     engine._k = geti("k_eng")
     d.time = engine._t0 + engine._k * engine._dt
-    engine._command[:] = applied
+    engine._command[:] = commanded
     engine._applied[:] = applied
     rc, fc = geti("rec_count"), geti("flip_count")
     handed = None
@@ -392,7 +452,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
                             held=held, recent=recent, qdot_prev=qdot_prev, settle=settle,
                             stop_until=stop_until, momentum=momentum, residual=residual,
                             inertia=inertia, coriolis=coriolis, betas=betas, ct_M=ct_M,
-                            ct_h=ct_h, at=(at_me_q, at_me_v,
+                            ct_h=ct_h, st_filter=st_filter, st_out=st_out, at=(at_me_q, at_me_v,
                                                                    at_ns_q, at_ns_v),
                             noise=noise, rows=rows, dM=dM, dc=dc, dbound=dbound,
                             ddemand=ddemand, det_last=det_last, checkable=checkable,
@@ -408,7 +468,8 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         phase_flips=[(float(flip_t[i]), bool(flip_done[i])) for i in range(fc)],
         finished=finished, limit_peak=peak, last_tick=geti("tick"),
         compile_time=compile_time, pending=handed,
-        why="" if reason == 0 else stop[1])
+        why="" if reason == 0 else ("the steering command ends" if geti("stop_why") == 1
+                                    else stop[1]))
 
 
 def _compile(arguments) -> float:
@@ -442,7 +503,7 @@ def _replay_calibration(core, samples, t_last, int_tau_last) -> bool:
         return not (estimate is not None and estimate.applied and estimate.common
                     and built_mass == built_inertia)
 
-    if not calibration.take_samples(*samples, t_last, int_tau_last,
+    if not calibration.take_samples(*samples, t_last, int_tau_last, core._known,
                                     after_window=still_unscaled):
         core.calibration = before
         return False
@@ -452,7 +513,7 @@ def _replay_calibration(core, samples, t_last, int_tau_last) -> bool:
 
 def _hand_back(*, engine, core, faults, machine, k, I, F, geti, getf, filt_q, filt_v, last_out,
                last_state, held, recent, qdot_prev, settle, stop_until, momentum, residual,
-               inertia, coriolis, betas, ct_M, ct_h, at, noise, rows, dM, dc, dbound, ddemand, det_last,
+               inertia, coriolis, betas, ct_M, ct_h, st_filter, st_out, at, noise, rows, dM, dc, dbound, ddemand, det_last,
                checkable, checkable_since, history, waiting, delay_steps) -> list:
     """Give the Python objects the state the compiled loop left at the start of its tick
     ``I[tick]``, as if they had run every tick from ``k`` on; returns the runner's delay
@@ -469,14 +530,36 @@ def _hand_back(*, engine, core, faults, machine, k, I, F, geti, getf, filt_q, fi
     core._state = (qf, v)
     core._next_tick = getf("next_tick")
     core.ticks += ticks
-    core.law._M[:], core.law._h[:] = ct_M, ct_h     # (the kernel's scratch, as it left them)
-    done = geti("last_done") != 0
-    law_effort = last_out[0].copy()
-    output = ControlOutput(effort=law_effort, acceleration=last_out[1].copy(),
-                           reference_position=last_out[2].copy(),
-                           reference_velocity=last_out[3].copy(),
-                           phase="hold" if done else "regulation", iteration=0, done=done,
-                           note="effort saturated" if geti("last_sat") else "")
+    law = core.law
+    if geti("law_kind") == _loop.LAW_STEERING:
+        # IterativeSteering.update's state, and its output of the last tick
+        est = law._estimator
+        law._t_last, law._a_last = getf("st_t_last"), getf("st_a_last")
+        law._w_accel_last = getf("st_wacc_last")
+        est.x, est.z, est.wq = getf("st_x"), getf("st_z"), getf("st_wq")
+        law.saturated_ticks, est.ok = geti("st_saturated"), bool(geti("st_ok"))
+        law.peak_effort, law.peak_acceleration = getf("st_peak_f"), getf("st_peak_a")
+        for j, vf in enumerate((law._v1_filter, law._w_filter)):
+            if vf.enabled:
+                vf._t, vf.velocity, vf._p, vf.gain = (float(x) for x in st_filter[j, :4])
+        out = st_out.copy()
+        law_effort = out[0:2]
+        note = law._note
+        if geti("last_sat"):
+            note = (note + "; " if note else "") + "effort saturated"
+        output = ControlOutput(effort=law_effort, acceleration=out[2:3],
+                               reference_position=out[3:5], reference_velocity=out[5:7],
+                               phase=law._phase_name, iteration=law._k, done=law._done_flag,
+                               note=note, extras={"maneuver": law._maneuver_name})
+    else:
+        law._M[:], law._h[:] = ct_M, ct_h     # (the kernel's scratch, as it left them)
+        done = geti("last_done") != 0
+        law_effort = last_out[0].copy()
+        output = ControlOutput(effort=law_effort, acceleration=last_out[1].copy(),
+                               reference_position=last_out[2].copy(),
+                               reference_velocity=last_out[3].copy(),
+                               phase="hold" if done else "regulation", iteration=0,
+                               done=done, note="effort saturated" if geti("last_sat") else "")
     effort = held.copy()
     core._last = Tick(t, effort, output, True, 0.0, bool((effort != law_effort).any()))
     if faults is not None:
@@ -527,13 +610,15 @@ def _hand_back(*, engine, core, faults, machine, k, I, F, geti, getf, filt_q, fi
             det._c.append(hist_c[p].copy())
             det._th.append(hist_th[p].copy())
         for i, st in enumerate(det._joints):
-            st.checkable, st.checkable_since = bool(checkable[i]), float(checkable_since[i])
+            if not st.reported:
+                st.checkable, st.checkable_since = bool(checkable[i]), float(checkable_since[i])
     # PhaseMachine.on_controller_status and on_state
     machine._last_time = t
     within = getf("within_since")
     machine._within_since = None if math.isnan(within) else within
     machine._law_done = geti("law_done") != 0
-    machine.iteration = 0
+    steering = geti("law_kind") == _loop.LAW_STEERING
+    machine.iteration = law._k if steering else 0
     machine._off_since = None
     goal = machine.goal
     machine.errors = Errors(position_error(machine.robot, goal.position, q), -v)
@@ -545,6 +630,8 @@ def _hand_back(*, engine, core, faults, machine, k, I, F, geti, getf, filt_q, fi
         machine.goal = None
         if finished != t:
             machine.errors = None
+    elif steering:
+        machine.phase = _MIRRORED.get(law._phase_name, machine.phase)
     elif geti("any_moving"):
         machine.phase = Phase.TRACKING
     size = waiting.shape[0]

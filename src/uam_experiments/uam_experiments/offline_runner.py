@@ -253,7 +253,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     result.fused_note = "" if fused else "fused=False"
     # The tick at which the compiled loop is tried next (None: never again).
     try_fused = FUSED_START if fused else None
-    notes = [] if fused else ["fused=False"]
+    notes = _FusedNotes() if fused else None
     while engine.time <= end_time + 1e-9:
         if k == try_fused:
             try_fused = None
@@ -271,7 +271,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                     limit_peak=limit_peak, rng=rng, position_noise=sim_p["position_noise"],
                     velocity_noise=sim_p["velocity_noise"], pending=pending,
                     delay_steps=delay_steps, stop=stop_time(engine, schedule, steps))
-                fused_compile = stretch.compile_time    # (once per process, before its loop)
+                fused_compile += stretch.compile_time   # (once per process, before its loop)
                 if stretch.reason in (0, 11):
                     _take_stretch(stretch, result, core, times, qs, vs, es)
                     if stretch.finished is not None:
@@ -280,6 +280,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                         finish(t_end, True, goal_reached_message(t_end, e_max, v_max))
                     limit_peak, k = stretch.limit_peak, stretch.last_tick
                     if stretch.reason == 0:
+                        notes.last_block = ""
+                        result.fused_note = notes.text()
                         break
                     # Handed back: Python goes on from the tick the loop stopped at, with
                     # the noise it drew and the delay line it left.
@@ -289,16 +291,15 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                         pending = deque(stretch.pending)
                     if stretch.ticks:
                         last_phase = (core.law_name, core._last.output.phase)
-                    why = f"handed back to Python at tick {k}: {stretch.why}"
-                    # ... and back in the loop once Python has done what it was for
-                    # (e.g. sent the later goal and switched to its law), if it can.
-                    try_fused = k + RETRY_TICKS
+                    notes.handed_back(k, stretch.why)
                 else:
-                    why = f"gave way at tick {k}: {ABORT_REASONS[stretch.reason]}"
-            if why:     # (each try's outcome, in order)
-                notes.append(why if len(notes) == 0 or try_fused is not None
-                             else f"then in Python: {why}")
-            result.fused_note = "; ".join(notes)
+                    notes.gave_way(k, ABORT_REASONS[stretch.reason])
+            else:
+                notes.blocked(why)
+            # Back in the loop once Python has done what it was for (sent the later goal
+            # and switched to its law, decided the next steering command...), if it can.
+            try_fused = k + RETRY_TICKS
+            result.fused_note = notes.text()
         t = engine.time
         q_true, v_true = engine.q, engine.qdot
         q = q_true + (rng.normal(0.0, sim_p["position_noise"], robot.n)
@@ -359,8 +360,43 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     return result
 
 
-#: Ticks after a hand-back at which the compiled loop is tried again.
+#: Ticks after a hand-back, or a try the loop could not take, at which it is tried again.
 RETRY_TICKS = 3
+
+
+class _FusedNotes:
+    """``OfflineResult.fused_note``: the first try's outcome, how many hand-backs followed,
+    and what kept the run in Python at the last try that could not run the loop."""
+
+    def __init__(self):
+        self.first, self.more, self.last_block = None, 0, ""
+
+    def handed_back(self, k, why):
+        self.last_block = ""
+        if self.first is None:
+            self.first = f"handed back to Python at tick {k}: {why}"
+        else:
+            self.more += 1
+
+    def gave_way(self, k, why):
+        if self.first is None:
+            self.first = f"gave way at tick {k}: {why}"
+
+    def blocked(self, why):
+        if self.first is None:
+            self.first = why
+        self.last_block = why
+
+    def text(self) -> str:
+        if self.first is None or self.first.startswith("gave way") or (
+                not self.first.startswith("handed back") and not self.more):
+            return self.first or ""
+        if not self.first.startswith("handed back"):
+            # (blocked at first: the law's other maneuvers run in Python)
+            return f"{self.first}; compiled later, handed back to Python {self.more} times"
+        more = f" (and {self.more} more hand-backs)" if self.more else ""
+        block = f"; then in Python: {self.last_block}" if self.last_block else ""
+        return self.first + more + block
 
 
 def _skip_noise(rng, ticks, n, position_noise, velocity_noise) -> None:

@@ -196,17 +196,18 @@ class ModelCalibration:
 
     def window_clock(self):
         """``(t_a, t_last, last sample time)`` of the open window (s), or None if none is
-        open or a joint's effort in it is unknown: what a compiled loop needs to tell the
-        samples and the window ends apart as :meth:`update` does (:meth:`take_samples`)."""
+        open: what a compiled loop needs to tell the samples and the window ends apart as
+        :meth:`update` does (:meth:`take_samples`)."""
         w = self._window
-        if w is None or not w["known"].all():
+        if w is None:
             return None
         return w["t_a"], w["t_last"], w["times"][-1]
 
-    def take_samples(self, t, q, qdot, terms, int_tau, t_last, int_tau_last,
+    def take_samples(self, t, q, qdot, terms, int_tau, t_last, int_tau_last, known,
                      after_window=None) -> bool:
         """What :meth:`update` would have done over a stretch of states whose samples a
-        compiled loop took (every state's effort known, no stall, the window open).
+        compiled loop took (the same joints' efforts known at each, no stall, the window
+        open).
 
         Parameters
         ----------
@@ -220,6 +221,8 @@ class ModelCalibration:
             The window's effort integral at each (N s or N m s).
         t_last, int_tau_last : float, ndarray (n,)
             The last state's time and the integral then.
+        known : ndarray of bool, shape (n,)
+            Joints whose delivered effort was known at every state of the stretch.
         after_window : callable, optional
             Called after each window's end (the rows can only change then); returning
             False stops there.
@@ -229,15 +232,19 @@ class ModelCalibration:
         bool
             False if ``after_window`` stopped it.
         """
+        known = np.asarray(known, dtype=bool)
         for j in range(t.shape[0]):
             w = self._window
             w["int_tau"] = int_tau[j].copy()
+            w["known"] &= known       # (as every update of the window did)
             w["t_last"] = float(t[j])
             self._sampled(w, float(t[j]), q[j], qdot[j], tuple(terms[j]))
             if self._window is not w and after_window is not None and not after_window():
                 return False
         w = self._window
         w["int_tau"] = np.array(int_tau_last, dtype=float)
+        if t.shape[0] == 0 or t[-1] != t_last:
+            w["known"] &= known       # (updates after the last sample)
         w["t_last"] = float(t_last)
         return True
 
