@@ -438,7 +438,7 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
 
     # Lockstep: sim time stands still until the goal's first command, so the faults'
     # times count from the start. Realtime: the simulator has been running while the
-    # stack came up; they count from the goal's acceptance.
+    # stack came up; they count from the goal's execution (its first feedback).
     realtime = experiment["mode"] == "realtime"
     try:
         if experiment.faults and not spin_until(fault_client.service_is_ready, 30):
@@ -475,9 +475,11 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
                                         open_loop=experiment["goal.open_loop"],
                                         plan_start=list(experiment["goal.plan_start"]))
         last_print = [0.0]
+        executing = [False]
 
         def on_feedback(msg):
             fb = msg.feedback
+            executing[0] = True
             now = time.monotonic()
             if now - last_print[0] >= 2.0:
                 last_print[0] = now
@@ -491,6 +493,10 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
             raise RuntimeError("the goal was not accepted")
         outcome.goal_accepted_sim_time = latest["t"]
         if realtime:
+            # From the goal's execution, which its first feedback says has begun: on a
+            # loaded machine the supervisor may start it a second after the acceptance,
+            # and a fault armed from the acceptance then strikes as the motion begins.
+            spin_until(lambda: executing[0], 30)
             arm_faults(latest["t"])
         result_future = send.result().get_result_async()
         wall_budget = experiment["wall_timeout"]
