@@ -4,8 +4,12 @@ two, each beside the MuJoCo floor measured in the same run.
 
 * ``mujoco_floor``: ``mj_step`` of the robot's model in a tight loop (bench/floors.py),
   as a real-time factor at the experiment's physics step (steps/s x dt).
-* ``offline_pr_setpoint``: ``run_offline(pr_setpoint)`` (iterative steering, every tick
-  in Python) with the supervisor's momentum observer and detector on, and off;
+* ``offline_pr_setpoint``: ``run_offline(pr_setpoint)`` (iterative steering: its
+  commands, PD and coasts in the compiled loop, its decisions in Python) with the
+  supervisor's momentum observer and detector on, and off, and in Python
+  (``fused=False``) with the observer on;
+* ``offline_pr_fault``: ``run_offline(pr_fault)`` (computed torque on pr_full, q2's
+  actuator lost at 1 s, isolated, steering to the goal), compiled and in Python;
 * ``offline_pr_full_regulate``: ``run_offline(pr_full_regulate)`` (computed torque, 3.5 s
   kept after the goal: 4.8 s of sim time) in the compiled loop (observer and model
   calibration on, as the experiment has them; and without the calibration) and in Python
@@ -118,9 +122,16 @@ def measure(cases: int = 200, repeats: int = 3, in_process: int = 50) -> dict:
     began = time.strftime("%Y-%m-%d %H:%M:%S")
     floor_pr = floors.mujoco_step_rate("pr")
     floor_full = floors.mujoco_step_rate("pr_full")
-    offline = offline_factors("pr_setpoint", [("with_fault_observer", {}),
-                                              ("without_fault_observer",
-                                               {"overrides": NO_OBSERVER})], repeats)
+    offline = offline_factors("pr_setpoint", [
+        ("with_fault_observer", {}), ("without_fault_observer", {"overrides": NO_OBSERVER}),
+        ("python_with_fault_observer", {"fused": False})], repeats)
+    offline["compiled_over_python"] = (offline["with_fault_observer"]["realtime_factor_median"]
+                                       / offline["python_with_fault_observer"]
+                                       ["realtime_factor_median"])
+    fault = offline_factors("pr_fault", [("compiled_loop", {}), ("python", {"fused": False})],
+                            repeats)
+    fault["compiled_over_python"] = (fault["compiled_loop"]["realtime_factor_median"]
+                                     / fault["python"]["realtime_factor_median"])
     ct = offline_factors("pr_full_regulate", [
         ("compiled_loop", {}), ("compiled_loop_without_calibration",
                                 {"overrides": NO_CALIBRATION}),
@@ -132,14 +143,15 @@ def measure(cases: int = 200, repeats: int = 3, in_process: int = 50) -> dict:
              "pr_steps_per_s_end": floor_end,
              "pr_realtime_factor": floor_pr * PHYSICS_DT,
              "pr_full_realtime_factor": floor_full * PHYSICS_DT}
-    for entries, robot in ((offline, "pr"), (ct, "pr_full")):
-        for entry in entries.values():
+    for entries, robot in ((offline, "pr"), (ct, "pr_full"), (fault, "pr_full")):
+        for entry in (e for e in entries.values() if isinstance(e, dict)):
             entry["fraction_of_mujoco_floor"] = (entry["realtime_factor_best"]
                                                  / floor[f"{robot}_realtime_factor"])
     ct["compiled_over_python"] = (ct["compiled_loop"]["realtime_factor_median"]
                                   / ct["python"]["realtime_factor_median"])
     return {"date": began, "mujoco_floor": floor, "offline_pr_setpoint": offline,
-            "offline_pr_full_regulate": ct, "cases_in_process": here,
+            "offline_pr_full_regulate": ct, "offline_pr_fault": fault,
+            "cases_in_process": here,
             "sweep_ct_start_grid": sweep}
 
 
@@ -149,15 +161,16 @@ def lines(result: dict) -> list[str]:
            f"({floor['pr_realtime_factor']:.0f}x real time; "
            f"{floor['pr_steps_per_s_end'] / 1e3:.1f} k at the end), pr_full "
            f"{floor['pr_full_steps_per_s'] / 1e3:.1f} k"]
-    for section in ("offline_pr_setpoint", "offline_pr_full_regulate"):
+    for section in ("offline_pr_setpoint", "offline_pr_full_regulate", "offline_pr_fault"):
         for label, entry in result[section].items():
             if not isinstance(entry, dict):
                 continue
             out.append(f"{section} {label}: {entry['realtime_factor_best']:.1f}x real time "
                        f"(median {entry['realtime_factor_median']:.1f}x), "
                        f"{entry['fraction_of_mujoco_floor']:.3f} of the floor")
-    out.append(f"pr_full_regulate compiled loop over Python (medians): "
-               f"{result['offline_pr_full_regulate']['compiled_over_python']:.1f}x")
+    for section in ("offline_pr_setpoint", "offline_pr_full_regulate", "offline_pr_fault"):
+        out.append(f"{section} compiled loop over Python (medians): "
+                   f"{result[section]['compiled_over_python']:.1f}x")
     h = result["cases_in_process"]
     out.append(f"{h['cases']} cases in this process: compiled loop "
                f"{h['compiled_loop']['cases_per_s']:.1f} cases/s, Python "

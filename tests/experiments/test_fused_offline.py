@@ -30,6 +30,10 @@ from uam_control.faults.residual_bounds import ResidualBounds
 from uam_control.laws.computed_torque.computed_torque import ComputedTorque
 from uam_control.laws.steering.iterative_steering import IterativeSteering
 from uam_control.estimation.velocity_filter import VelocityFilter
+from uam_control.laws.steering.alignment import AlignmentPD
+from uam_control.laws.steering.goal import SteeringGoal
+from uam_control.laws.steering.transition import TransitionPlanner
+from uam_common.angles import wrap_angle
 from uam_sim.actuator_faults import apply_faults
 from uam_control.supervisor.phase_machine import PhaseMachine, position_error
 from uam_sim.engine import SimEngine
@@ -297,8 +301,10 @@ REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
               position_error, ModelCalibration.update, ModelCalibration._sampled,
               ModelCalibration._terms, SimEngine.set_command, SimEngine.step,
               SimEngine._update_applied, offline_runner.run_offline, IterativeSteering.update,
-              IterativeSteering._output, VelocityFilter.__call__, apply_faults)
-REPLICATED_DIGEST = "6361110cd2550792"
+              IterativeSteering._output, IterativeSteering._at_goal, VelocityFilter.__call__,
+              AlignmentPD.acceleration, AlignmentPD.aligned, AlignmentPD.misaligned,
+              TransitionPlanner.over, SteeringGoal.projected, wrap_angle, apply_faults)
+REPLICATED_DIGEST = "3abb4d4f6d4fe6ef"
 
 
 def test_the_python_the_compiled_loop_copies_changes_only_with_it():

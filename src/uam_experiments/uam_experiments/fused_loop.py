@@ -41,17 +41,11 @@ import math
 
 import numpy as np
 
-try:  # numba is optional: without it the offline runner runs every tick in Python
-    import numba
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    numba = None
-
-from uam_control.kernels.bound_kernels import (model_error_bound, moved, noise_row, noise_std,
+from uam_control.kernels.bound_kernels import (model_error_bound, noise_row, noise_std,
                                                part_difference)
 from uam_control.kernels.computed_torque_kernels import computed_torque
 from uam_control.kernels.detector_kernels import detector_step
 from uam_control.kernels.filter_kernels import position_filter_step
-from uam_control.kernels.steering_kernels import command_tick, steering_effort
 from uam_control.kernels.model_kernels import pr_momentum_terms
 from uam_control.kernels.monitor_kernels import end_stops, expected_effort, measured_acceleration
 from uam_control.kernels.observer_kernels import momentum_step
@@ -59,6 +53,14 @@ from uam_control.kernels import (bound_kernels, computed_torque_kernels, detecto
                                  filter_kernels, jit, model_kernels, monitor_kernels,
                                  observer_kernels, steering_kernels)
 from uam_sim import native_step
+
+from uam_experiments import fused_laws, fused_state
+from uam_experiments.fused_laws import due, steering_tick
+from uam_experiments.fused_state import (FAULT_PARTIAL, FAULT_STUCK, FAULT_TORQUE_LOSS, FLOATS,
+                                         INDEX, INTS, LAW_COMPUTED_TORQUE, LAW_STEERING,
+                                         ST_COMMAND, numba, njit as _njit)
+
+globals().update(INDEX)
 
 
 def _mj_step():
@@ -78,51 +80,15 @@ def _mj_step():
 
 MJ_STEP = _mj_step()
 
-#: numba.njit with the kernels' options (the Python function itself without numba: the
-#: loop is then not AVAILABLE and never called)
-_njit = (numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
-         if numba is not None else (lambda function: function))
-
 #: The modules whose code the compiled loop holds (see :func:`_callee_digest`).
 _CALLEES = (bound_kernels, computed_torque_kernels, detector_kernels, filter_kernels, jit,
-            model_kernels, monitor_kernels, observer_kernels, steering_kernels, native_step)
+            model_kernels, monitor_kernels, observer_kernels, steering_kernels, native_step,
+            fused_laws, fused_state)
 
-__all__ = ["fused_ct_run", "FLOATS", "INTS", "AVAILABLE"]
+__all__ = ["fused_ct_run", "FLOATS", "INTS", "AVAILABLE"]   # (the layout: fused_state)
 
 #: Whether the compiled loop can run (numba and MuJoCo's C library found).
 AVAILABLE = MJ_STEP is not None
-
-#: Names of the float scalars in ``F``, in order (``F_<NAME>`` is the index).
-FLOATS = ("t0", "dt", "end", "period", "anchor", "next_tick", "filt_bw", "filt_t",
-          "ct_start", "ct_duration", "ct_tol", "ct_vtol", "sup_period", "sup_prev",
-          "pair_margin", "bound_margin", "obs_time", "obs_dt_prev", "stop_margin",
-          "pos_noise", "vel_noise", "dq", "move_q", "move_v", "det_t", "floor", "sigmas",
-          "det_margin", "ptol", "vtol", "accepted", "goal_duration", "timeout",
-          "within_since", "settle", "long_settle", "stop_after", "run_until", "goal_time",
-          "finish_emax", "finish_vmax", "cal_t_a", "cal_t_last", "cal_times_last",
-          "cal_window", "cal_sp", "stop_time", "t_last", "st_t_last", "st_a_last",
-          "st_wacc_last", "st_period", "st_k2", "st_friction", "st_limit", "st_x", "st_z",
-          "st_wq", "st_peak_f", "st_peak_a")
-#: Names of the int scalars in ``I``, in order.
-INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "recent_count",
-        "recent_head", "has_qdot_prev", "two_samples", "quadratic", "refresh", "calls_me",
-        "has_at_me", "calls_ns", "has_at_ns", "det_k", "goal_on", "track", "law_done",
-        "running", "record_every", "rec_count", "flip_count", "last_done", "reason",
-        "calib", "cal_count", "noisy", "noise_start", "pending_head",
-        "pending_count", "stop_tick", "hist_head", "hist_count", "last_sat", "any_moving",
-        "law_kind", "st_filter", "st_adapt", "st_saturated", "st_ok", "st_done", "stop_why")
-for _i, _name in enumerate(FLOATS):
-    globals()[f"F_{_name.upper()}"] = _i
-for _i, _name in enumerate(INTS):
-    globals()[f"I_{_name.upper()}"] = _i
-
-#: The plant's actuator faults, per joint (``plant_fault``): none or one of
-#: :data:`uam_sim.actuator_faults.FAULT_KINDS`.
-FAULT_NONE, FAULT_TORQUE_LOSS, FAULT_PARTIAL, FAULT_STUCK = 0, 1, 2, 3
-FAULT_CODES = {"torque_loss": FAULT_TORQUE_LOSS, "partial": FAULT_PARTIAL, "stuck": FAULT_STUCK}
-
-#: ``I[I_LAW_KIND]``: the law the loop runs.
-LAW_COMPUTED_TORQUE, LAW_STEERING = 0, 1
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -142,47 +108,6 @@ def _callee_digest() -> int:
     return int(digest.hexdigest()[:15], 16)
 
 
-@_njit
-def _due(I, calls, has_at, F, q, v, at_q, at_v):
-    """``ResidualBounds._due``: whether a cached part is evaluated again at ``(q, v)``
-    (every ``refresh`` calls, the first time, or once the state moved); counts the call
-    and keeps the state it is evaluated at (``I[calls]``, ``I[has_at]``, ``at_q``,
-    ``at_v``)."""
-    due = (I[calls] % I[I_REFRESH] == 0 or I[has_at] == 0
-           or moved(q, v, at_q, at_v, F[F_MOVE_Q], F[F_MOVE_V]))
-    I[calls] = 1 if due else I[calls] + 1
-    if due:
-        for i in range(q.shape[0]):
-            at_q[i] = q[i]
-            at_v[i] = v[i]
-        I[has_at] = 1
-    return due
-
-
-@_njit
-def _velocity_filter(st, j, t, measured, acceleration):
-    """``VelocityFilter.__call__`` of filter ``j`` (its row of ``st``: the sample time,
-    NaN before the first, the estimate, P, the gain, the noise variance, the relative
-    uncertainty and the acceleration floor), operation for operation."""
-    last = st[j, 0]
-    if last != last or not t > last or t - last > 0.1:
-        st[j, 0] = t
-        st[j, 1] = measured
-        st[j, 2] = st[j, 4]
-        st[j, 3] = 1.0
-        return measured
-    dt = t - last
-    predicted = st[j, 1] + dt * acceleration
-    sigma_a = st[j, 5] * abs(acceleration) + st[j, 6]
-    p = st[j, 2] + (dt * sigma_a) ** 2
-    gain = p / (p + st[j, 4])
-    st[j, 1] = predicted + gain * (measured - predicted)
-    st[j, 2] = (1.0 - gain) * p
-    st[j, 0] = t
-    st[j, 3] = gain
-    return st[j, 1]
-
-
 def _build(digest: int):
     @_njit
     def fused_ct_run(m_addr, d_addr, qpos, qvel, ctrl, act_joint, plant_limit, F, I,
@@ -195,7 +120,8 @@ def _build(digest: int):
                      held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q,
                      noise_v, pending, last_out, det_last, checkable, checkable_since,
                      hist_t, hist_r, hist_u, hist_c, hist_th, last_state, st_cmd, st_pfl,
-                     st_filter, st_out, commanded, plant_fault, plant_fraction, det_skip):
+                     st_filter, st_out, commanded, plant_fault, plant_fraction, det_skip,
+                     st_pd):
         """Run ticks until the run's end, a hand-back or an abort; returns 0 (the end),
         11 (the hand-back: at the start of tick ``I[I_STOP_TICK]`` or of the first tick
         at or after ``F[F_STOP_TIME]``, every argument then holds the state the Python
@@ -239,6 +165,15 @@ def _build(digest: int):
         law_e = np.empty(n)
         cal_pb = np.empty((3, 2, n))
         W = recent.shape[0]
+        # What a tick changes before the steering law's end-of-maneuver checks, kept at the
+        # tick's start: where a check holds, it is put back and the loop hands back there.
+        F_kept = np.empty_like(F)
+        I_kept = np.empty_like(I)
+        int_tau_kept = np.empty_like(int_tau)
+        filt_q_kept = np.empty_like(filt_q)
+        filt_v_kept = np.empty_like(filt_v)
+        st_filter_kept = np.empty_like(st_filter)
+        steering = I[I_LAW_KIND] == LAW_STEERING
         # (True, but not a literal: a literal argument would compile a kernel's other
         # specialization, one compile_all does not make)
         yes = n > 0
@@ -250,18 +185,26 @@ def _build(digest: int):
             if I[I_TICK] >= I[I_STOP_TICK] or t >= F[F_STOP_TIME]:
                 I[I_REASON] = 11
                 return 11
-            if I[I_LAW_KIND] == LAW_STEERING and t - st_cmd[0] >= st_cmd[1] - 1e-9:
-                I[I_REASON] = 11        # the steering command ends: the law decides anew
-                I[I_STOP_WHY] = 1
-                return 11
+            if steering:
+                if I[I_ST_MANEUVER] == ST_COMMAND and t - st_cmd[0] >= st_cmd[1] - 1e-9:
+                    I[I_REASON] = 11    # the steering command ends: the law decides anew
+                    I[I_STOP_WHY] = 1
+                    return 11
+                F_kept[:] = F
+                I_kept[:] = I
+                int_tau_kept[:] = int_tau
+                filt_q_kept[:] = filt_q
+                filt_v_kept[:] = filt_v
+                st_filter_kept[:] = st_filter
             # The measured state: the plant's plus the sensor noise the caller drew (rows of
             # zeros without: the runner adds 0.0 then too)
             row = 0
             if I[I_NOISY] != 0:
                 row = I[I_TICK] - I[I_NOISE_START]
-                if row >= noise_q.shape[0]:
-                    I[I_REASON] = 8
-                    return 8
+                if row >= noise_q.shape[0]:     # (the noise drawn is used up: Python
+                    I[I_REASON] = 11            # draws the next, the loop goes on later)
+                    I[I_STOP_WHY] = 3
+                    return 11
             for i in range(n):
                 qt[i] = qpos[i]
                 vt[i] = qvel[i]
@@ -337,39 +280,23 @@ def _build(digest: int):
                 for i in range(n):
                     law_e[i] = out_ct[0, i]
             else:
-                # ---- IterativeSteering.update in a STEER or PULSE maneuver (its end is a
-                # hand-back, above): the velocity filters, the command (20), the PFL (4)
-                q1, q2, v1, w = qf[0], qf[1], v[0], v[1]
-                if not (math.isfinite(t) and math.isfinite(q1) and math.isfinite(q2)
-                        and math.isfinite(v1) and math.isfinite(w)):
-                    I[I_REASON] = 2
-                    return 2
-                if t < F[F_ST_T_LAST] - 1e-9:
-                    I[I_REASON] = 9
-                    return 9
-                F[F_ST_T_LAST] = t
-                if I[I_ST_FILTER] != 0:
-                    v1 = _velocity_filter(st_filter, 0, t, v1, F[F_ST_A_LAST])
-                    w = _velocity_filter(st_filter, 1, t, w, F[F_ST_WACC_LAST])
-                a, r1, rv1, r2, rv2 = command_tick(t, F[F_ST_PERIOD], st_cmd)
-                h = 0.5 * F[F_ST_PERIOD]
-                f, w_accel, sm, saturated = steering_effort(
-                    st_out, q2, v1, w, a, r1, r2, rv1, rv2, h, F[F_ST_K2], F[F_ST_FRICTION],
-                    F[F_ST_LIMIT], st_pfl)
-                F[F_ST_A_LAST] = a
-                F[F_ST_WACC_LAST] = w_accel
-                if I[I_ST_ADAPT] != 0:
-                    dtc = F[F_ST_PERIOD]
-                    F[F_ST_X] += sm * a * dtc
-                    F[F_ST_Z] += w * dtc
-                    F[F_ST_WQ] += sm * v1 * dtc
-                if saturated:
-                    I[I_ST_SATURATED] += 1
-                    I[I_ST_OK] = 0
-                if f > F[F_ST_PEAK_F] or -f > F[F_ST_PEAK_F]:
-                    F[F_ST_PEAK_F] = abs(f)
-                if a > F[F_ST_PEAK_A] or -a > F[F_ST_PEAK_A]:
-                    F[F_ST_PEAK_A] = abs(a)
+                reason, saturated = steering_tick(F, I, st_cmd, st_pd, st_filter, st_out,
+                                                  st_pfl, t, qf[0], qf[1], v[0], v[1])
+                if reason == 12:
+                    # The maneuver ends: back to the tick's start (the calibration sample
+                    # it may have taken is forgotten with its count), and hand back there.
+                    F[:] = F_kept
+                    I[:] = I_kept
+                    int_tau[:] = int_tau_kept
+                    filt_q[:] = filt_q_kept
+                    filt_v[:] = filt_v_kept
+                    st_filter[:] = st_filter_kept
+                    I[I_REASON] = 11
+                    I[I_STOP_WHY] = 2
+                    return 11
+                if reason:
+                    I[I_REASON] = reason
+                    return reason
                 done = I[I_ST_DONE] != 0
                 for i in range(n):
                     law_e[i] = st_out[i]
@@ -443,7 +370,7 @@ def _build(digest: int):
                 end_stops(t, q, pmin, pmax, F[F_STOP_MARGIN], settle, stop_until, unjudged)
                 # ResidualBounds.model_error: the parameters' shares, refreshed when due
                 if nparts > 0:
-                    if _due(I, I_CALLS_ME, I_HAS_AT_ME, F, q, v, at_me_q, at_me_v):
+                    if due(I, I_CALLS_ME, I_HAS_AT_ME, F, q, v, at_me_q, at_me_v):
                         for k in range(nparts):
                             pr_momentum_terms(part_p[k], q, v, Mp, cp, gp, ctp)
                             part_difference(Mp, cp, gp, inertia, coriolis, k, dM, dc)
@@ -453,7 +380,7 @@ def _build(digest: int):
                     for i in range(n):
                         bound[i] = bound[i] + extra[i]
                 # ResidualBounds.noise_std, refreshed when due
-                if _due(I, I_CALLS_NS, I_HAS_AT_NS, F, q, v, at_ns_q, at_ns_v):
+                if due(I, I_CALLS_NS, I_HAS_AT_NS, F, q, v, at_ns_q, at_ns_v):
                     pr_momentum_terms(believed_p, q, v, Mp, cp, gp, ctp)
                     if F[F_POS_NOISE] > 0.0:
                         for j in range(n):
@@ -544,7 +471,8 @@ def _build(digest: int):
                     return 6
             # ---- the law's phase, the recording, the command to the plant, the steps
             d = 1 if done else 0
-            if d != I[I_LAST_DONE]:
+            # (computed torque's phase is its done flag; steering's does not change here)
+            if I[I_LAW_KIND] == LAW_COMPUTED_TORQUE and d != I[I_LAST_DONE]:
                 fc = I[I_FLIP_COUNT]
                 if fc >= flip_t.shape[0]:
                     I[I_REASON] = 8

@@ -22,7 +22,6 @@ Python run's, to the bit, either way.
 
 from __future__ import annotations
 
-import bisect
 import copy
 import math
 import time as _time
@@ -39,14 +38,14 @@ from uam_control.kernels.computed_torque_kernels import pr_parameters
 from uam_control.laws.computed_torque.computed_torque import ComputedTorque
 from uam_control.laws.steering.iterative_steering import IterativeSteering
 from uam_control.laws.steering.records import Maneuver
+from uam_control.laws.steering.records import Phase as Phase_
 from uam_control.models.pr_model import PRModel
-from uam_control.controller.controller_core import Tick
-from uam_control.laws.control_law import ControlOutput
-from uam_control.supervisor.phase_machine import (_MIRRORED, Errors, Phase, _hinges,
-                                                  goal_reached_message, position_error)
+from uam_control.supervisor.phase_machine import Phase, _hinges
 from uam_sim.native_step import addresses
 
 from uam_experiments import fused_loop as _loop
+from uam_experiments import fused_state as _state
+from uam_experiments.fused_handback import hand_back
 
 __all__ = ["FusedStretch", "fused_blocker", "run_fused", "stop_time", "ABORT_REASONS"]
 
@@ -58,13 +57,17 @@ ABORT_REASONS = {1: "the controller holds a tick (control rate below the state r
                  6: "the goal's timeout", 7: "the plant diverged",
                  8: "the recording is full", 9: "a state not after the last",
                  10: "the model calibration moved the efforts",
-                 11: "handed back to Python"}
+                 11: "handed back to Python",
+                 12: "the steering law decides its next maneuver"}
 
 #: The compiled loop takes over at this tick: the ticks before it start the observer,
 #: the filter and the detector in Python (their first samples are special cases).
 FUSED_START = 2
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+#: Ticks of sensor noise drawn for a stretch at once (the loop hands back after them).
+NOISE_TICKS = 20000
 
 @dataclass
 class FusedStretch:
@@ -106,7 +109,7 @@ def fused_blocker(*, engine, core, faults, machine, steps, running) -> str:
         return "the simulator's brake"
     acting = [f for f in engine._faults if f.active(engine.time, engine._tol)]
     if len({f.joint for f in acting}) != len(acting) or any(
-            f.kind not in _loop.FAULT_CODES for f in acting):
+            f.kind not in _state.FAULT_CODES for f in acting):
         return "two actuator faults on one joint"
     if (core._build is not None or core._pending is not None or core._last is None
             or core.effort_scale != 1.0 or (core.gain != 1.0).any()):
@@ -146,8 +149,16 @@ def _steering_blocker(law, core) -> str:
     """Why the iterative steering law's tick cannot run in the loop now ("")."""
     if law._pfl_model is None:
         return "steering without its compiled kernels"
-    if law._maneuver not in (Maneuver.STEER, Maneuver.PULSE) or law._cmd is None:
-        return f"steering in its {law._maneuver_name} maneuver (the loop runs its commands)"
+    man = law._maneuver
+    if man is Maneuver.COAST_REGION:
+        tr = law._tr
+        if tr is None or tr.maneuver is not man or not (
+                law._t_last - tr.start_time <= law._transition.coast_time_max):
+            return "steering's coast past its time (the law asks whether on its final leg)"
+    elif man is not Maneuver.PD and ((man is not Maneuver.STEER and man is not Maneuver.PULSE)
+                                     or law._cmd is None):
+        return (f"steering in its {law._maneuver_name} maneuver (the loop runs its commands, "
+                f"PD and coast into the region)")
     if not law._started or law._t_last is None or core.robot.n != 2:
         return "steering not started"
     if law._estimator is None or law._estimator.k2 != law.k2:
@@ -205,9 +216,32 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     law = core.law
     steering = type(law) is IterativeSteering
     st_cmd, st_pfl, st_filter, st_out = np.zeros(13), np.zeros(5), np.zeros((2, 7)), np.zeros(7)
+    st_pd = np.zeros(_state.ST_PD_SIZE)
     if steering:
-        seti("law_kind", _loop.LAW_STEERING)
-        st_cmd, st_pfl = law._cmd.params.copy(), law._pfl_model.copy()
+        seti("law_kind", _state.LAW_STEERING)
+        man = law._maneuver
+        if man is Maneuver.PD:
+            seti("st_maneuver", _state.ST_PD)
+            seti("st_phase", _state.ST_HOLD if law._phase is Phase_.HOLD else
+                 _state.ST_REALIGNMENT if law._phase is Phase_.REALIGNMENT else
+                 _state.ST_OTHER_PHASE)
+        elif man is Maneuver.COAST_REGION:
+            seti("st_maneuver", _state.ST_COAST_REGION)
+        else:
+            seti("st_maneuver", _state.ST_COMMAND)
+            st_cmd = law._cmd.params.copy()
+        st_pfl = law._pfl_model.copy()
+        al, tr, trp = law._align, law._tr, law._transition
+        st_pd[:12] = (al.q1d, al.kp, al.kd, al.realign_kp, al.realign_kd, al.speed_limit,
+                      al.align_tolerance, al.align_velocity_tolerance, al.realign_tolerance,
+                      al.realign_velocity_tolerance, al.acceleration_limit, al.time_max)
+        st_pd[12:17] = (law.q2d, law.hold_tolerance, law.hold_velocity_tolerance,
+                        law.tolerance, law.velocity_tolerance)
+        if man is Maneuver.COAST_REGION:
+            st_pd[17:22] = (trp.sigma, tr.distance, tr.start_speed, tr.start_time,
+                            trp.coast_time_max)
+            setf("st_progress", tr.progress), setf("st_last_q2", tr.last_q2)
+        setf("st_pd_deadline", law._pd_deadline), setf("st_pd_t0", law._pd_t0)
         est = law._estimator
         setf("st_t_last", law._t_last), setf("st_a_last", law._a_last)
         setf("st_wacc_last", law._w_accel_last), setf("st_period", law.control_period)
@@ -227,7 +261,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         ct_M, ct_h = np.zeros((n, n)), np.zeros(n)
         setf("ct_duration", 1.0)
     else:
-        seti("law_kind", _loop.LAW_COMPUTED_TORQUE)
+        seti("law_kind", _state.LAW_COMPUTED_TORQUE)
         seti("quintic", law._quintic), seti("ct_kind", law._kind)
         if law._quintic:
             setf("ct_start", float(law.reference.start_time))
@@ -339,7 +373,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     plant_fault, plant_fraction = np.zeros(n, dtype=np.int64), np.zeros(n)
     for f in engine._faults:
         if f.active(engine.time, engine._tol):     # (one that strikes later: a hand-back)
-            plant_fault[f.joint], plant_fraction[f.joint] = _loop.FAULT_CODES[f.kind], f.fraction
+            plant_fault[f.joint], plant_fraction[f.joint] = _state.FAULT_CODES[f.kind], f.fraction
     calibration = core.calibration
     events = 1
     cal_p, int_tau = np.zeros((3, 5)), np.zeros(n)
@@ -362,8 +396,10 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         # The runner draws rng.normal(0.0, std, n) per tick, positions' first: numpy forms
         # each as 0.0 + std * z from the same stream of standard normals, drawn here at once.
         parts = [std for std in (position_noise, velocity_noise) if std > 0]
-        z = draws.standard_normal((left, len(parts) * n))
-        noise_q, noise_v = np.zeros((left, n)), np.zeros((left, n))
+        # (at most NOISE_TICKS ahead: the loop hands back where they are used up)
+        drawn = min(left, NOISE_TICKS)
+        z = draws.standard_normal((drawn, len(parts) * n))
+        noise_q, noise_v = np.zeros((drawn, n)), np.zeros((drawn, n))
         column = 0
         for std, out in ((position_noise, noise_q), (velocity_noise, noise_v)):
             if std > 0:
@@ -403,11 +439,11 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q, noise_v, waiting,
         last_out, det_last, checkable, checkable_since, hist_t, hist_r, hist_u, hist_c,
         hist_th, last_state, st_cmd, st_pfl, st_filter, st_out, commanded, plant_fault,
-        plant_fraction, det_skip)
+        plant_fraction, det_skip, st_pd)
     compile_time = _compile(arguments)
     reason = fl.fused_ct_run(*arguments)
     abort_tick = int(I[fl.INTS.index("tick")])
-    if 1 <= reason <= 9 and stop_tick is None and abort_tick > k:
+    if (1 <= reason <= 9 or reason == 12) and stop_tick is None and abort_tick > k:
         # Run again up to the start of the tick that aborted, and hand back there: the
         # Python objects then take that tick as if they had run every one before it.
         mujoco.mj_setState(m, d, saved, _STATE)
@@ -446,7 +482,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     rc, fc = geti("rec_count"), geti("flip_count")
     handed = None
     if reason == 11:
-        handed = _hand_back(engine=engine, core=core, faults=faults, machine=machine,
+        handed = hand_back(engine=engine, core=core, faults=faults, machine=machine,
                             k=k, I=I, F=F, geti=geti, getf=getf, filt_q=filt_q,
                             filt_v=filt_v, last_out=last_out, last_state=last_state,
                             held=held, recent=recent, qdot_prev=qdot_prev, settle=settle,
@@ -468,20 +504,31 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         phase_flips=[(float(flip_t[i]), bool(flip_done[i])) for i in range(fc)],
         finished=finished, limit_peak=peak, last_tick=geti("tick"),
         compile_time=compile_time, pending=handed,
-        why="" if reason == 0 else ("the steering command ends" if geti("stop_why") == 1
-                                    else stop[1]))
+        why="" if reason == 0 else {1: "the steering command ends",
+                                    2: ABORT_REASONS[12],
+                                    3: "the sensor noise drawn is used up"}.get(
+                                        geti("stop_why"), stop[1]))
 
 
 def _compile(arguments) -> float:
     """Compile the loop for the types of ``arguments`` (or load it from the cache), if
     this process has not; returns the s it took, 0 if nothing was to do."""
     import numba
-    signature = tuple(numba.typeof(a) for a in arguments)
-    if signature in _loop.fused_ct_run.overloads:
+    # (numba.typeof of every argument costs a millisecond: once per kind of arguments)
+    key = tuple((a.dtype.char, a.ndim, a.flags.c_contiguous) if isinstance(a, np.ndarray)
+                else type(a) for a in arguments)
+    if key in _COMPILED:
         return 0.0
+    signature = tuple(numba.typeof(a) for a in arguments)
     started = _time.perf_counter()
-    _loop.fused_ct_run.compile(signature)
+    if signature not in _loop.fused_ct_run.overloads:
+        _loop.fused_ct_run.compile(signature)
+    _COMPILED.add(key)
     return _time.perf_counter() - started
+
+
+#: The kinds of arguments (:func:`_compile`) the loop has been compiled for in this process.
+_COMPILED: set = set()
 
 
 def _replay_calibration(core, samples, t_last, int_tau_last) -> bool:
@@ -510,130 +557,3 @@ def _replay_calibration(core, samples, t_last, int_tau_last) -> bool:
     core._rows_checked = checked[0]
     return True
 
-
-def _hand_back(*, engine, core, faults, machine, k, I, F, geti, getf, filt_q, filt_v, last_out,
-               last_state, held, recent, qdot_prev, settle, stop_until, momentum, residual,
-               inertia, coriolis, betas, ct_M, ct_h, st_filter, st_out, at, noise, rows, dM, dc, dbound, ddemand, det_last,
-               checkable, checkable_since, history, waiting, delay_steps) -> list:
-    """Give the Python objects the state the compiled loop left at the start of its tick
-    ``I[tick]``, as if they had run every tick from ``k`` on; returns the runner's delay
-    line (oldest first). The plant's clock and the model calibration are the caller's."""
-    ticks = geti("tick") - k
-    t = getf("t_last")
-    if ticks == 0:
-        return None
-    q, v, qf = (last_state[i].copy() for i in range(3))
-    # ControllerCore.on_state and the law's output of the last tick
-    pf = core.position_filter
-    if pf.enabled:
-        pf._t, pf._q, pf._v = getf("filt_t"), filt_q.copy(), filt_v.copy()
-    core._state = (qf, v)
-    core._next_tick = getf("next_tick")
-    core.ticks += ticks
-    law = core.law
-    if geti("law_kind") == _loop.LAW_STEERING:
-        # IterativeSteering.update's state, and its output of the last tick
-        est = law._estimator
-        law._t_last, law._a_last = getf("st_t_last"), getf("st_a_last")
-        law._w_accel_last = getf("st_wacc_last")
-        est.x, est.z, est.wq = getf("st_x"), getf("st_z"), getf("st_wq")
-        law.saturated_ticks, est.ok = geti("st_saturated"), bool(geti("st_ok"))
-        law.peak_effort, law.peak_acceleration = getf("st_peak_f"), getf("st_peak_a")
-        for j, vf in enumerate((law._v1_filter, law._w_filter)):
-            if vf.enabled:
-                vf._t, vf.velocity, vf._p, vf.gain = (float(x) for x in st_filter[j, :4])
-        out = st_out.copy()
-        law_effort = out[0:2]
-        note = law._note
-        if geti("last_sat"):
-            note = (note + "; " if note else "") + "effort saturated"
-        output = ControlOutput(effort=law_effort, acceleration=out[2:3],
-                               reference_position=out[3:5], reference_velocity=out[5:7],
-                               phase=law._phase_name, iteration=law._k, done=law._done_flag,
-                               note=note, extras={"maneuver": law._maneuver_name})
-    else:
-        law._M[:], law._h[:] = ct_M, ct_h     # (the kernel's scratch, as it left them)
-        done = geti("last_done") != 0
-        law_effort = last_out[0].copy()
-        output = ControlOutput(effort=law_effort, acceleration=last_out[1].copy(),
-                               reference_position=last_out[2].copy(),
-                               reference_velocity=last_out[3].copy(),
-                               phase="hold" if done else "regulation", iteration=0,
-                               done=done, note="effort saturated" if geti("last_sat") else "")
-    effort = held.copy()
-    core._last = Tick(t, effort, output, True, 0.0, bool((effort != law_effort).any()))
-    if faults is not None:
-        # FaultSupervision.on_state / _judge / on_command
-        faults._newest_state = faults._prev_time = t
-        faults._period = getf("sup_period")
-        faults._times.append(t)
-        faults.samples += ticks
-        count, head, W = geti("recent_count"), geti("recent_head"), recent.shape[0]
-        faults._recent.clear()
-        for r in range(count):
-            faults._recent.append(recent[(head - count + r) % W].copy())
-        faults._newest_command = t
-        bisect.insort(faults._command_times, t)
-        faults._commands[t] = effort.copy()
-        monitor = faults.monitor
-        monitor._qdot_prev = v.copy()
-        monitor._settle[:], monitor._stop_until[:] = settle, stop_until
-        obs = monitor.observer
-        obs.time, obs._dt_prev, obs._two_samples = getf("obs_time"), getf("obs_dt_prev"), True
-        obs.momentum, obs.residual = momentum.copy(), residual.copy()
-        obs.inertia, obs.coriolis = inertia.copy(), coriolis.copy()
-        obs._betas[:] = betas
-        obs.samples += ticks
-        bounds = monitor.bounds
-        at_me_q, at_me_v, at_ns_q, at_ns_v = at
-        for what, calls, has, (qa, va) in (("model_error", "calls_me", "has_at_me",
-                                            (at_me_q, at_me_v)),
-                                           ("noise_std", "calls_ns", "has_at_ns",
-                                            (at_ns_q, at_ns_v))):
-            bounds._calls[what] = geti(calls)
-            if geti(has):
-                bounds._at[what] = (qa.copy(), va.copy())
-        bounds._noise, bounds._rows = noise.copy(), rows.copy()
-        bounds._dM, bounds._dc = dM.copy(), dc.copy()
-        det = monitor.detector
-        det._k = geti("det_k")
-        det.bound, det.demand = dbound.copy(), ddemand.copy()
-        det.noise_floor, det.thresholds = det_last[0].copy(), det_last[1].copy()
-        det.residual, det.time = det_last[2].copy(), getf("det_t")
-        hist_t, hist_r, hist_u, hist_c, hist_th = history
-        count, head, H = geti("hist_count"), geti("hist_head"), hist_t.shape[0]
-        for r in range(count):
-            p = (head - count + r) % H
-            det._t.append(float(hist_t[p]))
-            det._r.append(hist_r[p].copy())
-            det._u.append(hist_u[p].copy())
-            det._c.append(hist_c[p].copy())
-            det._th.append(hist_th[p].copy())
-        for i, st in enumerate(det._joints):
-            if not st.reported:
-                st.checkable, st.checkable_since = bool(checkable[i]), float(checkable_since[i])
-    # PhaseMachine.on_controller_status and on_state
-    machine._last_time = t
-    within = getf("within_since")
-    machine._within_since = None if math.isnan(within) else within
-    machine._law_done = geti("law_done") != 0
-    steering = geti("law_kind") == _loop.LAW_STEERING
-    machine.iteration = law._k if steering else 0
-    machine._off_since = None
-    goal = machine.goal
-    machine.errors = Errors(position_error(machine.robot, goal.position, q), -v)
-    if geti("running") == 0:       # the goal was reached in the loop
-        finished = getf("goal_time")
-        machine.phase = Phase.DONE
-        machine.message = goal_reached_message(finished, getf("finish_emax"),
-                                               getf("finish_vmax"))
-        machine.goal = None
-        if finished != t:
-            machine.errors = None
-    elif steering:
-        machine.phase = _MIRRORED.get(law._phase_name, machine.phase)
-    elif geti("any_moving"):
-        machine.phase = Phase.TRACKING
-    size = waiting.shape[0]
-    return [waiting[(geti("pending_head") + r) % size].copy()
-            for r in range(geti("pending_count"))]

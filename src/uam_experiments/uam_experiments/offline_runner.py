@@ -292,6 +292,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                     if stretch.ticks:
                         last_phase = (core.law_name, core._last.output.phase)
                     notes.handed_back(k, stretch.why)
+                elif stretch.reason == 12:      # (at once: the law decides at this tick)
+                    notes.blocked(ABORT_REASONS[12])
                 else:
                     notes.gave_way(k, ABORT_REASONS[stretch.reason])
             else:
@@ -361,7 +363,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
 
 
 #: Ticks after a hand-back, or a try the loop could not take, at which it is tried again.
-RETRY_TICKS = 3
+RETRY_TICKS = 1
 
 
 class _FusedNotes:
