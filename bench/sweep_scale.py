@@ -124,6 +124,7 @@ def measure(cases: int = 200, repeats: int = 3, in_process: int = 50) -> dict:
     floor_full = floors.mujoco_step_rate("pr_full")
     offline = offline_factors("pr_setpoint", [
         ("with_fault_observer", {}), ("without_fault_observer", {"overrides": NO_OBSERVER}),
+        ("with_fault_observer_without_calibration", {"overrides": NO_CALIBRATION}),
         ("python_with_fault_observer", {"fused": False})], repeats)
     offline["compiled_over_python"] = (offline["with_fault_observer"]["realtime_factor_median"]
                                        / offline["python_with_fault_observer"]
