@@ -32,6 +32,7 @@ from uam_control.laws.steering.iterative_steering import IterativeSteering
 from uam_control.estimation.velocity_filter import VelocityFilter
 from uam_control.laws.steering.alignment import AlignmentPD
 from uam_control.laws.steering.goal import SteeringGoal
+from uam_control.laws.steering.measurement import PassiveMeasurement
 from uam_control.laws.steering.transition import TransitionPlanner
 from uam_common.angles import wrap_angle
 from uam_sim.actuator_faults import apply_faults
@@ -303,8 +304,9 @@ REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
               SimEngine._update_applied, offline_runner.run_offline, IterativeSteering.update,
               IterativeSteering._output, IterativeSteering._at_goal, VelocityFilter.__call__,
               AlignmentPD.acceleration, AlignmentPD.aligned, AlignmentPD.misaligned,
-              TransitionPlanner.over, SteeringGoal.projected, wrap_angle, apply_faults)
-REPLICATED_DIGEST = "3abb4d4f6d4fe6ef"
+              TransitionPlanner.over, SteeringGoal.projected, PassiveMeasurement.add,
+              wrap_angle, apply_faults)
+REPLICATED_DIGEST = "fa7661c411bf75c0"
 
 
 def test_the_python_the_compiled_loop_copies_changes_only_with_it():

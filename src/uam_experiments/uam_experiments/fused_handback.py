@@ -50,6 +50,10 @@ def hand_back(*, engine, core, faults, machine, k, I, F, geti, getf, filt_q, fil
         law._done_flag = geti("st_done") != 0
         if geti("st_maneuver") == _state.ST_COAST_REGION:
             law._tr.progress, law._tr.last_q2 = getf("st_progress"), getf("st_last_q2")
+        elif geti("st_maneuver") == _state.ST_MEASURE:
+            m = law._meas
+            m.samples, m._t, m._e, m._w = (geti("st_m_samples"), getf("st_m_t"),
+                                           getf("st_m_e"), getf("st_m_w"))
         for j, vf in enumerate((law._v1_filter, law._w_filter)):
             if vf.enabled:
                 vf._t, vf.velocity, vf._p, vf.gain = (float(x) for x in st_filter[j, :4])

@@ -14,7 +14,7 @@ import numpy as np
 from uam_control.kernels.bound_kernels import moved
 from uam_control.kernels.steering_kernels import command_tick, steering_effort
 from uam_experiments.fused_state import INDEX, njit as _njit
-from uam_experiments.fused_state import ST_COMMAND, ST_HOLD, ST_PD, ST_REALIGNMENT
+from uam_experiments.fused_state import ST_COMMAND, ST_HOLD, ST_MEASURE, ST_PD, ST_REALIGNMENT
 
 globals().update(INDEX)
 
@@ -104,7 +104,7 @@ def _velocity_filter(st, j, t, measured, acceleration):
 @_njit
 def steering_tick(F, I, st_cmd, st_pd, st_filter, st_out, st_pfl, t, q1, q2, v1, w):
     """``IterativeSteering.update`` in a maneuver the loop takes (a command (20), the PD,
-    the coast into the region), from the filtered state ``(q1, q2)`` and the measured
+    the coast into the region, the measurement coast), from the filtered state ``(q1, q2)`` and the measured
     ``(q1', q2')``: writes the law's output vector ``st_out`` and its state in ``F``,
     ``I``, ``st_filter``; returns ``(0, saturated)``, or ``(reason, False)`` where Python
     must take the tick (2: an invalid state, 9: time going back, 12: the maneuver ends and
@@ -146,6 +146,18 @@ def steering_tick(F, I, st_cmd, st_pd, st_filter, st_out, st_pfl, t, q1, q2, v1,
                       and not (abs(q1 - q1d) > st_pd[8]
                                or abs(v1) > st_pd[9]))):
                 return 12, False
+        elif man == ST_MEASURE:
+            # PassiveMeasurement.add of the projected passive state; at the coast's end
+            # the law decides on the averages
+            sk = math.sin(q2) / F[F_ST_K2]
+            p2 = q2 + sk * (q1d - q1)
+            pw = w - sk * v1
+            if not t - F[F_ST_M_START] < F[F_ST_M_DURATION] - 1e-9:
+                return 12, False
+            I[I_ST_M_SAMPLES] += 1
+            F[F_ST_M_T] += t
+            F[F_ST_M_E] += _wrap_angle(p2 - q2d)
+            F[F_ST_M_W] += pw
         else:       # ST_COAST_REGION
             F[F_ST_PROGRESS] += st_pd[17] * _wrap_angle(q2 - F[F_ST_LAST_Q2])
             F[F_ST_LAST_Q2] = q2

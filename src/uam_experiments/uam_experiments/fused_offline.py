@@ -155,10 +155,13 @@ def _steering_blocker(law, core) -> str:
         if tr is None or tr.maneuver is not man or not (
                 law._t_last - tr.start_time <= law._transition.coast_time_max):
             return "steering's coast past its time (the law asks whether on its final leg)"
+    elif man is Maneuver.MEASURE:
+        if law._meas is None or law._meas.q2d != law.q2d:
+            return "steering's measurement without its averages"
     elif man is not Maneuver.PD and ((man is not Maneuver.STEER and man is not Maneuver.PULSE)
                                      or law._cmd is None):
         return (f"steering in its {law._maneuver_name} maneuver (the loop runs its commands, "
-                f"PD and coast into the region)")
+                f"PD, coast into the region and measurement)")
     if not law._started or law._t_last is None or core.robot.n != 2:
         return "steering not started"
     if law._estimator is None or law._estimator.k2 != law.k2:
@@ -227,6 +230,12 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
                  _state.ST_OTHER_PHASE)
         elif man is Maneuver.COAST_REGION:
             seti("st_maneuver", _state.ST_COAST_REGION)
+        elif man is Maneuver.MEASURE:
+            seti("st_maneuver", _state.ST_MEASURE)
+            m = law._meas
+            setf("st_m_start", m.start), setf("st_m_duration", m.duration)
+            setf("st_m_t", m._t), setf("st_m_e", m._e), setf("st_m_w", m._w)
+            seti("st_m_samples", m.samples)
         else:
             seti("st_maneuver", _state.ST_COMMAND)
             st_cmd = law._cmd.params.copy()

@@ -29,7 +29,7 @@ FLOATS = ("t0", "dt", "end", "period", "anchor", "next_tick", "filt_bw", "filt_t
           "cal_window", "cal_sp", "stop_time", "t_last", "st_t_last", "st_a_last",
           "st_wacc_last", "st_period", "st_k2", "st_friction", "st_limit", "st_x", "st_z",
           "st_wq", "st_peak_f", "st_peak_a", "st_pd_deadline", "st_pd_t0", "st_progress",
-          "st_last_q2")
+          "st_last_q2", "st_m_start", "st_m_duration", "st_m_t", "st_m_e", "st_m_w")
 #: Names of the int scalars in ``I``, in order.
 INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "recent_count",
         "recent_head", "has_qdot_prev", "two_samples", "quadratic", "refresh", "calls_me",
@@ -38,7 +38,7 @@ INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "r
         "calib", "cal_count", "noisy", "noise_start", "pending_head",
         "pending_count", "stop_tick", "hist_head", "hist_count", "last_sat", "any_moving",
         "law_kind", "st_filter", "st_adapt", "st_saturated", "st_ok", "st_done", "stop_why",
-        "st_maneuver", "st_phase")
+        "st_maneuver", "st_phase", "st_m_samples")
 #: ``{"F_<NAME>": index, "I_<NAME>": index}``; ``globals().update(INDEX)`` in a module
 #: whose compiled functions index ``F`` and ``I`` (numba freezes them as constants).
 INDEX = {**{f"F_{name.upper()}": i for i, name in enumerate(FLOATS)},
@@ -53,9 +53,10 @@ FAULT_CODES = {"torque_loss": FAULT_TORQUE_LOSS, "partial": FAULT_PARTIAL, "stuc
 #: ``I[I_LAW_KIND]``: the law the loop runs.
 LAW_COMPUTED_TORQUE, LAW_STEERING = 0, 1
 #: ``I[I_ST_MANEUVER]``: the steering maneuver (a command (20): STEER or PULSE; the PD of
-#: alignment, re-alignment and hold; the coast into the contraction region), and
+#: alignment, re-alignment and hold; the coast into the contraction region; the
+#: measurement coast of noisy sensors), and
 #: ``I[I_ST_PHASE]`` for the PD.
-ST_COMMAND, ST_PD, ST_COAST_REGION = 0, 1, 2
+ST_COMMAND, ST_PD, ST_COAST_REGION, ST_MEASURE = 0, 1, 2, 3
 ST_OTHER_PHASE, ST_HOLD, ST_REALIGNMENT = 0, 1, 2
 #: ``st_pd``: AlignmentPD's (q1d, kp, kd, realign_kp, realign_kd, speed_limit,
 #: align_tolerance, align_velocity_tolerance, realign_tolerance,
