@@ -163,9 +163,22 @@ def test_a_calibration_that_would_scale_the_efforts_sends_the_run_back_to_python
     tick that happens at is the calibration's business, so the run goes on in Python from
     where the loop took over."""
     overrides = {"controller_node": {"model.mass_scale": 1.1, "model.inertia_scale": 1.1}}
-    fused, python = _both(_experiment(), overrides=overrides, record_every=3)
+    tries = []
+    real = offline_runner.run_fused
+
+    def counted(**kwargs):
+        tries.append(kwargs["k"])
+        return real(**kwargs)
+
+    offline_runner.run_fused = counted
+    try:
+        fused, python = _both(_experiment(), overrides=overrides, record_every=3)
+    finally:
+        offline_runner.run_fused = real
     assert fused.fused_ticks == 0
     assert fused.fused_note.endswith(ABORT_REASONS[10]), fused.fused_note
+    # (once: a try at every tick after would run the stretch again each time)
+    assert tries == [2], tries
     assert_same_run(fused, python)
 
 
@@ -306,7 +319,7 @@ REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
               AlignmentPD.acceleration, AlignmentPD.aligned, AlignmentPD.misaligned,
               TransitionPlanner.over, SteeringGoal.projected, PassiveMeasurement.add,
               wrap_angle, apply_faults)
-REPLICATED_DIGEST = "fa7661c411bf75c0"
+REPLICATED_DIGEST = "40f5def5d7db1bfb"
 
 
 def test_the_python_the_compiled_loop_copies_changes_only_with_it():

@@ -19,13 +19,15 @@ from uam_experiments import fused_state as _state
 __all__ = ["hand_back"]
 
 
-def hand_back(*, engine, core, faults, machine, k, I, F, geti, getf, filt_q, filt_v, last_out,
-               last_state, held, recent, qdot_prev, settle, stop_until, momentum, residual,
-               inertia, coriolis, betas, ct_M, ct_h, st_filter, st_out, at, noise, rows, dM, dc, dbound, ddemand, det_last,
-               checkable, checkable_since, history, waiting, delay_steps) -> list:
+def hand_back(*, core, faults, machine, k, geti, getf, filt_q, filt_v, last_out, last_state,
+              held, recent, settle, stop_until, momentum, residual, inertia, coriolis, betas,
+              ct_M, ct_h, st_filter, st_out, at, noise, rows, dM, dc, dbound, ddemand,
+              det_last, checkable, checkable_since, history, waiting) -> list | None:
     """Give the Python objects the state the compiled loop left at the start of its tick
-    ``I[tick]``, as if they had run every tick from ``k`` on; returns the runner's delay
-    line (oldest first). The plant's clock and the model calibration are the caller's."""
+    (``geti("tick")``), as if they had run every tick from ``k`` on; returns the runner's
+    delay line (oldest first), None if the loop ran no tick. ``geti`` and ``getf`` read
+    the loop's scalars by name; the arrays are the loop's (fused_offline.run_fused). The
+    plant's clock and the model calibration are the caller's."""
     ticks = geti("tick") - k
     t = getf("t_last")
     if ticks == 0:

@@ -400,7 +400,8 @@ def _build(digest: int):
                               F[F_FLOOR], F[F_SIGMAS], F[F_DET_MARGIN], dbound, ddemand, det_out,
                               tests)
                 for i in range(n):
-                    if tests[1, i] and det_skip[i] == 0:    # (a reported joint: not judged)
+                    # (a reported joint, or one at its end stop: not judged)
+                    if tests[1, i] and det_skip[i] == 0 and not unjudged[i]:
                         I[I_REASON] = 4
                         return 4
                 # (what FaultDetector.update keeps: its filters, the last sample, the

@@ -12,7 +12,7 @@ The hand-back: the loop stops at the start of the tick where Python must take ov
 :func:`_hand_back` writes into the Python objects (controller core, fault supervision
 with the observer, bounds and detector history, phase machine, delay line) the state
 their own ticks would have left; the run goes on in Python from that tick, and the runner
-tries the loop again a few ticks later. That tick is known beforehand for an actuator
+tries the loop again at the next tick. That tick is known beforehand for an actuator
 fault's onset and a later goal (:func:`stop_time`); for an event the loop meets (a
 residual above its threshold, the goal's timeout...) it runs again from its start up to
 that tick (the plant put back by ``mj_setState``). Only a model calibration that would
@@ -58,6 +58,7 @@ ABORT_REASONS = {1: "the controller holds a tick (control rate below the state r
                  8: "the recording is full", 9: "a state not after the last",
                  10: "the model calibration moved the efforts",
                  11: "handed back to Python",
+                 # (not returned: the loop puts the tick back and hands back, 11)
                  12: "the steering law decides its next maneuver"}
 
 #: The compiled loop takes over at this tick: the ticks before it start the observer,
@@ -452,7 +453,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     compile_time = _compile(arguments)
     reason = fl.fused_ct_run(*arguments)
     abort_tick = int(I[fl.INTS.index("tick")])
-    if (1 <= reason <= 9 or reason == 12) and stop_tick is None and abort_tick > k:
+    if 1 <= reason <= 9 and stop_tick is None and abort_tick > k:
         # Run again up to the start of the tick that aborted, and hand back there: the
         # Python objects then take that tick as if they had run every one before it.
         mujoco.mj_setState(m, d, saved, _STATE)
@@ -491,19 +492,16 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     rc, fc = geti("rec_count"), geti("flip_count")
     handed = None
     if reason == 11:
-        handed = hand_back(engine=engine, core=core, faults=faults, machine=machine,
-                            k=k, I=I, F=F, geti=geti, getf=getf, filt_q=filt_q,
-                            filt_v=filt_v, last_out=last_out, last_state=last_state,
-                            held=held, recent=recent, qdot_prev=qdot_prev, settle=settle,
-                            stop_until=stop_until, momentum=momentum, residual=residual,
-                            inertia=inertia, coriolis=coriolis, betas=betas, ct_M=ct_M,
-                            ct_h=ct_h, st_filter=st_filter, st_out=st_out, at=(at_me_q, at_me_v,
-                                                                   at_ns_q, at_ns_v),
-                            noise=noise, rows=rows, dM=dM, dc=dc, dbound=dbound,
-                            ddemand=ddemand, det_last=det_last, checkable=checkable,
-                            checkable_since=checkable_since,
-                            history=(hist_t, hist_r, hist_u, hist_c, hist_th),
-                            waiting=waiting, delay_steps=delay_steps)
+        handed = hand_back(core=core, faults=faults, machine=machine, k=k, geti=geti,
+                           getf=getf, filt_q=filt_q, filt_v=filt_v, last_out=last_out,
+                           last_state=last_state, held=held, recent=recent, settle=settle,
+                           stop_until=stop_until, momentum=momentum, residual=residual,
+                           inertia=inertia, coriolis=coriolis, betas=betas, ct_M=ct_M,
+                           ct_h=ct_h, st_filter=st_filter, st_out=st_out,
+                           at=(at_me_q, at_me_v, at_ns_q, at_ns_v), noise=noise, rows=rows,
+                           dM=dM, dc=dc, dbound=dbound, ddemand=ddemand, det_last=det_last,
+                           checkable=checkable, checkable_since=checkable_since,
+                           history=(hist_t, hist_r, hist_u, hist_c, hist_th), waiting=waiting)
     finished = None
     if geti("running") == 0:
         finished = (getf("goal_time"), getf("finish_emax"), getf("finish_vmax"))

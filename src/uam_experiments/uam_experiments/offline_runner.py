@@ -88,8 +88,9 @@ class OfflineResult:
     final_velocity: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: ticks run by the compiled loop (their law evaluations are not in ``compute_times``)
     fused_ticks: int = 0
-    #: why the compiled loop did not run, handed back to Python or gave way, each try in
-    #: order, "; "-separated ("" if it ran from its start to the end)
+    #: the compiled loop's story: why it did not run, or its first hand-back to Python, or
+    #: a give-way; its ticks, stretches and hand-backs if it ran more; what kept the run in
+    #: Python at the end ("" if it ran from its start to the end)
     fused_note: str = ""
 
     @property
@@ -280,8 +281,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                         finish(t_end, True, goal_reached_message(t_end, e_max, v_max))
                     limit_peak, k = stretch.limit_peak, stretch.last_tick
                     if stretch.reason == 0:
-                        notes.last_block = ""
-                        result.fused_note = notes.text()
+                        notes.ran(k)
+                        result.fused_note = notes.text(result.fused_ticks)
                         break
                     # Handed back: Python goes on from the tick the loop stopped at, with
                     # the noise it drew and the delay line it left.
@@ -291,17 +292,18 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                         pending = deque(stretch.pending)
                     if stretch.ticks:
                         last_phase = (core.law_name, core._last.output.phase)
-                    notes.handed_back(k, stretch.why)
-                elif stretch.reason == 12:      # (at once: the law decides at this tick)
-                    notes.blocked(ABORT_REASONS[12])
+                    notes.ran(k, stretch.why)
                 else:
                     notes.gave_way(k, ABORT_REASONS[stretch.reason])
             else:
                 notes.blocked(why)
             # Back in the loop once Python has done what it was for (sent the later goal
-            # and switched to its law, decided the next steering command...), if it can.
-            try_fused = k + RETRY_TICKS
-            result.fused_note = notes.text()
+            # and switched to its law, decided the next steering command...), if it can;
+            # not after a calibration that scaled the efforts: which tick it did that at is
+            # the calibration's business, and every try would run the stretch again.
+            if not notes.gave_up:
+                try_fused = k + RETRY_TICKS
+            result.fused_note = notes.text(result.fused_ticks)
         t = engine.time
         q_true, v_true = engine.q, engine.qdot
         q = q_true + (rng.normal(0.0, sim_p["position_noise"], robot.n)
@@ -362,43 +364,52 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     return result
 
 
-#: Ticks after a hand-back, or a try the loop could not take, at which it is tried again.
+#: Ticks after a hand-back, or a try the loop could not take, at which it is tried again
+#: (the blocker is cheap: at every tick).
 RETRY_TICKS = 1
 
 
 class _FusedNotes:
-    """``OfflineResult.fused_note``: the first try's outcome, how many hand-backs followed,
-    and what kept the run in Python at the last try that could not run the loop."""
+    """``OfflineResult.fused_note``: the first try's outcome (why the loop could not run,
+    or its first hand-back, or a give-way); then, if the loop ran more than that, its
+    ticks, stretches and hand-backs; and what kept the run in Python at the last try, if
+    it was the last event. "" for a run the loop took from its start to its end."""
 
     def __init__(self):
-        self.first, self.more, self.last_block = None, 0, ""
+        self.first, self.last = None, ""
+        self.stretches = self.hand_backs = 0
+        self.gave_up = False
 
-    def handed_back(self, k, why):
-        self.last_block = ""
-        if self.first is None:
-            self.first = f"handed back to Python at tick {k}: {why}"
-        else:
-            self.more += 1
+    def ran(self, k, why=None):
+        """A stretch ran; ``why``: what it handed back for (None: it ran to the end)."""
+        self.stretches += 1
+        self.last = ""
+        if why is not None:
+            self.hand_backs += 1
+            if self.first is None:
+                self.first = f"handed back to Python at tick {k}: {why}"
 
     def gave_way(self, k, why):
+        self.last = f"gave way at tick {k}: {why}"
+        self.gave_up = True
         if self.first is None:
-            self.first = f"gave way at tick {k}: {why}"
+            self.first = self.last
 
     def blocked(self, why):
+        self.last = why
         if self.first is None:
             self.first = why
-        self.last_block = why
 
-    def text(self) -> str:
-        if self.first is None or self.first.startswith("gave way") or (
-                not self.first.startswith("handed back") and not self.more):
-            return self.first or ""
-        if not self.first.startswith("handed back"):
-            # (blocked at first: the law's other maneuvers run in Python)
-            return f"{self.first}; compiled later, handed back to Python {self.more} times"
-        more = f" (and {self.more} more hand-backs)" if self.more else ""
-        block = f"; then in Python: {self.last_block}" if self.last_block else ""
-        return self.first + more + block
+    def text(self, ticks) -> str:
+        if self.first is None:
+            return ""
+        parts = [self.first]
+        if self.stretches > 1 or (self.stretches and not self.first.startswith("handed")):
+            parts.append(f"{ticks} ticks compiled in {self.stretches} stretches, "
+                         f"{self.hand_backs} hand-backs")
+        if self.last and self.last != self.first:
+            parts.append(f"then in Python: {self.last}")
+        return "; ".join(parts)
 
 
 def _skip_noise(rng, ticks, n, position_noise, velocity_noise) -> None:
