@@ -233,31 +233,18 @@ class ModelCalibration:
             False if ``after_window`` stopped it.
         """
         known = np.asarray(known, dtype=bool)
-        # (beta_m, beta_I) of each sample, as _sampled concatenates them; a sample that does
-        # not end its window only adds its time and beta (what _close reads of the others)
-        betas = terms[:, 2:4, :].reshape(t.shape[0], 2 * terms.shape[2])
-        window = self.settings.window - 1e-9
-        times = t.tolist()
-        w = self._window
-        closed_last = False
         for j in range(t.shape[0]):
-            closed_last = False
-            if times[j] - w["t_a"] < window:
-                w["times"].append(times[j])
-                w["beta"].append(betas[j])
-                continue
-            closed_last = True
+            w = self._window
             w["int_tau"] = int_tau[j].copy()
             w["known"] &= known       # (as every update of the window did)
-            w["t_last"] = times[j]
-            self._sampled(w, times[j], q[j], qdot[j], tuple(terms[j]))
-            w = self._window
-            if after_window is not None and not after_window():
+            w["t_last"] = float(t[j])
+            self._sampled(w, float(t[j]), q[j], qdot[j], tuple(terms[j]))
+            if self._window is not w and after_window is not None and not after_window():
                 return False
         w = self._window
         w["int_tau"] = np.array(int_tau_last, dtype=float)
-        if not (closed_last and t[-1] == t_last):
-            w["known"] &= known       # (the updates since the window opened)
+        if t.shape[0] == 0 or t[-1] != t_last:
+            w["known"] &= known       # (updates after the last sample)
         w["t_last"] = float(t_last)
         return True
 
