@@ -231,10 +231,17 @@ def test_later_goals_are_sent_by_python_where_the_loop_hands_back(then):
     ("xyrr_dfl", {}, "law dfl_tracking"),
     ("rr_elbow_setpoint", {}, "law elbow_steering"),
 ])
-def test_runs_the_compiled_loop_cannot_take_say_why_and_run_in_python(experiment, kwargs, why):
+def test_runs_the_compiled_loop_cannot_take_say_why_and_run_in_python(monkeypatch, experiment,
+                                                                      kwargs, why):
+    tries = []
+    real = offline_runner.fused_blocker
+    monkeypatch.setattr(offline_runner, "fused_blocker",
+                        lambda **a: tries.append(real(**a)) or tries[-1])
     e = _experiment(experiment, duration=1.5, **kwargs)
     result = run_offline(e, record_every=10)
     assert result.fused_ticks == 0 and why in result.fused_note, result.fused_note
+    # (asked once per law object, not at every one of the 1500 ticks)
+    assert len(tries) <= 3, tries
 
 
 def test_the_compiled_loop_calls_the_kernels_with_the_types_compile_all_made():
@@ -319,7 +326,7 @@ REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
               AlignmentPD.acceleration, AlignmentPD.aligned, AlignmentPD.misaligned,
               TransitionPlanner.over, SteeringGoal.projected, PassiveMeasurement.add,
               wrap_angle, apply_faults)
-REPLICATED_DIGEST = "40f5def5d7db1bfb"
+REPLICATED_DIGEST = "10a8b38565470965"
 
 
 def test_the_python_the_compiled_loop_copies_changes_only_with_it():

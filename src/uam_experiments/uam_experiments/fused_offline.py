@@ -47,7 +47,8 @@ from uam_experiments import fused_loop as _loop
 from uam_experiments import fused_state as _state
 from uam_experiments.fused_handback import hand_back
 
-__all__ = ["FusedStretch", "fused_blocker", "run_fused", "stop_time", "ABORT_REASONS"]
+__all__ = ["FusedStretch", "fused_blocker", "runs_in_loop", "run_fused", "stop_time",
+           "ABORT_REASONS"]
 
 #: Why a compiled run stopped before the run's end (the loop's return value; 0: it did
 #: not): the caller then goes on in Python from where it started.
@@ -96,16 +97,16 @@ def fused_blocker(*, engine, core, faults, machine, steps, running) -> str:
         return "numba or MuJoCo's C library is missing"
     law = core.law
     name = core.request.law
-    if isinstance(law, ComputedTorque) and name == "computed_torque":
+    if not runs_in_loop(core):
+        return f"law {name} (the compiled loop runs computed torque and steering commands)"
+    if isinstance(law, ComputedTorque):
         if not law.compiled or law._kind != ctk.PR or not (law.reference is None
                                                            or law._quintic):
             return "computed torque without the PR closed forms or with a general reference"
-    elif type(law) is IterativeSteering and name == "iterative_steering":
+    else:
         why = _steering_blocker(law, core)
         if why:
             return why
-    else:
-        return f"law {name} (the compiled loop runs computed torque and steering commands)"
     if engine._brake is not None:
         return "the simulator's brake"
     acting = [f for f in engine._faults if f.active(engine.time, engine._tol)]
@@ -144,6 +145,14 @@ def fused_blocker(*, engine, core, faults, machine, steps, running) -> str:
         if obs.time is None or getattr(monitor, "_qdot_prev", None) is None:
             return "an observer not yet started"
     return ""
+
+
+def runs_in_loop(core) -> bool:
+    """Whether the loop runs the controller's law at all (computed torque, iterative
+    steering): False holds for as long as that law object is in force."""
+    law, name = core.law, core.request.law
+    return ((isinstance(law, ComputedTorque) and name == "computed_torque")
+            or (type(law) is IterativeSteering and name == "iterative_steering"))
 
 
 def _steering_blocker(law, core) -> str:

@@ -41,7 +41,7 @@ from uam_control.controller.controller_parameters import (CONTROLLER_PARAMETERS,
 from uam_experiments import fused_loop
 from uam_experiments.experiment_config import Experiment, experiment_from_document
 from uam_experiments.fused_offline import ABORT_REASONS, FUSED_START, fused_blocker, \
-    run_fused, stop_time
+    run_fused, runs_in_loop, stop_time
 from uam_control.faults.fault_monitor import FaultMonitor
 from uam_control.faults.fault_settings import fault_settings_from
 from uam_control.faults.fault_supervision import FaultSupervision
@@ -255,8 +255,11 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     # The tick at which the compiled loop is tried next (None: never again).
     try_fused = FUSED_START if fused else None
     notes = _FusedNotes() if fused else None
+    outside = None      # a law object the loop does not run: no try while it is in force
     while engine.time <= end_time + 1e-9:
-        if k == try_fused:
+        if k == try_fused and core.law is outside:
+            try_fused = k + RETRY_TICKS
+        elif k == try_fused:
             try_fused = None
             why = fused_blocker(engine=engine, core=core, faults=faults, machine=machine,
                                 steps=steps, running=running[0])
@@ -297,6 +300,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                     notes.gave_way(k, ABORT_REASONS[stretch.reason])
             else:
                 notes.blocked(why)
+                if not runs_in_loop(core):
+                    outside = core.law
             # Back in the loop once Python has done what it was for (sent the later goal
             # and switched to its law, decided the next steering command...), if it can;
             # not after a calibration that scaled the efforts: which tick it did that at is
