@@ -327,7 +327,10 @@ def test_in_realtime_a_torque_loss_is_isolated_and_no_false_alarm_comes_before(
         # (fault sweep: p99 0.36 s from the onset, 38 ms from when it was detectable; the
         # 50 ms target is judged there, from the demand). Here: detected, not long after.
         assert onset <= faults[0].detection_time <= onset + 0.5, (onset, faults[0].message)
-        assert spin_until(lambda: status[-1].law == "iterative_steering", 10)
+        # (any status: the newest may already be a later law's; before the fault only
+        # computed torque ran)
+        assert spin_until(lambda: any(s.law == "iterative_steering" for s in status), 10), \
+            ([(s.law, s.phase, s.note) for s in status[-3:]], [f.message for f in faults])
         # (a kind misjudged from the first window is reported again, refined)
         assert {f.joint_name for f in faults} == {"q2"}, [f.message for f in faults]
         assert faults[-1].kind == ActuatorFault.KIND_TORQUE_LOSS, faults[-1].message
