@@ -105,10 +105,10 @@ def laws_section() -> dict:
     from uam_experiments.offline_runner import run_offline
     no_fault = {"faults.joints": [], "faults.kinds": [], "faults.at_times": [],
                 "faults.fractions": [], "criteria.expected_faults": []}
-    runs = {"iterative_steering": run_offline(experiment("pr_setpoint")),
-            "dfl_tracking": run_offline(experiment("xyrr_dfl")),
-            # the fully actuated robot with no fault: computed torque all along, every
-            # tick in Python (the compiled loop's have no compute time each)
+    # Every tick in Python: the compiled loop's ticks have no compute time each.
+    runs = {"iterative_steering": run_offline(experiment("pr_setpoint"), fused=False),
+            "dfl_tracking": run_offline(experiment("xyrr_dfl"), fused=False),
+            # (the fully actuated robot with no fault: computed torque all along)
             "computed_torque": run_offline(experiment("pr_fault", **no_fault), fused=False)}
     return {law: percentiles(res.compute_times, 1e6) for law, res in runs.items()}
 

@@ -5,7 +5,6 @@ Python run's."""
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import inspect
 import math
@@ -39,49 +38,14 @@ from uam_sim.actuator_faults import apply_faults
 from uam_control.supervisor.phase_machine import PhaseMachine, position_error
 from uam_sim.engine import SimEngine
 from uam_control.models.pr_model import PRModel
-from uam_experiments.experiment_config import load_experiment
 from uam_experiments.fused_offline import ABORT_REASONS, _loop
 from uam_experiments import offline_runner
 from uam_experiments.offline_runner import run_offline
 
+from fused_comparison import assert_same_run, both_runs, experiment_with, states_at
+
 pytestmark = pytest.mark.skipif(not _loop.AVAILABLE,
                                 reason="numba or MuJoCo's C library missing")
-
-RESULT_ARRAYS = ("t", "position", "velocity", "effort", "max_abs_effort", "final_position",
-                 "final_velocity")
-
-
-def _experiment(name="pr_full_regulate", start=None, **values):
-    experiment = load_experiment(f"config/experiments/{name}.yaml")
-    changed = dict(experiment.values)
-    if start is not None:
-        changed["experiment.start.position"] = list(start)
-    for key, value in values.items():
-        changed[f"experiment.{key}"] = value
-    return dataclasses.replace(experiment, values=changed)
-
-
-def assert_same_run(fused, python) -> None:
-    """Every array of the two results equal to the bit, and the same events."""
-    for name in RESULT_ARRAYS:
-        a, b = getattr(fused, name), getattr(python, name)
-        assert a.shape == b.shape and np.array_equal(a, b), name
-    assert fused.phases == python.phases
-    assert fused.goal_ends == python.goal_ends
-    assert (fused.goal_success, fused.goal_message) == (python.goal_success, python.goal_message)
-    assert fused.goal_time == python.goal_time or (math.isnan(fused.goal_time)
-                                                   and math.isnan(python.goal_time))
-    # (every field, to the bit: the fits of a report made after a hand-back read the
-    # detector's history the loop kept)
-    assert [repr(r) for r in fused.faults] == [repr(r) for r in python.faults]
-
-
-def _both(experiment, **kwargs):
-    fused = run_offline(experiment, **kwargs)
-    python = run_offline(experiment, fused=False, **kwargs)
-    assert python.fused_ticks == 0 and python.fused_note == "fused=False"
-    return fused, python
-
 
 @pytest.mark.parametrize("start, record_every", [
     (None, 1), ((1.0, 3.0), 7), ((-1.0, -3.0), 100), ((0.37, 2.9), 3)])
@@ -89,7 +53,7 @@ def test_computed_torque_run_in_the_compiled_loop_is_the_python_run_to_the_bit(s
                                                                               record_every):
     """pr_full_regulate from the sweep's corners (q2 errors beyond pi wrap): observer,
     detector and model calibration on, as the experiment has them."""
-    fused, python = _both(_experiment(start=start), record_every=record_every)
+    fused, python = both_runs(experiment_with(start=start), record_every=record_every)
     assert fused.fused_note == "" and fused.fused_ticks > 1000
     assert fused.goal_success
     assert_same_run(fused, python)
@@ -102,7 +66,7 @@ def test_computed_torque_run_in_the_compiled_loop_is_the_python_run_to_the_bit(s
                          "fault_detection.velocity_noise": 1e-3}},
 ], ids=["observer_off", "calibration_and_filter_off", "thresholds_with_noise_terms"])
 def test_the_compiled_loop_follows_the_settings_as_python_does(overrides):
-    fused, python = _both(_experiment(), overrides=overrides, record_every=5)
+    fused, python = both_runs(experiment_with(), overrides=overrides, record_every=5)
     assert fused.fused_note == "" and fused.fused_ticks > 1000
     assert_same_run(fused, python)
 
@@ -114,7 +78,7 @@ def test_sensor_noise_is_the_runners_draws_to_the_bit(sim, seed):
     """The loop draws from a copy of the runner's generator, in its order; the observer
     is told of the noise as a user would (else its residuals cross and Python runs)."""
     sup = {"fault_detection.position_noise": 2e-5, "fault_detection.velocity_noise": 2e-4}
-    fused, python = _both(_experiment(), overrides={"sim_node": sim, "supervisor_node": sup},
+    fused, python = both_runs(experiment_with(), overrides={"sim_node": sim, "supervisor_node": sup},
                           noise_seed=seed, record_every=3, stop_after_goal=1.0)
     assert fused.fused_ticks > 1000, fused.fused_note
     assert_same_run(fused, python)
@@ -126,7 +90,7 @@ def test_a_command_delay_is_the_runners_delay_line_to_the_bit(delay_steps):
     the command as what was delivered, is off: with it the delay looks like a heavier
     robot and the loop gives way (the same result, in Python); a delay longer than the
     observer's lockstep_delay_cover makes its residuals cross, and the same."""
-    fused, python = _both(_experiment(), delay_steps=delay_steps, record_every=2,
+    fused, python = both_runs(experiment_with(), delay_steps=delay_steps, record_every=2,
                           overrides={"controller_node": {"calibration.enabled": False}})
     if delay_steps <= 2:
         assert fused.fused_ticks > 1000, fused.fused_note
@@ -134,7 +98,7 @@ def test_a_command_delay_is_the_runners_delay_line_to_the_bit(delay_steps):
 
 
 def test_a_longer_stay_after_the_goal_is_the_python_run_to_the_bit():
-    fused, python = _both(_experiment(), stop_after_goal=2.0, record_every=11)
+    fused, python = both_runs(experiment_with(), stop_after_goal=2.0, record_every=11)
     assert fused.fused_ticks > 3000
     assert_same_run(fused, python)
 
@@ -150,8 +114,8 @@ def test_the_compiled_loop_hands_back_at_the_tick_python_must_take_and_the_run_i
     """The loop runs again up to the start of the tick that needed Python and leaves the
     Python objects as their own ticks would have: the fault detector's history, the
     observer, the phase machine, the delay line; Python takes that tick and goes on."""
-    experiment = _experiment(**{f"goal.{k}": v for k, v in kwargs.items()})
-    fused, python = _both(experiment, overrides=overrides, record_every=3)
+    experiment = experiment_with(**{f"goal.{k}": v for k, v in kwargs.items()})
+    fused, python = both_runs(experiment, overrides=overrides, record_every=3)
     assert fused.fused_ticks > 50
     assert fused.fused_note.startswith(f"handed back to Python at tick "
                                        f"{fused.fused_ticks + 2}: {ABORT_REASONS[reason]}")
@@ -172,7 +136,7 @@ def test_a_calibration_that_would_scale_the_efforts_sends_the_run_back_to_python
 
     offline_runner.run_fused = counted
     try:
-        fused, python = _both(_experiment(), overrides=overrides, record_every=3)
+        fused, python = both_runs(experiment_with(), overrides=overrides, record_every=3)
     finally:
         offline_runner.run_fused = real
     assert fused.fused_ticks == 0
@@ -200,12 +164,12 @@ def test_a_run_with_an_actuator_fault_is_compiled_until_it_strikes_and_is_the_py
     from the detector's history, which the loop kept) and switches law, as in a Python
     run to the bit."""
     joints, kinds, at_times, fractions = FAULTS[fault]
-    e = _experiment(**{"faults.joints": joints, "faults.kinds": kinds,
+    e = experiment_with(**{"faults.joints": joints, "faults.kinds": kinds,
                        "faults.at_times": at_times, "faults.fractions": fractions,
                        "duration": 4.0})
     sup = {"fault_detection.velocity_noise": 2e-4} if sim else {}
     ctl = {"calibration.enabled": False} if delay_steps else {}
-    fused, python = _both(e, overrides={"sim_node": sim, "supervisor_node": sup,
+    fused, python = both_runs(e, overrides={"sim_node": sim, "supervisor_node": sup,
                                         "controller_node": ctl},
                           noise_seed=11, delay_steps=delay_steps, record_every=2)
     first = min(at_times)
@@ -221,14 +185,14 @@ def test_a_run_with_an_actuator_fault_is_compiled_until_it_strikes_and_is_the_py
                                                "duration": 1.0})],
 ], ids=["mid_motion", "after_the_goal"])
 def test_later_goals_are_sent_by_python_where_the_loop_hands_back(then):
-    fused, python = _both(_experiment(duration=5.0), then=then, record_every=4)
+    fused, python = both_runs(experiment_with(duration=5.0), then=then, record_every=4)
     assert fused.fused_ticks >= int(then[0][0] * 1000) - 5, fused.fused_note
     assert len(fused.goal_ends) == len(then) + 1
     assert_same_run(fused, python)
 
 
 @pytest.mark.parametrize("experiment, kwargs, why", [
-    ("xyrr_dfl", {}, "law dfl_tracking"),
+    ("xyrrr_dfl", {}, "law dfl_tracking"),
     ("rr_elbow_setpoint", {}, "law elbow_steering"),
 ])
 def test_runs_the_compiled_loop_cannot_take_say_why_and_run_in_python(monkeypatch, experiment,
@@ -237,7 +201,7 @@ def test_runs_the_compiled_loop_cannot_take_say_why_and_run_in_python(monkeypatc
     real = offline_runner.fused_blocker
     monkeypatch.setattr(offline_runner, "fused_blocker",
                         lambda **a: tries.append(real(**a)) or tries[-1])
-    e = _experiment(experiment, duration=1.5, **kwargs)
+    e = experiment_with(experiment, duration=1.5, **kwargs)
     result = run_offline(e, record_every=10)
     assert result.fused_ticks == 0 and why in result.fused_note, result.fused_note
     # (asked once per law object, not at every one of the 1500 ticks)
@@ -246,7 +210,7 @@ def test_runs_the_compiled_loop_cannot_take_say_why_and_run_in_python(monkeypatc
 
 def test_the_compiled_loop_calls_the_kernels_with_the_types_compile_all_made():
     compile_all()
-    result = run_offline(_experiment(), record_every=10)
+    result = run_offline(experiment_with(), record_every=10)
     assert result.fused_ticks > 1000
     # (helpers called only from other kernels, such as _horner, get signatures when the
     # loop compiles on a cold cache: they are compiled into it, they say nothing)
@@ -303,7 +267,7 @@ def test_the_model_calibration_after_a_compiled_run_is_the_python_runs(monkeypat
     monkeypatch.setattr(offline_runner, "ControllerCore", KeptCore)
     for overrides in ({}, {"supervisor_node": {"fault_detection.enabled": False}}):
         cores.clear()
-        fused, python = _both(_experiment(), overrides=overrides, stop_after_goal=2.0)
+        fused, python = both_runs(experiment_with(), overrides=overrides, stop_after_goal=2.0)
         assert fused.fused_ticks > 3000
         assert_same_run(fused, python)
         assert cores[1].calibration.rows > 0
@@ -326,7 +290,7 @@ REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
               AlignmentPD.acceleration, AlignmentPD.aligned, AlignmentPD.misaligned,
               TransitionPlanner.over, SteeringGoal.projected, PassiveMeasurement.add,
               wrap_angle, apply_faults)
-REPLICATED_DIGEST = "10a8b38565470965"
+REPLICATED_DIGEST = "4a9735367344f98f"
 
 
 def test_the_python_the_compiled_loop_copies_changes_only_with_it():
@@ -361,8 +325,8 @@ def test_random_settings_give_the_python_run_to_the_bit(seed):
     if rng.random() < 0.4:
         rate = rng.choice([250.0, 500.0])
         sim["publish_rate"] = ctl["control_rate"] = rate
-    e = _experiment(**values)
-    fused, python = _both(e, overrides={"supervisor_node": sup, "controller_node": ctl,
+    e = experiment_with(**values)
+    fused, python = both_runs(e, overrides={"supervisor_node": sup, "controller_node": ctl,
                                         "sim_node": sim},
                           record_every=rng.choice([1, 7, 50]),
                           stop_after_goal=rng.choice([0.0, 0.5]))
@@ -373,81 +337,7 @@ def test_random_settings_give_the_python_run_to_the_bit(seed):
 def test_a_record_every_that_is_no_whole_number_is_refused_naming_it():
     for bad in (2.5, 0, True):
         with pytest.raises(ValueError, match="record_every"):
-            run_offline(_experiment(), record_every=bad)
-
-
-def _state(obj, seen=None, depth=0) -> object:
-    """An object's attributes, recursively, as plain values (arrays to the bit)."""
-    seen = set() if seen is None else seen
-    if isinstance(obj, np.ndarray):
-        return ("array", obj.dtype.str, obj.shape, obj.tobytes())
-    if isinstance(obj, float) and math.isnan(obj):
-        return "nan"
-    if obj is None or isinstance(obj, (bool, int, float, str, np.generic)):
-        return obj
-    if isinstance(obj, dict):
-        return {k: _state(v, seen, depth + 1) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)) or type(obj).__name__ == "deque":
-        return [_state(v, seen, depth + 1) for v in obj]
-    if id(obj) in seen or depth > 6 or callable(obj) and not hasattr(obj, "__dict__"):
-        return type(obj).__name__
-    seen.add(id(obj))
-    attributes = getattr(obj, "__dict__", None)
-    if attributes is None and dataclasses.is_dataclass(obj):
-        attributes = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
-    if not isinstance(attributes, dict) or type(obj).__module__.startswith("numba"):
-        return type(obj).__name__
-    return {k: _state(v, seen, depth + 1) for k, v in attributes.items()}
-
-
-#: What the hand-back leaves as it is, and why it may: the store of past commands keeps
-#: only the last (pairing reads the newest; lockstep has no lag), the compiled ticks have
-#: no compute time (nor deadlines missed by one: the machine's pace), and the law's
-#: objects are compared on their own (steering) or are the same in both runs.
-NOT_HANDED_BACK = {"_commands", "_command_times", "compute_time_max", "missed_deadlines",
-                   "clock", "factory", "law", "_law_scales", "switch_log"}
-
-
-def _states_at(monkeypatch, at, run):
-    """The controller core (with its law if ``"law"`` is asked), the fault supervision and
-    the phase machine, as :func:`_state`, at the start of the tick at sim time ``at``, in
-    each run ``run()`` makes (``run`` returns its results)."""
-    kept = {"core": [], "faults": [], "machine": []}
-    snapshots = []
-
-    def keep(name, base):
-        class Kept(base):
-            def __init__(self, *args, **kwargs):
-                super().__init__(*args, **kwargs)
-                kept[name].append(self)
-        Kept.__name__ = base.__name__
-        monkeypatch.setattr(offline_runner, base.__name__, Kept)
-        return Kept
-
-    keep("faults", offline_runner.FaultSupervision)
-    keep("machine", offline_runner.PhaseMachine)
-    Core = keep("core", offline_runner.ControllerCore)
-    on_state = Core.on_state
-
-    def spying(self, stamp, q, qdot):
-        if abs(stamp - at) < 5e-7 and len(snapshots) < len(kept["core"]):
-            state = {name: _state(objects[-1]) for name, objects in kept.items()}
-            state["law"] = _state(self.law)
-            for part in state.values():
-                for key in NOT_HANDED_BACK:
-                    part.pop(key, None)
-            state["core"]["_last"].pop("compute_time")     # (no compute time: as above)
-            snapshots.append(state)
-        return on_state(self, stamp, q, qdot)
-
-    monkeypatch.setattr(Core, "on_state", spying)
-    results = run()
-    assert len(snapshots) == 2
-    for name in snapshots[0]:
-        a, b = snapshots[0][name], snapshots[1][name]
-        differ = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
-        assert not differ, (name, differ)
-    return results
+            run_offline(experiment_with(), record_every=bad)
 
 
 @pytest.mark.parametrize("then_at, overrides", [
@@ -463,8 +353,8 @@ def test_after_a_hand_back_the_python_objects_hold_what_their_own_ticks_would_ha
     history) and the phase machine, attribute by attribute, at the start of the tick the
     loop handed back at, against a run that was Python all along."""
     then = [(then_at, {"positions": [0.2, -0.3]})]
-    fused, python = _states_at(monkeypatch, then_at, lambda: _both(
-        _experiment(duration=3.0), overrides=overrides, then=then, record_every=5))
+    fused, python = states_at(monkeypatch, then_at, lambda: both_runs(
+        experiment_with(duration=3.0), overrides=overrides, then=then, record_every=5))
     assert fused.fused_note.startswith(f"handed back to Python at tick {int(then_at * 1000)}")
     assert_same_run(fused, python)
 
@@ -489,12 +379,12 @@ def test_after_a_steering_command_the_law_holds_what_its_own_ticks_would_have(
         return stretch
 
     monkeypatch.setattr(offline_runner, "run_fused", recording)
-    e = _experiment("pr_setpoint")
+    e = experiment_with("pr_setpoint")
     run_offline(e, overrides=overrides, noise_seed=3, record_every=50)
     monkeypatch.setattr(offline_runner, "run_fused", real)
     assert len(ends) > which
     at = ends[which] * 1e-3       # (1 kHz: tick k at k ms)
-    fused, python = _states_at(monkeypatch, at, lambda: _both(
+    fused, python = states_at(monkeypatch, at, lambda: both_runs(
         e, overrides=overrides, noise_seed=3, record_every=50))
     assert_same_run(fused, python)
 
@@ -503,7 +393,7 @@ def test_the_papers_steering_run_has_its_commands_compiled_and_is_the_python_run
     """pr_setpoint (Figs. 9-11): the contraction iterations and transition pulses run in
     the loop, each handed back at its end for the law's decision; the PD, coast and
     measurement maneuvers run in Python."""
-    fused, python = _both(_experiment("pr_setpoint"), record_every=2)
+    fused, python = both_runs(experiment_with("pr_setpoint"), record_every=2)
     assert fused.goal_success
     assert fused.fused_ticks > 0.6 * len(python.t) * 2, fused.fused_note
     assert "handed back to Python" in fused.fused_note, fused.fused_note
@@ -532,7 +422,7 @@ def test_steering_with_random_settings_gives_the_python_run_to_the_bit(seed):
     delay = rng.choice([0, 0, 1])
     if delay:
         ctl["calibration.enabled"] = False
-    fused, python = _both(_experiment("pr_setpoint", **values), delay_steps=delay,
+    fused, python = both_runs(experiment_with("pr_setpoint", **values), delay_steps=delay,
                           noise_seed=seed, record_every=rng.choice([1, 5]),
                           overrides={"sim_node": sim, "controller_node": ctl,
                                      "supervisor_node": sup})
@@ -543,8 +433,8 @@ def test_steering_with_random_settings_gives_the_python_run_to_the_bit(seed):
 def test_a_fault_run_is_compiled_before_the_fault_and_in_the_steering_after_it():
     """pr_fault: computed torque in the loop until q2's actuator fails; Python isolates the
     loss and switches to steering, whose commands the loop takes again."""
-    e = _experiment("pr_fault")
-    fused, python = _both(e, record_every=2)
+    e = experiment_with("pr_fault")
+    fused, python = both_runs(e, record_every=2)
     assert python.goal_success and [f.joint_name for f in python.faults] == ["q2"]
     assert fused.fused_ticks > 1000 + 0.4 * (len(python.t) * 2 - 1000), fused.fused_note
     assert_same_run(fused, python)

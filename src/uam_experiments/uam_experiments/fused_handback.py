@@ -15,6 +15,7 @@ from uam_control.supervisor.phase_machine import (_MIRRORED, Errors, Phase,
                                                   goal_reached_message, position_error)
 
 from uam_experiments import fused_state as _state
+from uam_experiments.fused_dfl import dfl_hand_back
 
 __all__ = ["hand_back"]
 
@@ -22,11 +23,12 @@ __all__ = ["hand_back"]
 def hand_back(*, core, faults, machine, k, geti, getf, filt_q, filt_v, last_out, last_state,
               held, recent, settle, stop_until, momentum, residual, inertia, coriolis, betas,
               ct_M, ct_h, st_filter, st_out, at, noise, rows, dM, dc, dbound, ddemand,
-              det_last, checkable, checkable_since, history, waiting) -> list | None:
+              det_last, checkable, checkable_since, history, waiting, dfl) -> list | None:
     """Give the Python objects the state the compiled loop left at the start of its tick
     (``geti("tick")``), as if they had run every tick from ``k`` on; returns the runner's
     delay line (oldest first), None if the loop ran no tick. ``geti`` and ``getf`` read
-    the loop's scalars by name; the arrays are the loop's (fused_offline.run_fused). The
+    the loop's scalars by name; the arrays are the loop's (fused_offline.run_fused; ``dfl``
+    those of :func:`~uam_experiments.fused_dfl.dfl_arguments`). The
     plant's clock and the model calibration are the caller's."""
     ticks = geti("tick") - k
     t = getf("t_last")
@@ -68,6 +70,9 @@ def hand_back(*, core, faults, machine, k, geti, getf, filt_q, filt_v, last_out,
                                reference_position=out[3:5], reference_velocity=out[5:7],
                                phase=law._phase_name, iteration=law._k, done=law._done_flag,
                                note=note, extras={"maneuver": law._maneuver_name})
+    elif geti("law_kind") == _state.LAW_DFL:
+        output = dfl_hand_back(law, geti, getf, dfl[5], dfl[6], qf)
+        law_effort = output.effort
     else:
         law._M[:], law._h[:] = ct_M, ct_h     # (the kernel's scratch, as it left them)
         done = geti("last_done") != 0

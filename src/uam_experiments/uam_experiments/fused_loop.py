@@ -46,7 +46,7 @@ from uam_control.kernels.bound_kernels import (model_error_bound, noise_row, noi
 from uam_control.kernels.computed_torque_kernels import computed_torque
 from uam_control.kernels.detector_kernels import detector_step
 from uam_control.kernels.filter_kernels import position_filter_step
-from uam_control.kernels.model_kernels import pr_momentum_terms
+from uam_control.kernels.model_kernels import momentum_terms
 from uam_control.kernels.monitor_kernels import end_stops, expected_effort, measured_acceleration
 from uam_control.kernels.observer_kernels import momentum_step
 from uam_control.kernels import (bound_kernels, computed_torque_kernels, detector_kernels,
@@ -54,11 +54,13 @@ from uam_control.kernels import (bound_kernels, computed_torque_kernels, detecto
                                  observer_kernels, steering_kernels)
 from uam_sim import native_step
 
-from uam_experiments import fused_laws, fused_state
+from uam_control.kernels import dfl_kernels
+from uam_experiments import fused_dfl, fused_laws, fused_state
+from uam_experiments.fused_dfl import dfl_hand_back_due, dfl_tick
 from uam_experiments.fused_laws import due, steering_tick
 from uam_experiments.fused_state import (FAULT_PARTIAL, FAULT_STUCK, FAULT_TORQUE_LOSS, FLOATS,
-                                         INDEX, INTS, LAW_COMPUTED_TORQUE, LAW_STEERING,
-                                         ST_COMMAND, numba, njit as _njit)
+                                         INDEX, INTS, LAW_COMPUTED_TORQUE, LAW_DFL,
+                                         LAW_STEERING, ST_COMMAND, numba, njit as _njit)
 
 globals().update(INDEX)
 
@@ -81,9 +83,9 @@ def _mj_step():
 MJ_STEP = _mj_step()
 
 #: The modules whose code the compiled loop holds (see :func:`_callee_digest`).
-_CALLEES = (bound_kernels, computed_torque_kernels, detector_kernels, filter_kernels, jit,
-            model_kernels, monitor_kernels, observer_kernels, steering_kernels, native_step,
-            fused_laws, fused_state)
+_CALLEES = (bound_kernels, computed_torque_kernels, detector_kernels, dfl_kernels,
+            filter_kernels, jit, model_kernels, monitor_kernels, observer_kernels,
+            steering_kernels, native_step, fused_dfl, fused_laws, fused_state)
 
 __all__ = ["fused_ct_run", "FLOATS", "INTS", "AVAILABLE"]   # (the layout: fused_state)
 
@@ -121,7 +123,7 @@ def _build(digest: int):
                      noise_v, pending, last_out, det_last, checkable, checkable_since,
                      hist_t, hist_r, hist_u, hist_c, hist_th, last_state, st_cmd, st_pfl,
                      st_filter, st_out, commanded, plant_fault, plant_fraction, det_skip,
-                     st_pd):
+                     st_pd, dfl_p, dfl_P, dfl_M, dfl_grid_t, dfl_grid_th4, dfl_xi, dfl_out):
         """Run ticks until the run's end, a hand-back or an abort; returns 0 (the end),
         11 (the hand-back: at the start of tick ``I[I_STOP_TICK]`` or of the first tick
         at or after ``F[F_STOP_TIME]``, every argument then holds the state the Python
@@ -174,10 +176,12 @@ def _build(digest: int):
         filt_v_kept = np.empty_like(filt_v)
         st_filter_kept = np.empty_like(st_filter)
         steering = I[I_LAW_KIND] == LAW_STEERING
+        dfl = I[I_LAW_KIND] == LAW_DFL
         # (True, but not a literal: a literal argument would compile a kernel's other
         # specialization, one compile_all does not make)
         yes = n > 0
         nparts = part_p.shape[0]
+        model = I[I_MODEL_KIND]     # (the closed form of the observer's and calibration's)
         while True:
             t = F[F_T0] + I[I_K_ENG] * F[F_DT]
             if not t <= F[F_END] + 1e-9:
@@ -196,6 +200,12 @@ def _build(digest: int):
                 filt_q_kept[:] = filt_q
                 filt_v_kept[:] = filt_v
                 st_filter_kept[:] = st_filter
+            elif dfl:
+                why = dfl_hand_back_due(F, I, dfl_p, dfl_out, t)
+                if why != 0:
+                    I[I_REASON] = 11
+                    I[I_STOP_WHY] = why
+                    return 11
             # The measured state: the plant's plus the sensor noise the caller drew (rows of
             # zeros without: the runner adds 0.0 then too)
             row = 0
@@ -229,7 +239,7 @@ def _build(digest: int):
                     # ModelCalibration._terms: p = M qdot and beta = C^T qdot - g of the model
                     # and of it with the masses, then the inertias, doubled; differences
                     for k in range(3):
-                        pr_momentum_terms(cal_p[k], q, v, Mp, cp, gp, ctp)
+                        momentum_terms(model, cal_p[k], q, v, Mp, cp, gp, ctp)
                         for i in range(n):   # ((M * qdot).sum(axis=1), as the reference)
                             pk = 0.0
                             for j in range(n):
@@ -279,6 +289,13 @@ def _build(digest: int):
                         last_out[r, i] = out_ct[r, i]
                 for i in range(n):
                     law_e[i] = out_ct[0, i]
+            elif dfl:
+                reason, saturated = dfl_tick(F, I, dfl_p, dfl_P, dfl_M, dfl_grid_t,
+                                             dfl_grid_th4, dfl_xi, dfl_out, t, qf, v, law_e)
+                if reason:
+                    I[I_REASON] = reason
+                    return reason
+                done = I[I_DFL_HOLD] != 0
             else:
                 reason, saturated = steering_tick(F, I, st_cmd, st_pd, st_filter, st_out,
                                                   st_pfl, t, qf[0], qf[1], v[0], v[1])
@@ -349,7 +366,7 @@ def _build(digest: int):
                 if not dt > 0.0:
                     I[I_REASON] = 9
                     return 9
-                pr_momentum_terms(believed_p, q, v, M, c, g, ct)
+                momentum_terms(model, believed_p, q, v, M, c, g, ct)
                 momentum_step(dt, F[F_OBS_DT_PREV], I[I_TWO_SAMPLES] != 0 and I[I_QUADRATIC] != 0,
                               M, v, told, c, g, ct, obs_params, betas, momentum, residual, obs_out)
                 for i in range(n):
@@ -372,7 +389,7 @@ def _build(digest: int):
                 if nparts > 0:
                     if due(I, I_CALLS_ME, I_HAS_AT_ME, F, q, v, at_me_q, at_me_v):
                         for k in range(nparts):
-                            pr_momentum_terms(part_p[k], q, v, Mp, cp, gp, ctp)
+                            momentum_terms(model, part_p[k], q, v, Mp, cp, gp, ctp)
                             part_difference(Mp, cp, gp, inertia, coriolis, k, dM, dc)
                 model_error_bound(inertia, told, coriolis, v, fric_unc, uncertainty, dM, dc, qdd,
                                   measured, bound)
@@ -381,13 +398,13 @@ def _build(digest: int):
                         bound[i] = bound[i] + extra[i]
                 # ResidualBounds.noise_std, refreshed when due
                 if due(I, I_CALLS_NS, I_HAS_AT_NS, F, q, v, at_ns_q, at_ns_v):
-                    pr_momentum_terms(believed_p, q, v, Mp, cp, gp, ctp)
+                    momentum_terms(model, believed_p, q, v, Mp, cp, gp, ctp)
                     if F[F_POS_NOISE] > 0.0:
                         for j in range(n):
                             for i in range(n):
                                 shifted[i] = q[i]
                             shifted[j] += F[F_DQ]
-                            pr_momentum_terms(believed_p, shifted, v, M, c, g, ct)
+                            momentum_terms(model, believed_p, shifted, v, M, c, g, ct)
                             noise_row(M, Mp, v, F[F_DQ], j, rows)
                     noise_std(Mp, rows, F[F_VEL_NOISE], F[F_POS_NOISE], bgain, dt, noise)
                 # FaultDetector.update: thresholds and tests; any residual above ends the run

@@ -34,17 +34,20 @@ from uam_control.faults.fault_detection import HISTORY
 from uam_control.faults.fault_monitor import END_STOP_MARGIN
 from uam_control.faults.residual_bounds import _DQ, REFRESH_MOVE
 from uam_control.kernels import computed_torque_kernels as ctk
-from uam_control.kernels.computed_torque_kernels import pr_parameters
+from uam_control.kernels.computed_torque_kernels import pr_parameters, xyrr_parameters
 from uam_control.laws.computed_torque.computed_torque import ComputedTorque
 from uam_control.laws.steering.iterative_steering import IterativeSteering
 from uam_control.laws.steering.records import Maneuver
 from uam_control.laws.steering.records import Phase as Phase_
 from uam_control.models.pr_model import PRModel
+from uam_control.models.xyrr_model import XYRRModel
 from uam_control.supervisor.phase_machine import Phase, _hinges
 from uam_sim.native_step import addresses
 
 from uam_experiments import fused_loop as _loop
 from uam_experiments import fused_state as _state
+from uam_experiments.fused_dfl import (DFL_ABORT, HAND_BACK_WHY, dfl_arguments, dfl_blocker,
+                                       runs_dfl)
 from uam_experiments.fused_handback import hand_back
 
 __all__ = ["FusedStretch", "fused_blocker", "runs_in_loop", "run_fused", "stop_time",
@@ -60,7 +63,9 @@ ABORT_REASONS = {1: "the controller holds a tick (control rate below the state r
                  10: "the model calibration moved the efforts",
                  11: "handed back to Python",
                  # (not returned: the loop puts the tick back and hands back, 11)
-                 12: "the steering law decides its next maneuver"}
+                 12: "the steering law decides its next maneuver",
+                 DFL_ABORT: "the DFL law leaves its usual tick (it stops tracking, or its "
+                            "kernel hands a tick to the reference)"}
 
 #: The compiled loop takes over at this tick: the ticks before it start the observer,
 #: the filter and the detector in Python (their first samples are special cases).
@@ -98,13 +103,15 @@ def fused_blocker(*, engine, core, faults, machine, steps, running) -> str:
     law = core.law
     name = core.request.law
     if not runs_in_loop(core):
-        return f"law {name} (the compiled loop runs computed torque and steering commands)"
+        return (f"law {name} (the compiled loop runs computed torque, iterative steering and "
+                f"DFL tracking)")
     if isinstance(law, ComputedTorque):
-        if not law.compiled or law._kind != ctk.PR or not (law.reference is None
-                                                           or law._quintic):
-            return "computed torque without the PR closed forms or with a general reference"
+        if not law.compiled or law._kind not in (ctk.PR, ctk.XYRR) or not (
+                law.reference is None or law._quintic):
+            return ("computed torque without a closed form (PR, XYRR) or with a general "
+                    "reference")
     else:
-        why = _steering_blocker(law, core)
+        why = dfl_blocker(law, core) if runs_dfl(law, name) else _steering_blocker(law, core)
         if why:
             return why
     if engine._brake is not None:
@@ -119,9 +126,12 @@ def fused_blocker(*, engine, core, faults, machine, steps, running) -> str:
     if not math.isfinite(core._next_tick) or abs(core.period - engine._dt * steps) > 1e-12:
         return "a control rate other than the state rate"
     calibration = core.calibration
-    if calibration is not None and (calibration.window_clock() is None
-                                    or any(type(m) is not PRModel for m in calibration._models)):
-        return "a model calibration without an open window, or not PR"
+    kinds = set()
+    if calibration is not None:
+        kinds.add(_closed_form(calibration._models))
+        if calibration.window_clock() is None or None in kinds:
+            return "a model calibration without an open window, or not of a closed form"
+
     if not running or machine.goal is None or machine.active_law != name \
             or machine.phase == Phase.DONE or machine.sequence != core.request.sequence:
         return f"no {name} goal running"
@@ -140,19 +150,40 @@ def fused_blocker(*, engine, core, faults, machine, steps, running) -> str:
             return "a fault detector that is not quiet (but for the joints it reported)"
         obs = monitor.observer
         models = [obs.model] + [model for _, model in monitor.bounds._parts]
-        if any(type(m) is not PRModel for m in models) or monitor.bounds.model is not obs.model:
-            return "an observer model other than the PR closed form"
+        kinds.add(_closed_form(models))
+        if None in kinds or monitor.bounds.model is not obs.model:
+            return "an observer model other than a closed form (PR, XYRR)"
+        if len(kinds) > 1:
+            return "an observer and a model calibration of two structures"
         if obs.time is None or getattr(monitor, "_qdot_prev", None) is None:
             return "an observer not yet started"
     return ""
 
 
+#: The closed-form models the loop has the momentum terms of: (kind, parameters).
+_CLOSED_FORMS = {PRModel: (_state.MODEL_PR, pr_parameters),
+                 XYRRModel: (_state.MODEL_XYRR, xyrr_parameters)}
+
+
+def _closed_form(models):
+    """The loop's kind (``I_MODEL_KIND``) of ``models`` if all are one closed form, else
+    None."""
+    kinds = {_CLOSED_FORMS.get(type(m), (None,))[0] for m in models}
+    return kinds.pop() if len(kinds) == 1 else None
+
+
+def _parameters(models) -> np.ndarray:
+    """The loop's parameters of ``models`` (one closed form), one row each."""
+    return np.array([_CLOSED_FORMS[type(m)][1](m) for m in models])
+
+
 def runs_in_loop(core) -> bool:
     """Whether the loop runs the controller's law at all (computed torque, iterative
-    steering): False holds for as long as that law object is in force."""
+    steering, DFL tracking): False holds for as long as that law object is in force."""
     law, name = core.law, core.request.law
     return ((isinstance(law, ComputedTorque) and name == "computed_torque")
-            or (type(law) is IterativeSteering and name == "iterative_steering"))
+            or (type(law) is IterativeSteering and name == "iterative_steering")
+            or runs_dfl(law, name))
 
 
 def _steering_blocker(law, core) -> str:
@@ -228,6 +259,8 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         filt_q, filt_v = pf._q.astype(float).copy(), pf._v.astype(float).copy()
     law = core.law
     steering = type(law) is IterativeSteering
+    dfl_law = law if runs_dfl(law, core.request.law) else None
+    dfl = dfl_arguments(dfl_law, setf, seti)
     st_cmd, st_pfl, st_filter, st_out = np.zeros(13), np.zeros(5), np.zeros((2, 7)), np.zeros(7)
     st_pd = np.zeros(_state.ST_PD_SIZE)
     if steering:
@@ -276,6 +309,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
                             vf.variance, vf.relative_uncertainty, vf.acceleration_floor)
         # (the phase the runner sees is the law's own: no flip of the loop's two names)
         last_phase_done = law._done_flag
+    if steering or dfl_law is not None:
         ct_ref, ct_gains, ct_params = np.zeros((3, n)), np.zeros((2, n)), np.zeros(5)
         ct_M, ct_h = np.zeros((n, n)), np.zeros(n)
         setf("ct_duration", 1.0)
@@ -317,12 +351,13 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         obs_params, betas = obs._params.copy(), obs._betas.copy()
         momentum, residual = obs.momentum.astype(float).copy(), obs.residual.astype(float).copy()
         inertia, coriolis = np.array(obs.inertia, dtype=float), np.array(obs.coriolis, float)
-        believed_p = pr_parameters(obs.model)
+        seti("model_kind", _closed_form([obs.model]))
+        believed_p = _parameters([obs.model])[0]
         pmin, pmax = monitor.position_min.copy(), monitor.position_max.copy()
         settle, stop_until = monitor._settle.astype(float).copy(), monitor._stop_until.copy()
         setf("stop_margin", END_STOP_MARGIN)
-        part_p = (np.array([pr_parameters(model) for _, model in bounds._parts])
-                  if parts else np.zeros((0, 5)))
+        part_p = (_parameters([model for _, model in bounds._parts]) if parts
+                  else np.zeros((0, believed_p.shape[0])))
         uncertainty = bounds._uncertainty.astype(float).copy()
         dM, dc = bounds._dM.copy(), bounds._dc.copy()
         fric_unc = bounds.friction_uncertainty.copy()
@@ -401,7 +436,8 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         seti("calib", 1), setf("cal_t_a", t_a), setf("cal_t_last", t_last)
         setf("cal_times_last", times_last), setf("cal_window", calibration.settings.window)
         setf("cal_sp", calibration.settings.sample_period)
-        cal_p = np.array([pr_parameters(model) for model in calibration._models])
+        seti("model_kind", _closed_form(calibration._models))
+        cal_p = _parameters(calibration._models)
         int_tau = np.array(calibration._window["int_tau"], dtype=float)
         per_sample = max(1, int(calibration.settings.sample_period / core.period))
         events = left // per_sample + 4
@@ -458,11 +494,11 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q, noise_v, waiting,
         last_out, det_last, checkable, checkable_since, hist_t, hist_r, hist_u, hist_c,
         hist_th, last_state, st_cmd, st_pfl, st_filter, st_out, commanded, plant_fault,
-        plant_fraction, det_skip, st_pd)
+        plant_fraction, det_skip, st_pd, *dfl)
     compile_time = _compile(arguments)
     reason = fl.fused_ct_run(*arguments)
     abort_tick = int(I[fl.INTS.index("tick")])
-    if 1 <= reason <= 9 and stop_tick is None and abort_tick > k:
+    if (1 <= reason <= 9 or reason == DFL_ABORT) and stop_tick is None and abort_tick > k:
         # Run again up to the start of the tick that aborted, and hand back there: the
         # Python objects then take that tick as if they had run every one before it.
         mujoco.mj_setState(m, d, saved, _STATE)
@@ -510,7 +546,8 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
                            at=(at_me_q, at_me_v, at_ns_q, at_ns_v), noise=noise, rows=rows,
                            dM=dM, dc=dc, dbound=dbound, ddemand=ddemand, det_last=det_last,
                            checkable=checkable, checkable_since=checkable_since,
-                           history=(hist_t, hist_r, hist_u, hist_c, hist_th), waiting=waiting)
+                           history=(hist_t, hist_r, hist_u, hist_c, hist_th), waiting=waiting,
+                           dfl=dfl)
     finished = None
     if geti("running") == 0:
         finished = (getf("goal_time"), getf("finish_emax"), getf("finish_vmax"))
@@ -522,7 +559,8 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         compile_time=compile_time, pending=handed,
         why="" if reason == 0 else {1: "the steering command ends",
                                     2: ABORT_REASONS[12],
-                                    3: "the sensor noise drawn is used up"}.get(
+                                    3: "the sensor noise drawn is used up",
+                                    **HAND_BACK_WHY}.get(
                                         geti("stop_why"), stop[1]))
 
 

@@ -29,7 +29,9 @@ FLOATS = ("t0", "dt", "end", "period", "anchor", "next_tick", "filt_bw", "filt_t
           "cal_window", "cal_sp", "stop_time", "t_last", "st_t_last", "st_a_last",
           "st_wacc_last", "st_period", "st_k2", "st_friction", "st_limit", "st_x", "st_z",
           "st_wq", "st_peak_f", "st_peak_a", "st_pd_deadline", "st_pd_t0", "st_progress",
-          "st_last_q2", "st_m_start", "st_m_duration", "st_m_t", "st_m_e", "st_m_w")
+          "st_last_q2", "st_m_start", "st_m_duration", "st_m_t", "st_m_e", "st_m_w",
+          "dfl_t0", "dfl_t_pred", "dfl_first_err", "dfl_err_limit", "dfl_xi1_floor",
+          "dfl_c34_min", "dfl_kp", "dfl_kd", "dfl_gx", "dfl_gy")
 #: Names of the int scalars in ``I``, in order.
 INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "recent_count",
         "recent_head", "has_qdot_prev", "two_samples", "quadratic", "refresh", "calls_me",
@@ -38,7 +40,7 @@ INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "r
         "calib", "cal_count", "noisy", "noise_start", "pending_head",
         "pending_count", "stop_tick", "hist_head", "hist_count", "last_sat", "any_moving",
         "law_kind", "st_filter", "st_adapt", "st_saturated", "st_ok", "st_done", "stop_why",
-        "st_maneuver", "st_phase", "st_m_samples")
+        "st_maneuver", "st_phase", "st_m_samples", "model_kind", "dfl_hold", "dfl_clipped")
 #: ``{"F_<NAME>": index, "I_<NAME>": index}``; ``globals().update(INDEX)`` in a module
 #: whose compiled functions index ``F`` and ``I`` (numba freezes them as constants).
 INDEX = {**{f"F_{name.upper()}": i for i, name in enumerate(FLOATS)},
@@ -50,8 +52,11 @@ globals().update(INDEX)
 FAULT_NONE, FAULT_TORQUE_LOSS, FAULT_PARTIAL, FAULT_STUCK = 0, 1, 2, 3
 FAULT_CODES = {"torque_loss": FAULT_TORQUE_LOSS, "partial": FAULT_PARTIAL, "stuck": FAULT_STUCK}
 
+#: ``I[I_MODEL_KIND]``: the closed form of the observer's and calibration's models (the
+#: kinds of :mod:`uam_control.kernels.model_kernels`).
+MODEL_PR, MODEL_XYRR = 1, 2
 #: ``I[I_LAW_KIND]``: the law the loop runs.
-LAW_COMPUTED_TORQUE, LAW_STEERING = 0, 1
+LAW_COMPUTED_TORQUE, LAW_STEERING, LAW_DFL = 0, 1, 2
 #: ``I[I_ST_MANEUVER]``: the steering maneuver (a command (20): STEER or PULSE; the PD of
 #: alignment, re-alignment and hold; the coast into the contraction region; the
 #: measurement coast of noisy sensors), and

@@ -186,6 +186,7 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
 
     result = OfflineResult(np.zeros(0), np.zeros((0, robot.n)), np.zeros((0, robot.n)),
                            np.zeros((0, robot.n)))
+    result.fused_note = "" if fused else "fused=False"
     defaults = goal_defaults(sup_p)
     kind = experiment["goal.action"]
     started = _time.perf_counter()
@@ -251,7 +252,6 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
     end_time = experiment["duration"]
     limit_peak = np.zeros(robot.n)
     fused_compile = 0.0
-    result.fused_note = "" if fused else "fused=False"
     # The tick at which the compiled loop is tried next (None: never again).
     try_fused = FUSED_START if fused else None
     notes = _FusedNotes() if fused else None

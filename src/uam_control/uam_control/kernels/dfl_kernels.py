@@ -32,7 +32,7 @@ import numpy as np
 
 from uam_control.kernels.jit import kernel, vec
 
-__all__ = ["dfl_track", "dfl_parameters", "OUT_SIZE"]
+__all__ = ["dfl_track", "dfl_parameters", "pfl_xy", "OUT_SIZE"]
 
 #: Length of :func:`dfl_track`'s output vector.
 OUT_SIZE = 45
@@ -202,7 +202,7 @@ def _input(p, th3, th4, w3, w4, x0, x1, x2, x3, v1, v2):
 
 
 @kernel(_no_examples)
-def _pfl_xy(p, q3, q4, xd, yd, q3d, q4d, ax, ay):
+def pfl_xy(p, q3, q4, xd, yd, q3d, q4d, ax, ay):
     """:meth:`XYRRModel.pfl_effort_xy`: ``(tau_x, tau_y)`` (N) and a zero-divisor flag."""
     h3, h4, l3, J3, J4 = p[4], p[5], p[0], p[6], p[7]
     th4 = q3 + q4
@@ -295,7 +295,7 @@ def dfl_track(out, p, P, M, x, y, q3, q4, xd, yd, q3d, q4d, x0, x1, x2, x3, s, g
     v2 = D[1, 13] + EE[25]
     (xm, ym, t3m, t4m, xdm, ydm, w3m, w4m, m0, m1, m2, m3, bad_i) = _inverse(p, Z, sig, csign)
     ax, ay, psi, bad_u = _input(p, t3m, t4m, w3m, w4m, m0, m1, m2, m3, v1, v2)
-    tx, ty, bad_p = _pfl_xy(p, t3m, t4m - t3m, xdm, ydm, w3m, w4m - w3m, ax, ay)
+    tx, ty, bad_p = pfl_xy(p, t3m, t4m - t3m, xdm, ydm, w3m, w4m - w3m, ax, ay)
     for i in range(12):
         Z[i] = D[2, i] - EE[12 + i]
         out[12 + i] = EE[12 + i]
