@@ -15,6 +15,13 @@ two, each beside the MuJoCo floor measured in the same run.
   calibration on, as the experiment has them; and without the calibration) and in Python
   (``fused=False``), side by side; best of ``--repeats`` runs each (the machine's other
   load only slows a run down), with the median too, and the share of the floor.
+* ``offline_xyrr_dfl``: ``run_offline(xyrr_dfl)`` (DFL tracking of the paper's plan,
+  Figs. 3-6, then its hold: the plan built in Python, every tick but the hold's first in
+  the compiled loop) with the observer and calibration on, without the calibration,
+  without the observer, and in Python;
+* ``offline_xyrr_fault``: ``run_offline(xyrr_fault)`` (computed torque on xyrr_full, q3
+  and q4 lost at 1 s, isolated, DFL planned from the moving state in Python and tracked),
+  compiled and in Python;
 * ``cases_in_process``: the first ``--in-process`` cases of that sweep run one after the
   other in this process, in the compiled loop and in Python (``fused=False``), alternated
   case by case: the loop's gain per case on the same machine, without Dask.
@@ -137,14 +144,32 @@ def measure(cases: int = 200, repeats: int = 3, in_process: int = 50) -> dict:
         ("compiled_loop", {}), ("compiled_loop_without_calibration",
                                 {"overrides": NO_CALIBRATION}),
         ("python", {"fused": False})], repeats, stop_after_goal=3.5)
+    dfl = offline_factors("xyrr_dfl", [
+        ("with_fault_observer", {}), ("with_fault_observer_without_calibration",
+                                      {"overrides": NO_CALIBRATION}),
+        ("without_fault_observer", {"overrides": NO_OBSERVER}),
+        ("python_with_fault_observer", {"fused": False})], repeats)
+    dfl["compiled_over_python"] = (dfl["with_fault_observer"]["realtime_factor_median"]
+                                   / dfl["python_with_fault_observer"]
+                                   ["realtime_factor_median"])
+    xyrr_fault = offline_factors("xyrr_fault", [("compiled_loop", {}),
+                                                ("python", {"fused": False})], repeats)
+    xyrr_fault["compiled_over_python"] = (xyrr_fault["compiled_loop"]["realtime_factor_median"]
+                                          / xyrr_fault["python"]["realtime_factor_median"])
+    floor_xyrr = floors.mujoco_step_rate("xyrr")
+    floor_xyrr_full = floors.mujoco_step_rate("xyrr_full")
     here = in_process_rates(in_process)
     sweep = sweep_rates(cases)
     floor_end = floors.mujoco_step_rate("pr")
     floor = {"pr_steps_per_s": floor_pr, "pr_full_steps_per_s": floor_full,
              "pr_steps_per_s_end": floor_end,
              "pr_realtime_factor": floor_pr * PHYSICS_DT,
-             "pr_full_realtime_factor": floor_full * PHYSICS_DT}
-    for entries, robot in ((offline, "pr"), (ct, "pr_full"), (fault, "pr_full")):
+             "pr_full_realtime_factor": floor_full * PHYSICS_DT,
+             "xyrr_steps_per_s": floor_xyrr, "xyrr_full_steps_per_s": floor_xyrr_full,
+             "xyrr_realtime_factor": floor_xyrr * PHYSICS_DT,
+             "xyrr_full_realtime_factor": floor_xyrr_full * PHYSICS_DT}
+    for entries, robot in ((offline, "pr"), (ct, "pr_full"), (fault, "pr_full"),
+                           (dfl, "xyrr"), (xyrr_fault, "xyrr_full")):
         for entry in (e for e in entries.values() if isinstance(e, dict)):
             entry["fraction_of_mujoco_floor"] = (entry["realtime_factor_best"]
                                                  / floor[f"{robot}_realtime_factor"])
@@ -152,6 +177,7 @@ def measure(cases: int = 200, repeats: int = 3, in_process: int = 50) -> dict:
                                   / ct["python"]["realtime_factor_median"])
     return {"date": began, "mujoco_floor": floor, "offline_pr_setpoint": offline,
             "offline_pr_full_regulate": ct, "offline_pr_fault": fault,
+            "offline_xyrr_dfl": dfl, "offline_xyrr_fault": xyrr_fault,
             "cases_in_process": here,
             "sweep_ct_start_grid": sweep}
 
@@ -161,15 +187,19 @@ def lines(result: dict) -> list[str]:
     out = [f"MuJoCo floor: pr {floor['pr_steps_per_s'] / 1e3:.1f} k steps/s "
            f"({floor['pr_realtime_factor']:.0f}x real time; "
            f"{floor['pr_steps_per_s_end'] / 1e3:.1f} k at the end), pr_full "
-           f"{floor['pr_full_steps_per_s'] / 1e3:.1f} k"]
-    for section in ("offline_pr_setpoint", "offline_pr_full_regulate", "offline_pr_fault"):
+           f"{floor['pr_full_steps_per_s'] / 1e3:.1f} k, xyrr "
+           f"{floor['xyrr_steps_per_s'] / 1e3:.1f} k ({floor['xyrr_realtime_factor']:.0f}x), "
+           f"xyrr_full {floor['xyrr_full_steps_per_s'] / 1e3:.1f} k"]
+    sections = ("offline_pr_setpoint", "offline_pr_full_regulate", "offline_pr_fault",
+                "offline_xyrr_dfl", "offline_xyrr_fault")
+    for section in sections:
         for label, entry in result[section].items():
             if not isinstance(entry, dict):
                 continue
             out.append(f"{section} {label}: {entry['realtime_factor_best']:.1f}x real time "
                        f"(median {entry['realtime_factor_median']:.1f}x), "
                        f"{entry['fraction_of_mujoco_floor']:.3f} of the floor")
-    for section in ("offline_pr_setpoint", "offline_pr_full_regulate", "offline_pr_fault"):
+    for section in sections:
         out.append(f"{section} compiled loop over Python (medians): "
                    f"{result[section]['compiled_over_python']:.1f}x")
     h = result["cases_in_process"]

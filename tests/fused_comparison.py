@@ -82,6 +82,17 @@ def object_state(obj, seen=None, depth=0) -> object:
 #: objects are compared on their own (steering) or are the same in both runs.
 NOT_HANDED_BACK = {"_commands", "_command_times", "compute_time_max", "missed_deadlines",
                    "clock", "factory", "law", "_law_scales", "switch_log"}
+#: Wall-clock times measured in Python (a plan's search time), wherever they are kept (the
+#: two runs measure their own).
+WALL_CLOCK = {"plan_time_s"}
+
+
+def _without_wall_clock(state):
+    if isinstance(state, dict):
+        return {k: _without_wall_clock(v) for k, v in state.items() if k not in WALL_CLOCK}
+    if isinstance(state, list):
+        return [_without_wall_clock(v) for v in state]
+    return state
 
 
 def states_at(monkeypatch, at, run):
@@ -113,7 +124,7 @@ def states_at(monkeypatch, at, run):
                 for key in NOT_HANDED_BACK:
                     part.pop(key, None)
             state["core"]["_last"].pop("compute_time")     # (no compute time: as above)
-            snapshots.append(state)
+            snapshots.append(_without_wall_clock(state))
         return on_state(self, stamp, q, qdot)
 
     monkeypatch.setattr(Core, "on_state", spying)

@@ -239,10 +239,11 @@ def test_dfl_kernel_reports_singular_data_and_the_law_stops_as_the_reference(dfl
     q, qd, xi, _ = dfl_plan.state_scalar(2.0)
     args = (laws[0]._kernel_params, dfl_plan._P, laws[0]._M, *q, *qd)
     grid = laws[0]._anchor_grid()
-    _, status, _ = dfl_track(np.empty(OUT_SIZE), *args, *xi, 2.0, *grid)
+    work = laws[0]._work
+    _, status, _ = dfl_track(np.empty(OUT_SIZE), *args, *xi, 2.0, *grid, work)
     assert status == 0
     _, status, _ = dfl_track(np.empty(OUT_SIZE), *args, xi[0], math.nan, xi[2], xi[3], 2.0,
-                             *grid)
+                             *grid, work)
     assert status == 1
     for law in laws:   # overflowing jets: non-finite effort, singular hold, as the reference
         _force_compensator(law, 2.0, [xi[0], 1e300, 1e300, 1e300])

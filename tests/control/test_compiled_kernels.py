@@ -98,7 +98,7 @@ def _model_error_bound(rng):
     n, m = n_of(rng), int(rng.integers(0, 4))
     return (spd(rng, n), vec(rng, n, 10.0), vec(rng, n), vec(rng, n), np.abs(vec(rng, n)),
             np.abs(vec(rng, m)), rng.normal(size=(m, n, n)), rng.normal(size=(m, n)),
-            vec(rng, n, 10.0), bool(rng.integers(2)), np.zeros(n))
+            vec(rng, n, 10.0), bool(rng.integers(2)), np.zeros(n), np.zeros((n + 2, n)))
 
 
 def _noise_row(rng):
@@ -168,6 +168,20 @@ CASES = {
     monitor_kernels.end_stops: _end_stops,
     filter_kernels.position_filter_step: _position_filter_step,
 }
+
+
+def test_the_bounds_linear_solve_is_numpys_to_rounding():
+    """model_error_bound's acceleration for n > 2 (Gaussian elimination with partial
+    pivoting in its scratch), against LAPACK's through numpy."""
+    rng = np.random.default_rng(3)
+    for n in (3, 4, 6):
+        for general in (False, True):
+            M = rng.normal(size=(n, n)) if general else spd(rng, n)
+            f = rng.normal(size=n)
+            x, work = np.empty(n), np.empty((n + 2, n))
+            bound_kernels._solve_into(M, f.copy(), work, x)
+            want = np.linalg.solve(M, f)
+            assert np.allclose(x, want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
 
 
 def test_every_kernel_of_these_modules_has_a_random_input_case():

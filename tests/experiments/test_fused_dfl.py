@@ -17,6 +17,7 @@ from uam_control.kernels.computed_torque_kernels import xyrr_parameters
 from uam_control.kernels.model_kernels import XYRR, momentum_terms, xyrr_momentum_terms
 from uam_control.laws.dfl.flat_tracking import FlatTracking
 from uam_control.models.xyrr_model import XYRRModel
+from uam_control.supervisor.phase_machine import PhaseMachine
 from uam_experiments.fused_dfl import HAND_BACK_WHY
 from uam_experiments.fused_offline import ABORT_REASONS, DFL_ABORT, _loop
 
@@ -92,6 +93,23 @@ def test_after_a_hand_back_the_dfl_law_holds_what_its_own_ticks_would_have(monke
     assert_same_run(fused, python)
 
 
+def test_a_dfl_correction_motion_is_planned_by_python_where_the_loop_hands_back(monkeypatch):
+    """xyrr_full loses q4 at 2.7 s, near the end of its computed-torque motion: the DFL
+    motion from there ends off the goal and, its hold out of tolerance for
+    regulate_dfl_correction_wait, the supervisor plans another (at 13.251 s); the loop
+    hands that tick back with the phase machine's clock of it."""
+    e = experiment_with("xyrr_fault", duration=40.0, **{
+        "faults.joints": ["q4"], "faults.kinds": ["torque_loss"], "faults.at_times": [2.7],
+        "faults.fractions": [0.0]})
+    fused, python = states_at(monkeypatch, 13.251, lambda: both_runs(e, record_every=5))
+    starts = [t for t, law, phase in python.phases if (law, phase) == ("dfl_tracking",
+                                                                        "tracking")]
+    assert len(starts) == 2 and abs(starts[1] - 13.251) < 1e-9, python.phases
+    assert python.goal_success, python.goal_message
+    assert ABORT_REASONS[14] in fused.fused_note or fused.fused_ticks > 20000, fused.fused_note
+    assert_same_run(fused, python)
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_dfl_with_random_settings_gives_the_python_run_to_the_bit(seed):
     """Starts and goals anywhere in the plane, motion times, poles, filter, observer and
@@ -153,9 +171,9 @@ def test_xyrr_momentum_terms_kernel_is_the_model_to_the_bit():
 REPLICATED = (FlatTracking.update, FlatTracking._in_motion, FlatTracking._after_motion,
               FlatTracking._compensator_state, FlatTracking._track, FlatTracking._tracked,
               FlatTracking._hold, FlatTracking._output, FlatTracking._clip,
-              FlatTracking._pfl, XYRRModel.momentum_terms, XYRRModel.inertia,
+              FlatTracking._pfl, PhaseMachine._correction, XYRRModel.momentum_terms, XYRRModel.inertia,
               XYRRModel._bias_tuple, XYRRModel.pfl_effort_xy)
-REPLICATED_DIGEST = "302db874715bfc12"
+REPLICATED_DIGEST = "daca2b643b52516f"
 
 
 def test_the_dfl_python_the_compiled_loop_copies_changes_only_with_it():

@@ -290,7 +290,7 @@ REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
               AlignmentPD.acceleration, AlignmentPD.aligned, AlignmentPD.misaligned,
               TransitionPlanner.over, SteeringGoal.projected, PassiveMeasurement.add,
               wrap_angle, apply_faults)
-REPLICATED_DIGEST = "4a9735367344f98f"
+REPLICATED_DIGEST = "a8e8b8ad276cd20b"
 
 
 def test_the_python_the_compiled_loop_copies_changes_only_with_it():

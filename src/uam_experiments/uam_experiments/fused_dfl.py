@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from uam_control.kernels.dfl_kernels import dfl_track, pfl_xy
+from uam_control.kernels.dfl_kernels import dfl_track, dfl_workspace, pfl_xy
 from uam_control.laws.control_law import ControlOutput
 from uam_control.laws.dfl.flat_tracking import FlatTracking
 from uam_control.laws.dfl.modes import Phase
@@ -60,11 +60,12 @@ def dfl_hand_back_due(F, I, p, out, t):
 
 
 @_njit
-def dfl_tick(F, I, p, P, M, grid_t, grid_th4, xi_last, out, t, q, v, law_e):
+def dfl_tick(F, I, p, P, M, grid_t, grid_th4, xi_last, out, work, t, q, v, law_e):
     """One tick of the law at ``t`` from the filtered positions ``q`` and velocities
     ``v`` (4,): the effort into ``law_e`` (4,), the kernel's output into ``out`` (45,)
     (in the hold: the effort at ``[28:32]``, the base acceleration at ``[32:34]``), the
-    compensator state used into ``xi_last`` (4,). Returns ``(reason, clipped)``:
+    compensator state used into ``xi_last`` (4,); ``work``: the kernel's scratch
+    (:func:`~uam_control.kernels.dfl_kernels.dfl_workspace`). Returns ``(reason, clipped)``:
     :data:`DFL_ABORT` if Python must take this tick, else 0."""
     lx, ly = p[18], p[19]
     if I[I_DFL_HOLD] != 0:
@@ -89,7 +90,7 @@ def dfl_tick(F, I, p, P, M, grid_t, grid_th4, xi_last, out, t, q, v, law_e):
             return DFL_ABORT, False
         err, status, clipped = dfl_track(out, p, P, M, q[0], q[1], q[2], q[3], v[0], v[1],
                                          v[2], v[3], x0, x1, x2, x3, t - F[F_DFL_T0],
-                                         grid_t, grid_th4)
+                                         grid_t, grid_th4, work)
         limit = F[F_DFL_ERR_LIMIT]
         if status != 0 or (limit > 0.0 and err > F[F_DFL_FIRST_ERR] + limit):
             return DFL_ABORT, False
@@ -120,11 +121,12 @@ def dfl_blocker(law, core) -> str:
 
 
 def dfl_arguments(law, setf, seti):
-    """The loop's DFL arrays ``(p, P, M, grid_t, grid_th4, xi_last, out)`` from ``law``
+    """The loop's DFL arrays ``(p, P, M, grid_t, grid_th4, xi_last, out, work)`` from ``law``
     (its scalars set by ``setf``, ``seti``); zeros of the loop's types for None."""
     if law is None:
-        return (np.zeros(20), np.zeros((1, 14)), np.zeros((26, 12)), np.zeros(0),
-                np.zeros(0), np.zeros(4), np.zeros(45))
+        P = np.zeros((1, 14))
+        return (np.zeros(20), P, np.zeros((26, 12)), np.zeros(0), np.zeros(0), np.zeros(4),
+                np.zeros(45), dfl_workspace(P))
     seti("law_kind", LAW_DFL)
     hold = law._phase is Phase.HOLD
     seti("dfl_hold", hold), seti("dfl_clipped", law.stats["clipped"])
@@ -138,8 +140,9 @@ def dfl_arguments(law, setf, seti):
         setf("dfl_first_err", law._first_error), setf("dfl_t_pred", law._t_pred)
         out[24:28] = law._xi_pred
     grid_t, grid_th4 = law._anchor_grid()
+    # (the kernel's scratch is the law's own: it holds what the law's last tick left)
     return (law._kernel_params.copy(), np.array(law.plan._P, dtype=float, order="C"),
-            law._M.copy(), grid_t.copy(), grid_th4.copy(), xi_last, out)
+            law._M.copy(), grid_t.copy(), grid_th4.copy(), xi_last, out, law._work)
 
 
 def dfl_hand_back(law, geti, getf, xi_last, out, q) -> ControlOutput:

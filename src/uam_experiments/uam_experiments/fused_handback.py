@@ -139,7 +139,8 @@ def hand_back(*, core, faults, machine, k, geti, getf, filt_q, filt_v, last_out,
     machine._law_done = geti("law_done") != 0
     steering = geti("law_kind") == _state.LAW_STEERING
     machine.iteration = law._k if steering else 0
-    machine._off_since = None
+    off = getf("off_since")
+    machine._off_since = None if math.isnan(off) else off
     goal = machine.goal
     machine.errors = Errors(position_error(machine.robot, goal.position, q), -v)
     if geti("running") == 0:       # the goal was reached in the loop

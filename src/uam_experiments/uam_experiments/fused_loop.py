@@ -123,7 +123,8 @@ def _build(digest: int):
                      noise_v, pending, last_out, det_last, checkable, checkable_since,
                      hist_t, hist_r, hist_u, hist_c, hist_th, last_state, st_cmd, st_pfl,
                      st_filter, st_out, commanded, plant_fault, plant_fraction, det_skip,
-                     st_pd, dfl_p, dfl_P, dfl_M, dfl_grid_t, dfl_grid_th4, dfl_xi, dfl_out):
+                     st_pd, dfl_p, dfl_P, dfl_M, dfl_grid_t, dfl_grid_th4, dfl_xi, dfl_out,
+                     dfl_work, bound_work):
         """Run ticks until the run's end, a hand-back or an abort; returns 0 (the end),
         11 (the hand-back: at the start of tick ``I[I_STOP_TICK]`` or of the first tick
         at or after ``F[F_STOP_TIME]``, every argument then holds the state the Python
@@ -291,7 +292,8 @@ def _build(digest: int):
                     law_e[i] = out_ct[0, i]
             elif dfl:
                 reason, saturated = dfl_tick(F, I, dfl_p, dfl_P, dfl_M, dfl_grid_t,
-                                             dfl_grid_th4, dfl_xi, dfl_out, t, qf, v, law_e)
+                                             dfl_grid_th4, dfl_xi, dfl_out, dfl_work, t,
+                                             qf, v, law_e)
                 if reason:
                     I[I_REASON] = reason
                     return reason
@@ -392,7 +394,7 @@ def _build(digest: int):
                             momentum_terms(model, part_p[k], q, v, Mp, cp, gp, ctp)
                             part_difference(Mp, cp, gp, inertia, coriolis, k, dM, dc)
                 model_error_bound(inertia, told, coriolis, v, fric_unc, uncertainty, dM, dc, qdd,
-                                  measured, bound)
+                                  measured, bound, bound_work)
                 if has_extra:
                     for i in range(n):
                         bound[i] = bound[i] + extra[i]
@@ -484,9 +486,21 @@ def _build(digest: int):
                     F[F_GOAL_TIME] = t
                     F[F_FINISH_EMAX] = emax
                     F[F_FINISH_VMAX] = vmax
-                elif t - F[F_ACCEPTED] > F[F_TIMEOUT]:
-                    I[I_REASON] = 6
-                    return 6
+                else:
+                    # PhaseMachine._correction: a DFL motion of a regulate goal that ended
+                    # off the goal is followed by another, planned by Python
+                    if I[I_DFL_CORRECT] != 0 and I[I_LAW_DONE] != 0 and not within:
+                        if F[F_OFF_SINCE] != F[F_OFF_SINCE]:
+                            F[F_OFF_SINCE] = t
+                        if (t - F[F_OFF_SINCE] >= F[F_CORRECTION_WAIT] - 1e-9
+                                and I[I_CORRECTIONS_LEFT] != 0):
+                            I[I_REASON] = 14
+                            return 14
+                    else:
+                        F[F_OFF_SINCE] = np.nan
+                    if t - F[F_ACCEPTED] > F[F_TIMEOUT]:
+                        I[I_REASON] = 6
+                        return 6
             # ---- the law's phase, the recording, the command to the plant, the steps
             d = 1 if done else 0
             # (computed torque's phase is its done flag; steering's does not change here)

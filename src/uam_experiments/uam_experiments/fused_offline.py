@@ -65,7 +65,8 @@ ABORT_REASONS = {1: "the controller holds a tick (control rate below the state r
                  # (not returned: the loop puts the tick back and hands back, 11)
                  12: "the steering law decides its next maneuver",
                  DFL_ABORT: "the DFL law leaves its usual tick (it stops tracking, or its "
-                            "kernel hands a tick to the reference)"}
+                            "kernel hands a tick to the reference)",
+                 14: "the supervisor plans a DFL correction motion"}
 
 #: The compiled loop takes over at this tick: the ticks before it start the observer,
 #: the filter and the detector in Python (their first samples are special cases).
@@ -400,6 +401,11 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     setf("ptol", g.position_tolerance), setf("vtol", g.velocity_tolerance)
     setf("accepted", g.accepted_at), setf("goal_duration", g.duration), setf("timeout", g.timeout)
     setf("within_since", math.nan if machine._within_since is None else machine._within_since)
+    setf("off_since", math.nan if machine._off_since is None else machine._off_since)
+    r = machine.regulate
+    seti("dfl_correct", g.kind == "regulate" and machine.active_law == "dfl_tracking")
+    seti("corrections_left", machine._corrections < r.regulate_dfl_corrections)
+    setf("correction_wait", r.regulate_dfl_correction_wait)
     seti("law_done", machine._law_done)
     setf("settle", machine.goal_settings.settle_time)
     setf("long_settle", machine.goal_settings.long_settle_time)
@@ -494,11 +500,14 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         held, cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau, noise_q, noise_v, waiting,
         last_out, det_last, checkable, checkable_since, hist_t, hist_r, hist_u, hist_c,
         hist_th, last_state, st_cmd, st_pfl, st_filter, st_out, commanded, plant_fault,
-        plant_fraction, det_skip, st_pd, *dfl)
+        plant_fraction, det_skip, st_pd, *dfl,
+        # (the bounds' own scratch: it holds what their last evaluation left)
+        faults.monitor.bounds._work if faults is not None else np.zeros((n + 2, n)))
     compile_time = _compile(arguments)
     reason = fl.fused_ct_run(*arguments)
     abort_tick = int(I[fl.INTS.index("tick")])
-    if (1 <= reason <= 9 or reason == DFL_ABORT) and stop_tick is None and abort_tick > k:
+    if (1 <= reason <= 9 or reason in (DFL_ABORT, 14)) and stop_tick is None \
+            and abort_tick > k:
         # Run again up to the start of the tick that aborted, and hand back there: the
         # Python objects then take that tick as if they had run every one before it.
         mujoco.mj_setState(m, d, saved, _STATE)

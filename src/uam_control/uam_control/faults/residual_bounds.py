@@ -123,6 +123,7 @@ class ResidualBounds:
         self._dM = np.zeros((len(self._parts), self.n, self.n))
         self._dc = np.zeros((len(self._parts), self.n))
         self._noise = np.zeros(self.n)
+        self._work = np.zeros((self.n + 2, self.n))     # model_error_bound's scratch
         self._rows = np.zeros((self.n, self.n))
         self._unused = np.zeros(self.n)   # stands for a measured acceleration not given
 
@@ -192,7 +193,7 @@ class ResidualBounds:
                 raise ValueError(f"qdd_measured: expected shape ({n},), got {qdd.shape}")
         bound = np.empty(n)
         self._bound(M, tau, bias, qdot, self.friction_uncertainty, self._uncertainty,
-                    self._dM, self._dc, qdd, measured, bound)
+                    self._dM, self._dc, qdd, measured, bound, self._work)
         return bound
 
     def noise_std(self, q, qdot, dt: float) -> np.ndarray:

@@ -74,10 +74,43 @@ def part_difference(Mp, cp, gp, M, bias, k, dM, dc):
         dc[k, i] = cp[i] + gp[i] - bias[i]
 
 
+def _no_examples():
+    return ()
+
+
+@kernel(_no_examples)
+def _solve_into(M, f, work, x):
+    """``x = M^-1 f`` by Gaussian elimination with partial pivoting in ``work[:n]`` (a
+    copy of ``M``; ``f`` is overwritten too)."""
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(n):
+            work[i, j] = M[i, j]
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(work[i, k]) > abs(work[p, k]):
+                p = i
+        if p != k:
+            for j in range(n):
+                work[k, j], work[p, j] = work[p, j], work[k, j]
+            f[k], f[p] = f[p], f[k]
+        for i in range(k + 1, n):
+            r = work[i, k] / work[k, k]
+            for j in range(k + 1, n):
+                work[i, j] -= r * work[k, j]
+            f[i] -= r * f[k]
+    for i in range(n - 1, -1, -1):
+        s = f[i]
+        for j in range(i + 1, n):
+            s -= work[i, j] * x[j]
+        x[i] = s / work[i, i]
+
+
 @kernel(lambda: [(mat(), vec(), vec(), vec(), vec(), vec(), stack(), mat(), vec(), True,
-                  vec())])
+                  vec(), mat(4, 2))])
 def model_error_bound(M, tau, bias, qdot, friction_uncertainty, uncertainty, dM, dc,
-                      qdd_measured, measured, out):
+                      qdd_measured, measured, out, work):
     """Bound of the inverse-dynamics error for the command ``tau`` (written to ``out``).
 
     ``out = friction_uncertainty |qdot| + sum_k uncertainty_k |dM_k qdd + dc_k|`` at the
@@ -101,19 +134,21 @@ def model_error_bound(M, tau, bias, qdot, friction_uncertainty, uncertainty, dM,
     measured : bool
     out : ndarray, shape (n,)
         N or N m.
+    work : ndarray, shape (n + 2, n)
+        Scratch (overwritten): a tick allocates nothing.
     """
     n = M.shape[0]
-    f = np.empty(n)
+    f = work[n]
+    qdd = work[n + 1]
     for i in range(n):
         f[i] = tau[i] - bias[i]
     if n == 2:     # closed form: M is symmetric positive definite
         a, c, d = M[0, 0], M[0, 1], M[1, 1]
         det = a * d - c * c
-        qdd = np.empty(2)
         qdd[0] = (d * f[0] - c * f[1]) / det
         qdd[1] = (a * f[1] - c * f[0]) / det
     else:
-        qdd = np.linalg.solve(M, f)
+        _solve_into(M, f, work, qdd)
     m = uncertainty.shape[0]
     for i in range(n):
         bound = friction_uncertainty[i] * abs(qdot[i])

@@ -171,12 +171,11 @@ def computed_torque(out, q, qdot, ref, t, start_time, duration, quintic, gains, 
         if not (abs(e) < tolerance and abs(qdot[i]) < velocity_tolerance):
             done = False
     saturated = False
-    qdd = np.empty(n)
+    # M qdd into the effort row: dgemv, as the reference's M @ qdd (a loop rounds
+    # otherwise), with no array allocated
+    np.dot(M, out[1], out[0])
     for i in range(n):
-        qdd[i] = out[1, i]
-    Mq = np.dot(M, qdd)     # dgemv, as the reference's M @ qdd (a loop rounds otherwise)
-    for i in range(n):
-        tau = Mq[i] + h[i]
+        tau = out[0, i] + h[i]
         if abs(tau) > gains[2, i]:
             saturated = True
         out[0, i] = tau

@@ -32,7 +32,7 @@ import numpy as np
 
 from uam_control.kernels.jit import kernel, vec
 
-__all__ = ["dfl_track", "dfl_parameters", "pfl_xy", "OUT_SIZE"]
+__all__ = ["dfl_track", "dfl_parameters", "dfl_workspace", "pfl_xy", "OUT_SIZE"]
 
 #: Length of :func:`dfl_track`'s output vector.
 OUT_SIZE = 45
@@ -42,6 +42,14 @@ _TWO_PI = 2.0 * math.pi
 
 def _no_examples():
     return ()
+
+
+def dfl_workspace(P) -> tuple:
+    """The scratch arrays :func:`dfl_track` works in, for a plan whose polynomial matrix
+    is ``P`` (shape (k, 14)): allocated once by its caller, so that a tick allocates
+    nothing."""
+    return (np.empty((3, P.shape[0])), np.empty((3, P.shape[1])), np.empty(12),
+            np.empty(12), np.empty(26))
 
 
 def dfl_parameters(flatness, model, period, xi1_sign, c34_sign, duration,
@@ -231,12 +239,13 @@ def pfl_xy(p, q3, q4, xd, yd, q3d, q4d, ax, ay):
 
 def _examples():
     P, M = np.zeros((12, 14)), np.zeros((26, 12))
-    return ((vec(OUT_SIZE), vec(20), P, M) + (0.0,) * 13 + (vec(0), vec(0)),)
+    return ((vec(OUT_SIZE), vec(20), P, M) + (0.0,) * 13 + (vec(0), vec(0),
+                                                           dfl_workspace(P)),)
 
 
 @kernel(_examples)
 def dfl_track(out, p, P, M, x, y, q3, q4, xd, yd, q3d, q4d, x0, x1, x2, x3, s, grid_t,
-              grid_th4):
+              grid_th4, work):
     """The numeric part of one DFL tracking tick.
 
     Parameters
@@ -262,6 +271,8 @@ def dfl_track(out, p, P, M, x, y, q3, q4, xd, yd, q3d, q4d, x0, x1, x2, x3, s, g
         Plan time (s).
     grid_t, grid_th4 : ndarray, shape (N,)
         The plan's angle anchor grid (N = 0: none).
+    work : tuple of ndarray
+        :func:`dfl_workspace` of ``P`` (overwritten).
 
     Returns
     -------
@@ -273,22 +284,20 @@ def dfl_track(out, p, P, M, x, y, q3, q4, xd, yd, q3d, q4d, x0, x1, x2, x3, s, g
     h, sig, csign, T = p[14], p[15], p[16], p[17]
     # The plan at s, s + h/2, s + h as RestToRestPlan.flat_rows computes it: powers by
     # libm's pow, then the product by BLAS (np.dot calls the same dgemm as numpy's @).
+    powers, D, Z, E, EE = work
     n = P.shape[0]
-    powers = np.empty((3, n))
     for k in range(3):
         u = (s, s + 0.5 * h, s + h)[k] / T
         for j in range(n):      # (pow(u, 0) = 1 and pow(u, 1) = u exactly)
             powers[k, j] = 1.0 if j == 0 else (u if j == 1 else u ** float(j))
-    D = np.dot(powers, P)
-    Z = np.empty(12)
+    np.dot(powers, P, D)
     bad = _forward(p, Z, x, y, q3, q3 + q4, xd, yd, q3d, q3d + q4d, x0, x1, x2, x3)
-    E = np.empty(12)
     for i in range(12):
         E[i] = D[0, i] - Z[i]
         out[i] = E[i]
     e0, e1 = abs(E[0]), abs(E[1])
     err = e1 if e1 > e0 else e0
-    EE = np.dot(M, E)       # dgemv, as the reference's M @ E
+    np.dot(M, E, EE)        # dgemv, as the reference's M @ E
     for i in range(12):
         Z[i] = D[1, i] - EE[i]
     v1 = D[1, 12] + EE[24]

@@ -77,7 +77,7 @@ import time as _time
 import numpy as np
 
 from uam_control.kernels.control_kernels import use_compiled
-from uam_control.kernels.dfl_kernels import OUT_SIZE, dfl_parameters, dfl_track
+from uam_control.kernels.dfl_kernels import OUT_SIZE, dfl_parameters, dfl_track, dfl_workspace
 from uam_control.laws.control_law import ControlOutput
 from uam_control.models.xyrr_model import XYRRModel
 
@@ -189,6 +189,7 @@ class FlatTracking:
                            plan.duration, self._lim)
             if use_compiled(compiled) and isinstance(model, XYRRModel)
             and type(model).pfl_effort_xy is XYRRModel.pfl_effort_xy else None)
+        self._work = dfl_workspace(plan._P) if self._kernel_params is not None else None
         self._grid_source, self._grid = None, None
         self.reset()
 
@@ -364,7 +365,8 @@ class FlatTracking:
             grid = self._anchor_grid()
             err, status, clipped = dfl_track(
                 out, self._kernel_params, self.plan._P, self._M, q[0], q[1], q[2], q[3],
-                qd[0], qd[1], qd[2], qd[3], xi[0], xi[1], xi[2], xi[3], s, grid[0], grid[1])
+                qd[0], qd[1], qd[2], qd[3], xi[0], xi[1], xi[2], xi[3], s, grid[0], grid[1],
+                self._work)
             if not status:      # else a singular state: the reference decides
                 return self._tracked(time, s, q, qd, xi, note, c34, out, err, clipped)
         return self._track_reference(time, s, q, qd, xi, note, c34)
