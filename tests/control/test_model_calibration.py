@@ -166,3 +166,31 @@ def test_unmodelled_friction_is_not_taken_for_a_mass_error(truth):
     feed(calibration, simulate(rough, 1.5))
     estimate = calibration.estimate()
     assert abs(estimate.mass - 1.0) < 1e-5 and not estimate.applied
+
+
+def test_the_least_squares_kernel_is_numpys_lstsq_with_its_standard_errors():
+    """normal_solve over some columns of the normal equations, against lstsq of the rows
+    themselves (the other columns dropped) and the textbook standard errors; a singular
+    set of columns is refused."""
+    from uam_control.kernels.calibration_kernels import normal_solve
+    rng = np.random.default_rng(4)
+    for k, columns in ((4, [0, 1, 2, 3]), (6, [0, 1, 3, 5]), (3, [1, 2])):
+        A = rng.normal(size=(40, k))
+        y = A @ rng.normal(size=k) + 1e-3 * rng.normal(size=40)
+        N, r, yy = A.T @ A, A.T @ y, float(y @ y)
+        idx = np.array(columns, dtype=np.int64)
+        for solve in (normal_solve, normal_solve.py_func):
+            theta, std = np.empty(idx.size), np.empty(idx.size)
+            assert solve(N, r, yy, 40, idx, theta, std)
+            As = A[:, idx]
+            want, rss, *_ = np.linalg.lstsq(As, y, rcond=None)
+            assert np.allclose(theta, want, rtol=1e-9, atol=1e-12)
+            sigma2 = float(rss[0]) / (40 - idx.size)
+            assert np.allclose(std, np.sqrt(np.diag(np.linalg.inv(As.T @ As)) * sigma2),
+                               rtol=1e-6)
+    A = rng.normal(size=(40, 3))
+    A[:, 2] = A[:, 0]                  # two columns alike: not solvable
+    N = A.T @ A
+    theta, std = np.empty(3), np.empty(3)
+    assert not normal_solve(N, A.T @ A[:, 1], 1.0, 40, np.arange(3, dtype=np.int64), theta,
+                            std)

@@ -45,6 +45,8 @@ from scipy.integrate import simpson
 
 from uam_common.robot_spec import RobotSpec
 from uam_common.settings import setting
+from uam_control.kernels.calibration_kernels import normal_solve
+from uam_control.kernels.jit import as_carray
 from uam_control.models.closed_form import closed_form_model
 
 __all__ = ["CalibrationSettings", "ModelCalibration", "ScaleEstimate", "calibration_summary"]
@@ -233,15 +235,35 @@ class ModelCalibration:
             False if ``after_window`` stopped it.
         """
         known = np.asarray(known, dtype=bool)
-        for j in range(t.shape[0]):
+        times = t.tolist()
+        m = len(times)
+        # Each sample's (beta_m, beta_I) as _sampled concatenates them.
+        betas = terms[:, 2:4].reshape(m, -1)
+        window = self.settings.window
+        first = 0       # the first sample not yet given to a window
+        for j in range(m):
             w = self._window
+            if times[j] - w["t_a"] < window - 1e-9:
+                continue
+            # Sample j ends the window: it takes samples first..j as _sampled would have,
+            # one at a time (the known joints and the integral as each update left them).
+            w["times"].extend(times[first:j + 1])
+            w["beta"].extend(betas[first:j + 1])
+            w["known"] &= known
             w["int_tau"] = int_tau[j].copy()
-            w["known"] &= known       # (as every update of the window did)
-            w["t_last"] = float(t[j])
-            self._sampled(w, float(t[j]), q[j], qdot[j], tuple(terms[j]))
-            if self._window is not w and after_window is not None and not after_window():
+            pm, pi, bm, bi = terms[j]
+            self._close(w, times[j], q[j], pm, pi)
+            self._window = self._open(times[j], q[j], qdot[j], np.ones(q[j].shape, dtype=bool),
+                                      (pm, pi, bm, bi))
+            self._commit(times[j])
+            first = j + 1
+            if after_window is not None and not after_window():
                 return False
         w = self._window
+        if first < m:
+            w["times"].extend(times[first:])
+            w["beta"].extend(betas[first:])
+            w["known"] &= known
         w["int_tau"] = np.array(int_tau_last, dtype=float)
         if t.shape[0] == 0 or t[-1] != t_last:
             w["known"] &= known       # (updates after the last sample)
@@ -332,16 +354,12 @@ class ModelCalibration:
 
     def _solve(self, N, r, n, columns):
         """Least squares of the normal equations ``N theta = r`` over ``columns`` (the
-        others held at 0): (theta, standard errors) of those columns, or None."""
-        idx = np.asarray(columns, dtype=int)
-        Ns, rs = N[np.ix_(idx, idx)], r[idx]
-        if not np.isfinite(Ns).all() or np.linalg.cond(Ns) > 1e12:
-            return None
-        theta = np.linalg.solve(Ns, rs)
-        rss = max(float(self._yy - 2.0 * theta @ rs + theta @ Ns @ theta), 0.0)
-        sigma2 = rss / max(n - idx.size, 1)
-        std = np.sqrt(np.maximum(np.diag(np.linalg.inv(Ns)) * sigma2, 0.0))
-        if not (np.isfinite(theta).all() and np.isfinite(std).all()):
+        others held at 0): (theta, standard errors) of those columns, or None
+        (:func:`~uam_control.kernels.calibration_kernels.normal_solve`)."""
+        idx = np.asarray(columns, dtype=np.int64)
+        theta, std = np.empty(idx.size), np.empty(idx.size)
+        if not normal_solve(as_carray(N), as_carray(r), float(self._yy), int(n), idx, theta,
+                            std):
             return None
         return theta, std
 

@@ -11,8 +11,8 @@ missing here).
 
 # Imported for their registration with compile_all (a module's kernels register
 # themselves when it is imported).
-from uam_control.kernels import (bound_kernels, computed_torque_kernels,  # noqa: F401
-                                 detector_kernels, dfl_kernels, filter_kernels,
+from uam_control.kernels import (bound_kernels, calibration_kernels,  # noqa: F401
+                                 computed_torque_kernels, detector_kernels, dfl_kernels, filter_kernels,
                                  model_kernels, monitor_kernels, observer_kernels,
                                  pfl_kernels, steering_kernels)
 from uam_control.kernels.jit import AVAILABLE, compile_all, registered
