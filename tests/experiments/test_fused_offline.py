@@ -5,6 +5,7 @@ Python run's."""
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import inspect
 import math
@@ -32,6 +33,7 @@ from uam_control.estimation.velocity_filter import VelocityFilter
 from uam_control.laws.steering.alignment import AlignmentPD
 from uam_control.laws.steering.goal import SteeringGoal
 from uam_control.laws.steering.measurement import PassiveMeasurement
+from uam_control.laws.steering.steering_command import to_goal_frame
 from uam_control.laws.steering.transition import TransitionPlanner
 from uam_common.angles import wrap_angle
 from uam_sim.actuator_faults import apply_faults
@@ -289,8 +291,10 @@ REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
               IterativeSteering._output, IterativeSteering._at_goal, VelocityFilter.__call__,
               AlignmentPD.acceleration, AlignmentPD.aligned, AlignmentPD.misaligned,
               TransitionPlanner.over, SteeringGoal.projected, PassiveMeasurement.add,
-              wrap_angle, apply_faults)
-REPLICATED_DIGEST = "a8e8b8ad276cd20b"
+              wrap_angle, apply_faults, TransitionPlanner.desired_velocity,
+              TransitionPlanner.approach_speed, TransitionPlanner.spin_down,
+              SteeringGoal.frame, to_goal_frame)
+REPLICATED_DIGEST = "3a0efa6221fe3192"
 
 
 def test_the_python_the_compiled_loop_copies_changes_only_with_it():
@@ -438,3 +442,34 @@ def test_a_fault_run_is_compiled_before_the_fault_and_in_the_steering_after_it()
     assert python.goal_success and [f.joint_name for f in python.faults] == ["q2"]
     assert fused.fused_ticks > 1000 + 0.4 * (len(python.t) * 2 - 1000), fused.fused_note
     assert_same_run(fused, python)
+
+
+def test_steerings_coast_to_a_pulse_window_and_spin_down_run_in_the_loop_as_in_python(
+        monkeypatch):
+    """pr_setpoint from (0.56, 1.67) (a start of the pr_start_grid sweep): q2 spins too
+    fast for a pulse, the law spins it down (30 s) and coasts to a pulse window; both in
+    the loop (their end checks, the spin-down's acceleration), the Python run to the
+    bit, and the law as its own ticks leave it at the spin-down's end."""
+    ran = collections.Counter()
+    ends = []
+    real = offline_runner.run_fused
+
+    def recording(**kwargs):
+        name = kwargs["core"].law._maneuver_name
+        stretch = real(**kwargs)
+        ran[name] += stretch.ticks
+        if name == "spin_down" and stretch.reason == 11 and stretch.ticks:
+            ends.append(stretch.last_tick)
+        return stretch
+
+    monkeypatch.setattr(offline_runner, "run_fused", recording)
+    e = experiment_with("pr_setpoint", start=(0.5555555555555554, 1.666666666666666),
+                        duration=90.0)
+    run_offline(e, record_every=100)
+    monkeypatch.setattr(offline_runner, "run_fused", real)
+    assert ran["spin_down"] > 10000 and ran["coast_to_window"] > 1000, ran
+    fused, python = states_at(monkeypatch, ends[0] * 1e-3, lambda: both_runs(
+        e, record_every=20))
+    assert fused.goal_success, fused.goal_message
+    assert_same_run(fused, python)
+

@@ -14,7 +14,8 @@ import numpy as np
 from uam_control.kernels.bound_kernels import moved
 from uam_control.kernels.steering_kernels import command_tick, steering_effort
 from uam_experiments.fused_state import INDEX, njit as _njit
-from uam_experiments.fused_state import ST_COMMAND, ST_HOLD, ST_MEASURE, ST_PD, ST_REALIGNMENT
+from uam_experiments.fused_state import (ST_COAST_WINDOW, ST_COMMAND, ST_HOLD, ST_MEASURE,
+                                         ST_PD, ST_REALIGNMENT, ST_SPIN)
 
 globals().update(INDEX)
 
@@ -102,9 +103,57 @@ def _velocity_filter(st, j, t, measured, acceleration):
 
 
 @_njit
+def _window_coast_over(p, t, q2, w):
+    """``TransitionPlanner.over`` of a coast to a pulse window (``p`` = ``st_pd``): the
+    goal-frame state (``SteeringGoal.frame``), the velocity the transition aims for there
+    (``desired_velocity``, ``approach_speed``), and the maneuver's ends."""
+    gsig = p[23]
+    phi = _wrap_angle(gsig * (q2 - p[22]))
+    v = gsig * w
+    a, entry, ctmax = p[24], p[25], p[27]
+    dist = (entry - phi) % (2.0 * math.pi)
+    x = 2.0 * dist / ctmax
+    m = x if x > p[26] else p[26]                   # max(speed_nominal, x)
+    cap = 0.8 * p[28]
+    app = cap if cap < m else m                     # min(m, 0.8 speed_max)
+    travel = p[29] if p[29] > app else app          # max(app, travel_speed)
+    if p[30] == 0.0:
+        target = app if -math.pi + a <= phi < entry else travel
+    elif v < 0.0:
+        target = app if -math.pi / 2 + a < phi < math.pi / 2 else -travel
+    elif -math.pi / 2 <= phi < entry:
+        target = app
+    elif entry <= phi <= math.pi / 2 - a:
+        target = -travel
+    else:
+        target = travel
+    need, tg0 = p[32], p[33]
+    return ((need != 0.0 and -need * math.sin(2.0 * phi) >= p[31])
+            or abs(target - tg0) > 0.1 * abs(tg0) or t - p[34] > ctmax)
+
+
+@_njit
+def _spin_down(p, q1, q2, v1, w):
+    """``TransitionPlanner.spin_down`` (``p`` = ``st_pd``): ``(a, q1' reference)``."""
+    aw = abs(w) if abs(w) > 1e-3 else 1e-3
+    x1 = 0.4 * p[23] / aw
+    x2 = 0.25 * p[24] * aw
+    kappa = x2 if x2 < x1 else x1                  # min(x1, x2)
+    c, s_ = math.cos(q2), math.sin(q2)
+    a = -kappa * s_ * w - 0.5 * v1 + p[25] * (kappa * c + 0.5 * (p[22] - q1) - v1)
+    amax = p[23]
+    if a > amax:
+        a = amax
+    elif a < -amax:
+        a = -amax
+    return a, kappa * c
+
+
+@_njit
 def steering_tick(F, I, st_cmd, st_pd, st_filter, st_out, st_pfl, t, q1, q2, v1, w):
     """``IterativeSteering.update`` in a maneuver the loop takes (a command (20), the PD,
-    the coast into the region, the measurement coast), from the filtered state ``(q1, q2)`` and the measured
+    the coasts into the region and to a pulse window, the spin-down, the measurement
+    coast), from the filtered state ``(q1, q2)`` and the measured
     ``(q1', q2')``: writes the law's output vector ``st_out`` and its state in ``F``,
     ``I``, ``st_filter``; returns ``(0, saturated)``, or ``(reason, False)`` where Python
     must take the tick (2: an invalid state, 9: time going back, 12: the maneuver ends and
@@ -158,6 +207,16 @@ def steering_tick(F, I, st_cmd, st_pd, st_filter, st_out, st_pfl, t, q1, q2, v1,
             F[F_ST_M_T] += t
             F[F_ST_M_E] += _wrap_angle(p2 - q2d)
             F[F_ST_M_W] += pw
+        elif man == ST_COAST_WINDOW:
+            if _window_coast_over(st_pd, t, q2, w):
+                return 12, False
+        elif man == ST_SPIN:
+            # TransitionPlanner.over of a spin-down, on the projected passive state
+            sk = math.sin(q2) / F[F_ST_K2]
+            pw = w - sk * v1
+            if (abs(pw) <= st_pd[26] or pw * st_pd[27] <= 0.0
+                    or abs(q1 - st_pd[22]) > st_pd[24] or t - st_pd[28] > st_pd[29]):
+                return 12, False
         else:       # ST_COAST_REGION
             F[F_ST_PROGRESS] += st_pd[17] * _wrap_angle(q2 - F[F_ST_LAST_Q2])
             F[F_ST_LAST_Q2] = q2
@@ -165,9 +224,12 @@ def steering_tick(F, I, st_cmd, st_pd, st_filter, st_out, st_pfl, t, q1, q2, v1,
             if (F[F_ST_PROGRESS] >= st_pd[18] or sw <= 0.0 or sw < 0.7 * st_pd[19]
                     or t - st_pd[20] > st_pd[21]):
                 return 12, False
-        a = _pd_acceleration(st_pd, q1, v1, realign)
         r1 = q1d
-        rv1 = 0.0
+        if man == ST_SPIN:
+            a, rv1 = _spin_down(st_pd, q1, q2, v1, w)
+        else:
+            a = _pd_acceleration(st_pd, q1, v1, realign)
+            rv1 = 0.0
         if man == ST_PD and I[I_ST_PHASE] == ST_HOLD:
             r2 = q2d
             rv2 = 0.0

@@ -197,13 +197,16 @@ def _steering_blocker(law, core) -> str:
         if tr is None or tr.maneuver is not man or not (
                 law._t_last - tr.start_time <= law._transition.coast_time_max):
             return "steering's coast past its time (the law asks whether on its final leg)"
+    elif man is Maneuver.COAST_WINDOW or man is Maneuver.SPIN:
+        if law._tr is None or law._tr.maneuver is not man:
+            return f"steering's {law._maneuver_name} without its plan"
     elif man is Maneuver.MEASURE:
         if law._meas is None or law._meas.q2d != law.q2d:
             return "steering's measurement without its averages"
     elif man is not Maneuver.PD and ((man is not Maneuver.STEER and man is not Maneuver.PULSE)
                                      or law._cmd is None):
         return (f"steering in its {law._maneuver_name} maneuver (the loop runs its commands, "
-                f"PD, coast into the region and measurement)")
+                f"PD, coasts, spin-down and measurement)")
     if not law._started or law._t_last is None or core.robot.n != 2:
         return "steering not started"
     if law._estimator is None or law._estimator.k2 != law.k2:
@@ -274,6 +277,10 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
                  _state.ST_OTHER_PHASE)
         elif man is Maneuver.COAST_REGION:
             seti("st_maneuver", _state.ST_COAST_REGION)
+        elif man is Maneuver.COAST_WINDOW:
+            seti("st_maneuver", _state.ST_COAST_WINDOW)
+        elif man is Maneuver.SPIN:
+            seti("st_maneuver", _state.ST_SPIN)
         elif man is Maneuver.MEASURE:
             seti("st_maneuver", _state.ST_MEASURE)
             m = law._meas
@@ -294,6 +301,15 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
             st_pd[17:22] = (trp.sigma, tr.distance, tr.start_speed, tr.start_time,
                             trp.coast_time_max)
             setf("st_progress", tr.progress), setf("st_last_q2", tr.last_q2)
+        elif man is Maneuver.COAST_WINDOW:
+            goal = trp.goal
+            st_pd[22:35] = (goal.S, goal.sigma, trp.alpha_window, trp.entry, trp.speed_nominal,
+                            trp.coast_time_max, trp.speed_max, trp.travel_speed,
+                            1.0 if trp.reverse_route else 0.0, trp.pulse_window, tr.need,
+                            tr.target, tr.start_time)
+        elif man is Maneuver.SPIN:
+            st_pd[22:30] = (trp.q1d, trp.acceleration_limit, trp.excursion_limit, trp.kd,
+                            tr.spin_exit, tr.spin_sign, tr.start_time, trp.coast_time_max)
         setf("st_pd_deadline", law._pd_deadline), setf("st_pd_t0", law._pd_t0)
         est = law._estimator
         setf("st_t_last", law._t_last), setf("st_a_last", law._a_last)

@@ -63,11 +63,16 @@ LAW_COMPUTED_TORQUE, LAW_STEERING, LAW_DFL = 0, 1, 2
 #: alignment, re-alignment and hold; the coast into the contraction region; the
 #: measurement coast of noisy sensors), and
 #: ``I[I_ST_PHASE]`` for the PD.
-ST_COMMAND, ST_PD, ST_COAST_REGION, ST_MEASURE = 0, 1, 2, 3
+ST_COMMAND, ST_PD, ST_COAST_REGION, ST_MEASURE, ST_COAST_WINDOW, ST_SPIN = range(6)
 ST_OTHER_PHASE, ST_HOLD, ST_REALIGNMENT = 0, 1, 2
 #: ``st_pd``: AlignmentPD's (q1d, kp, kd, realign_kp, realign_kd, speed_limit,
 #: align_tolerance, align_velocity_tolerance, realign_tolerance,
 #: realign_velocity_tolerance, acceleration_limit, time_max), then q2d, the hold band
 #: (position, velocity), the goal tolerances (position, velocity), and the coast's sigma,
-#: distance, start speed, start time and coast_time_max.
-ST_PD_SIZE = 22
+#: distance, start speed, start time and coast_time_max; from 22 the coast to a pulse
+#: window's: the goal frame's S and sigma, the planner's alpha_window, entry,
+#: speed_nominal, coast_time_max, speed_max, travel_speed, reverse_route (1.0 or 0.0),
+#: pulse_window, and the maneuver's need, target and start time; or the spin-down's: the
+#: goal's q1d, the planner's acceleration_limit, excursion_limit, kd, the maneuver's
+#: spin_exit, spin_sign and start time, and coast_time_max.
+ST_PD_SIZE = 35
