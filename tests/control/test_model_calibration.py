@@ -194,3 +194,58 @@ def test_the_least_squares_kernel_is_numpys_lstsq_with_its_standard_errors():
     theta, std = np.empty(3), np.empty(3)
     assert not normal_solve(N, A.T @ A[:, 1], 1.0, 40, np.arange(3, dtype=np.int64), theta,
                             std)
+
+
+def _held_state(cal) -> str:
+    def plain(x):
+        if isinstance(x, np.ndarray):
+            return x.tolist()
+        if isinstance(x, dict):
+            return {k: plain(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [plain(v) for v in x]
+        return x
+    return repr(plain([cal._window, cal._normal, cal._rhs, cal._yy, cal._rows,
+                       list(cal._recent)]))
+
+
+@pytest.mark.parametrize("window, sample_period", [(0.05, 0.005), (0.02, 0.002),
+                                                   (0.01, 0.005)])
+def test_samples_taken_over_stretches_leave_the_calibration_as_its_updates_do(
+        truth, motion, window, sample_period):
+    """take_samples (what a compiled loop hands over) on stretches of 1 to 400 states,
+    with no sample, one, or many windows in them: windows, rows and sums to the bit as
+    update() at every state leaves them."""
+    settings = CalibrationSettings(window=window, sample_period=sample_period)
+    by_update, by_stretch = ModelCalibration(truth, settings), ModelCalibration(truth, settings)
+    known = np.ones(truth.n, dtype=bool)
+    held = np.zeros(truth.n)
+    lengths = iter([1, 2, 3, 400, 7, 1, 55, 130, 4] * 10)
+    k = 0
+    while k < len(motion):
+        if k < 2:       # the window opens, then one plain update
+            t, q, qdot, u = motion[k]
+            by_update.update(t, q, qdot, held, known)
+            by_stretch.update(t, q, qdot, held, known)
+            held, k = u, k + 1
+            continue
+        t_a, t_last, times_last = by_stretch.window_clock()
+        int_tau = by_stretch._window["int_tau"].copy()
+        samples = []
+        for t, q, qdot, u in motion[k:k + next(lengths)]:
+            by_update.update(t, q, qdot, held, known)
+            int_tau += held * (t - t_last)      # (as the compiled loop keeps the window)
+            t_last = t
+            if not t - times_last < sample_period - 1e-9:
+                samples.append((t, q, qdot, np.array(by_stretch._terms(q, qdot)),
+                                int_tau.copy()))
+                times_last = t
+                if not t - t_a < window - 1e-9:
+                    t_a, int_tau = t, np.zeros(truth.n)
+            held, k = u, k + 1
+        n = truth.n
+        arrays = ([np.array([s[i] for s in samples]).reshape((len(samples),) + shape)
+                   for i, shape in ((0, ()), (1, (n,)), (2, (n,)), (3, (4, n)), (4, (n,)))])
+        assert by_stretch.take_samples(*arrays, t_last, int_tau, known)
+        assert _held_state(by_stretch) == _held_state(by_update)
+    assert by_update.rows > 0

@@ -238,7 +238,7 @@ class ModelCalibration:
         times = t.tolist()
         m = len(times)
         # Each sample's (beta_m, beta_I) as _sampled concatenates them.
-        betas = terms[:, 2:4].reshape(m, -1)
+        betas = terms[:, 2:4].reshape(m, 2 * terms.shape[2])
         window = self.settings.window
         first = 0       # the first sample not yet given to a window
         for j in range(m):
