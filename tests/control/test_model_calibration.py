@@ -213,14 +213,14 @@ def _held_state(cal) -> str:
                                                    (0.01, 0.005)])
 def test_samples_taken_over_stretches_leave_the_calibration_as_its_updates_do(
         truth, motion, window, sample_period):
-    """take_samples (what a compiled loop hands over) on stretches of 1 to 400 states,
+    """take_samples (what a compiled loop hands over) on stretches of 0 to 400 states,
     with no sample, one, or many windows in them: windows, rows and sums to the bit as
     update() at every state leaves them."""
     settings = CalibrationSettings(window=window, sample_period=sample_period)
     by_update, by_stretch = ModelCalibration(truth, settings), ModelCalibration(truth, settings)
-    known = np.ones(truth.n, dtype=bool)
+    known = np.array([True, True, False, True])     # (q3's effort not known)
     held = np.zeros(truth.n)
-    lengths = iter([1, 2, 3, 400, 7, 1, 55, 130, 4] * 10)
+    lengths = iter([1, 2, 0, 3, 400, 7, 1, 0, 55, 130, 4] * 10)    # (0: no state at all)
     k = 0
     while k < len(motion):
         if k < 2:       # the window opens, then one plain update
@@ -249,3 +249,22 @@ def test_samples_taken_over_stretches_leave_the_calibration_as_its_updates_do(
         assert by_stretch.take_samples(*arrays, t_last, int_tau, known)
         assert _held_state(by_stretch) == _held_state(by_update)
     assert by_update.rows > 0
+
+
+def test_a_restored_checkpoint_is_the_calibration_as_it_was_and_its_estimate(truth, motion):
+    cal = ModelCalibration(believed(truth, 1.1, 1.1))
+    held = np.zeros(truth.n)
+    known = np.ones(truth.n, dtype=bool)
+    for t, q, qdot, u in motion[:700]:
+        cal.update(t, q, qdot, held, known)
+        held = u
+    saved, before = cal.checkpoint(), _held_state(cal)
+    estimate = cal.estimate()
+    for t, q, qdot, u in motion[700:]:
+        cal.update(t, q, qdot, held, known)
+        held = u
+    assert _held_state(cal) != before
+    models = cal._models
+    cal.restore(saved)
+    assert _held_state(cal) == before and cal._models is models
+    assert cal.estimate() == estimate

@@ -19,6 +19,8 @@ from uam_control.laws.dfl.flat_tracking import FlatTracking
 from uam_control.models.xyrr_model import XYRRModel
 from uam_control.supervisor.phase_machine import PhaseMachine
 from uam_experiments.fused_dfl import HAND_BACK_WHY
+
+HAND_BACK_WHY_REPLAN = "the model calibration asks for a re-plan"
 from uam_experiments.fused_offline import ABORT_REASONS, DFL_ABORT, _loop
 
 from fused_comparison import assert_same_run, both_runs, experiment_with, states_at
@@ -107,6 +109,24 @@ def test_a_dfl_correction_motion_is_planned_by_python_where_the_loop_hands_back(
     assert len(starts) == 2 and abs(starts[1] - 13.251) < 1e-9, python.phases
     assert python.goal_success, python.goal_message
     assert ABORT_REASONS[14] in fused.fused_note or fused.fused_ticks > 20000, fused.fused_note
+    assert_same_run(fused, python)
+
+
+def test_a_re_plan_the_calibration_asks_for_is_handed_to_python_at_its_tick(monkeypatch):
+    """The DFL law's model is 3 % heavy: at the window whose estimate moved by more than
+    its errors (0.45 s) the controller asks for the same goal again, planned with the
+    calibrated model from the state then; the loop (pausing at the windows' ends once it
+    found one) hands that tick back, the core holding the request as its own tick left
+    it; the new plan then runs in the loop."""
+    scaled = {"model.mass_scale": 1.03, "model.inertia_scale": 1.03}
+    overrides = {"controller_node": scaled, "supervisor_node": scaled}
+    e = experiment_with("xyrr_dfl", duration=14.0)
+    fused, python = states_at(monkeypatch, 0.451, lambda: both_runs(
+        e, overrides=overrides, record_every=5))
+    assert fused.fused_note.startswith(f"handed back to Python at tick 451: "
+                                       f"{HAND_BACK_WHY_REPLAN}"), fused.fused_note
+    assert python.phases[-1][0] == pytest.approx(10.451), python.phases   # (the new plan)
+    assert fused.goal_success and fused.fused_ticks > 11000, fused.fused_note
     assert_same_run(fused, python)
 
 

@@ -40,6 +40,7 @@ from uam_sim.actuator_faults import apply_faults
 from uam_control.supervisor.phase_machine import PhaseMachine, position_error
 from uam_sim.engine import SimEngine
 from uam_control.models.pr_model import PRModel
+from uam_experiments import fused_offline
 from uam_experiments.fused_offline import ABORT_REASONS, _loop
 from uam_experiments import offline_runner
 from uam_experiments.offline_runner import run_offline
@@ -124,27 +125,29 @@ def test_the_compiled_loop_hands_back_at_the_tick_python_must_take_and_the_run_i
     assert_same_run(fused, python)
 
 
-def test_a_calibration_that_would_scale_the_efforts_sends_the_run_back_to_python():
-    """The controller's model is 10 % heavy: the calibration applies a common factor. Which
-    tick that happens at is the calibration's business, so the run goes on in Python from
-    where the loop took over."""
-    overrides = {"controller_node": {"model.mass_scale": 1.1, "model.inertia_scale": 1.1}}
-    tries = []
-    real = offline_runner.run_fused
+@pytest.mark.parametrize("name, scale", [("pr_full_regulate", 1.1), ("pr_setpoint", 0.9)])
+def test_a_calibration_that_scales_the_efforts_is_followed_in_the_loop(monkeypatch, name,
+                                                                        scale):
+    """The controller's model is 10 % off: once the calibration's estimate is applied, the
+    controller scales the law's efforts by it, anew at each window's end. The loop runs
+    the stretch again pausing at every window's end, where Python's calibration takes
+    the window and the loop goes on with the controller's new scale: the Python run, to
+    the bit, with the efforts scaled in the loop."""
+    overrides = {"controller_node": {"model.mass_scale": scale, "model.inertia_scale": scale}}
+    paused = []
+    real = fused_offline.CalibrationFollower.window_ended
 
-    def counted(**kwargs):
-        tries.append(kwargs["k"])
-        return real(**kwargs)
+    def counted(self, *args):
+        paused.append(self.core.effort_scale)
+        return real(self, *args)
 
-    offline_runner.run_fused = counted
-    try:
-        fused, python = both_runs(experiment_with(), overrides=overrides, record_every=3)
-    finally:
-        offline_runner.run_fused = real
-    assert fused.fused_ticks == 0
-    assert fused.fused_note.endswith(ABORT_REASONS[10]), fused.fused_note
-    # (once: a try at every tick after would run the stretch again each time)
-    assert tries == [2], tries
+    monkeypatch.setattr(fused_offline.CalibrationFollower, "window_ended", counted)
+    e = experiment_with(name, duration=40.0)
+    fused, python = both_runs(e, overrides=overrides, record_every=3, stop_after_goal=1.0)
+    assert fused.goal_success, fused.goal_message
+    assert fused.fused_ticks > 0.95 * 3 * len(python.t), fused.fused_note
+    assert len(set(paused)) > 10, paused      # (the scale moved at many windows)
+    assert abs(paused[-1] - 1.0 / scale) < 0.02, paused[-1]
     assert_same_run(fused, python)
 
 

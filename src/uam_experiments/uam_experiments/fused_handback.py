@@ -83,7 +83,8 @@ def hand_back(*, core, faults, machine, k, geti, getf, filt_q, filt_v, last_out,
                                phase="hold" if done else "regulation", iteration=0,
                                done=done, note="effort saturated" if geti("last_sat") else "")
     effort = held.copy()
-    core._last = Tick(t, effort, output, True, 0.0, bool((effort != law_effort).any()))
+    sent = law_effort * core.effort_scale if core.effort_scale != 1.0 else law_effort
+    core._last = Tick(t, effort, output, True, 0.0, bool((effort != sent).any()))
     if faults is not None:
         # FaultSupervision.on_state / _judge / on_command
         faults._newest_state = faults._prev_time = t

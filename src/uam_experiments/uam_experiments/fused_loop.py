@@ -224,6 +224,7 @@ def _build(digest: int):
             # ---- ControllerCore.on_state: ModelCalibration.update (the window's effort
             # integral, and at its samples the model's terms, taken by ModelCalibration.
             # take_samples after the run), the position filter, the tick's schedule
+            window_ended = False
             if I[I_CALIB] != 0:
                 tl = F[F_CAL_T_LAST]
                 if not (tl < t <= tl + 10.0 * F[F_CAL_WINDOW]):
@@ -260,6 +261,7 @@ def _build(digest: int):
                     F[F_CAL_TIMES_LAST] = t
                     if not t - F[F_CAL_T_A] < F[F_CAL_WINDOW] - 1e-9:
                         F[F_CAL_T_A] = t        # the window's row is formed: the next opens
+                        window_ended = True
                         for i in range(n):
                             int_tau[i] = 0.0
             if I[I_FILT_ON] != 0:
@@ -322,6 +324,9 @@ def _build(digest: int):
             I[I_LAST_SAT] = 1 if saturated else 0
             if not done:
                 I[I_ANY_MOVING] = 1
+            if F[F_EFFORT_SCALE] != 1.0:    # (ControllerCore.effort_scale, from the calibration)
+                for i in range(n):
+                    law_e[i] = law_e[i] * F[F_EFFORT_SCALE]
             total = 0.0
             for i in range(n):
                 total += law_e[i]
@@ -578,6 +583,9 @@ def _build(digest: int):
             F[F_T_LAST] = t
             if I[I_RUNNING] == 0 and t >= max(F[F_GOAL_TIME] + F[F_STOP_AFTER], F[F_RUN_UNTIL]):
                 return 0
+            if window_ended and I[I_CAL_PAUSE] != 0:
+                I[I_REASON] = 15        # the calibration's window ended: Python follows it
+                return 15
     return fused_ct_run
 
 

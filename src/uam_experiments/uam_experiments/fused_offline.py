@@ -2,9 +2,10 @@
 what it hands back (see :mod:`uam_experiments.fused_loop`).
 
 :func:`fused_blocker` says why a run cannot go on in the compiled loop ("" when it can):
-it runs computed torque with the PR closed forms (``pr``-structure robots, e.g.
-``pr_full``) in exact lockstep, with no actuator fault acting yet, at the state rate,
-with a quiet fault detector (sensor noise and a command delay are in the loop).
+it runs computed torque with the PR and XYRR closed forms, iterative steering (but its
+boundary approach and wait) and the XYRR DFL tracking law, in exact lockstep, with the
+actuator faults acting as they do, at the state rate, with a quiet fault detector (sensor
+noise, a command delay and the model calibration are in the loop).
 :func:`run_fused` copies the Python objects' state into arrays, runs the compiled loop on
 the plant's own ``mjData`` and returns what it recorded.
 
@@ -15,8 +16,8 @@ their own ticks would have left; the run goes on in Python from that tick, and t
 tries the loop again at the next tick. That tick is known beforehand for an actuator
 fault's onset and a later goal (:func:`stop_time`); for an event the loop meets (a
 residual above its threshold, the goal's timeout...) it runs again from its start up to
-that tick (the plant put back by ``mj_setState``). Only a model calibration that would
-scale the efforts sends the run back to where the loop took over. The result is the
+that tick (the plant put back by ``mj_setState``). The model calibration's estimate is
+followed as in Python (:mod:`uam_experiments.fused_calibration`). The result is the
 Python run's, to the bit, either way.
 """
 
@@ -34,11 +35,8 @@ from uam_control.faults.fault_detection import HISTORY
 from uam_control.faults.fault_monitor import END_STOP_MARGIN
 from uam_control.faults.residual_bounds import _DQ, REFRESH_MOVE
 from uam_control.kernels import computed_torque_kernels as ctk
-from uam_control.kernels.computed_torque_kernels import pr_parameters, xyrr_parameters
 from uam_control.laws.computed_torque.computed_torque import ComputedTorque
 from uam_control.laws.steering.iterative_steering import IterativeSteering
-from uam_control.models.pr_model import PRModel
-from uam_control.models.xyrr_model import XYRRModel
 from uam_control.supervisor.phase_machine import Phase, _hinges
 from uam_sim.native_step import addresses
 
@@ -46,7 +44,10 @@ from uam_experiments import fused_loop as _loop
 from uam_experiments import fused_state as _state
 from uam_experiments.fused_dfl import (DFL_ABORT, HAND_BACK_WHY, dfl_arguments, dfl_blocker,
                                        runs_dfl)
+from uam_experiments.fused_calibration import (PAUSED, REPLAN, CalibrationFollower,
+                                               calibration_arguments)
 from uam_experiments.fused_handback import hand_back
+from uam_experiments.fused_models import closed_form, model_parameters
 from uam_experiments.fused_steering import steering_arguments, steering_blocker
 
 __all__ = ["FusedStretch", "fused_blocker", "runs_in_loop", "run_fused", "stop_time",
@@ -59,7 +60,6 @@ ABORT_REASONS = {1: "the controller holds a tick (control rate below the state r
                  4: "a residual above its threshold", 5: "a gap in the states",
                  6: "the goal's timeout", 7: "the plant diverged",
                  8: "the recording is full", 9: "a state not after the last",
-                 10: "the model calibration moved the efforts",
                  11: "handed back to Python",
                  # (not returned: the loop puts the tick back and hands back, 11)
                  12: "the steering law decides its next maneuver",
@@ -121,14 +121,14 @@ def fused_blocker(*, engine, core, faults, machine, steps, running) -> str:
             f.kind not in _state.FAULT_CODES for f in acting):
         return "two actuator faults on one joint"
     if (core._build is not None or core._pending is not None or core._last is None
-            or core.effort_scale != 1.0 or (core.gain != 1.0).any()):
-        return "a law being built, a scaled effort or a derated actuator"
+            or (core.gain != 1.0).any()):
+        return "a law being built, or a derated actuator"
     if not math.isfinite(core._next_tick) or abs(core.period - engine._dt * steps) > 1e-12:
         return "a control rate other than the state rate"
     calibration = core.calibration
     kinds = set()
     if calibration is not None:
-        kinds.add(_closed_form(calibration._models))
+        kinds.add(closed_form(calibration._models))
         if calibration.window_clock() is None or None in kinds:
             return "a model calibration without an open window, or not of a closed form"
 
@@ -150,7 +150,7 @@ def fused_blocker(*, engine, core, faults, machine, steps, running) -> str:
             return "a fault detector that is not quiet (but for the joints it reported)"
         obs = monitor.observer
         models = [obs.model] + [model for _, model in monitor.bounds._parts]
-        kinds.add(_closed_form(models))
+        kinds.add(closed_form(models))
         if None in kinds or monitor.bounds.model is not obs.model:
             return "an observer model other than a closed form (PR, XYRR)"
         if len(kinds) > 1:
@@ -158,23 +158,6 @@ def fused_blocker(*, engine, core, faults, machine, steps, running) -> str:
         if obs.time is None or getattr(monitor, "_qdot_prev", None) is None:
             return "an observer not yet started"
     return ""
-
-
-#: The closed-form models the loop has the momentum terms of: (kind, parameters).
-_CLOSED_FORMS = {PRModel: (_state.MODEL_PR, pr_parameters),
-                 XYRRModel: (_state.MODEL_XYRR, xyrr_parameters)}
-
-
-def _closed_form(models):
-    """The loop's kind (``I_MODEL_KIND``) of ``models`` if all are one closed form, else
-    None."""
-    kinds = {_CLOSED_FORMS.get(type(m), (None,))[0] for m in models}
-    return kinds.pop() if len(kinds) == 1 else None
-
-
-def _parameters(models) -> np.ndarray:
-    """The loop's parameters of ``models`` (one closed form), one row each."""
-    return np.array([_CLOSED_FORMS[type(m)][1](m) for m in models])
 
 
 def runs_in_loop(core) -> bool:
@@ -202,7 +185,7 @@ def stop_time(engine, schedule, steps) -> tuple[float, str]:
 def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time, goal_time,
               stop_after_goal, run_until, last_phase_done, limit_peak, rng, position_noise,
               velocity_noise, pending, delay_steps, stop=(math.inf, ""),
-              stop_tick=None) -> FusedStretch:
+              stop_tick=None, pause=False) -> FusedStretch:
     """Run the compiled loop from the runner's tick ``k``; returns what it did.
 
     ``rng`` is the runner's generator of the sensor noise (std ``position_noise``,
@@ -284,12 +267,12 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         obs_params, betas = obs._params.copy(), obs._betas.copy()
         momentum, residual = obs.momentum.astype(float).copy(), obs.residual.astype(float).copy()
         inertia, coriolis = np.array(obs.inertia, dtype=float), np.array(obs.coriolis, float)
-        seti("model_kind", _closed_form([obs.model]))
-        believed_p = _parameters([obs.model])[0]
+        seti("model_kind", closed_form([obs.model]))
+        believed_p = model_parameters([obs.model])[0]
         pmin, pmax = monitor.position_min.copy(), monitor.position_max.copy()
         settle, stop_until = monitor._settle.astype(float).copy(), monitor._stop_until.copy()
         setf("stop_margin", END_STOP_MARGIN)
-        part_p = (_parameters([model for _, model in bounds._parts]) if parts
+        part_p = (model_parameters([model for _, model in bounds._parts]) if parts
                   else np.zeros((0, believed_p.shape[0])))
         uncertainty = bounds._uncertainty.astype(float).copy()
         dM, dc = bounds._dM.copy(), bounds._dc.copy()
@@ -366,21 +349,14 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
     for f in engine._faults:
         if f.active(engine.time, engine._tol):     # (one that strikes later: a hand-back)
             plant_fault[f.joint], plant_fraction[f.joint] = _state.FAULT_CODES[f.kind], f.fraction
-    calibration = core.calibration
-    events = 1
-    cal_p, int_tau = np.zeros((3, 5)), np.zeros(n)
-    if calibration is not None:
-        t_a, t_last, times_last = calibration.window_clock()
-        seti("calib", 1), setf("cal_t_a", t_a), setf("cal_t_last", t_last)
-        setf("cal_times_last", times_last), setf("cal_window", calibration.settings.window)
-        setf("cal_sp", calibration.settings.sample_period)
-        seti("model_kind", _closed_form(calibration._models))
-        cal_p = _parameters(calibration._models)
-        int_tau = np.array(calibration._window["int_tau"], dtype=float)
-        per_sample = max(1, int(calibration.settings.sample_period / core.period))
-        events = left // per_sample + 4
-    ev_t, ev_q, ev_v = np.zeros(events), np.zeros((events, n)), np.zeros((events, n))
-    ev_terms, ev_tau = np.zeros((events, 4, n)), np.zeros((events, n))
+    cal_p, int_tau, ev_t, ev_q, ev_v, ev_terms, ev_tau = calibration_arguments(
+        core, setf, seti, left, n)
+    follower = None
+    if core.calibration is not None:
+        phase = "hold" if dfl_law is not None and I[fl.INTS.index("dfl_hold")] else "tracking"
+        follower = CalibrationFollower(core, phase, pause)
+        seti("cal_pause", follower.pause)
+    setf("effort_scale", core.effort_scale)
 
     noise_q, noise_v = np.zeros((1, n)), np.zeros((1, n))
     if position_noise > 0 or velocity_noise > 0:
@@ -436,32 +412,54 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         # (the bounds' own scratch: it holds what their last evaluation left)
         faults.monitor.bounds._work if faults is not None else np.zeros((n + 2, n)))
     compile_time = _compile(arguments)
+    samples = (ev_t, ev_q, ev_v, ev_terms, ev_tau)
+
+    def calibration_now():
+        return (samples, int(I[fl.INTS.index("cal_count")]),
+                float(F[fl.FLOATS.index("cal_t_last")]), int_tau)
+
     reason = fl.fused_ct_run(*arguments)
+    while reason == PAUSED:
+        # A calibration window ended in the tick just run: the calibration takes it and the
+        # controller follows its estimate, as at that tick in Python; the loop goes on
+        # from the next tick with the efforts' scale, or hands a re-plan to Python there.
+        if follower.window_ended(*calibration_now()):
+            I[fl.INTS.index("reason")], I[fl.INTS.index("stop_why")] = 11, REPLAN
+            reason = 11
+            break
+        F[fl.FLOATS.index("effort_scale")] = core.effort_scale
+        reason = fl.fused_ct_run(*arguments)
     abort_tick = int(I[fl.INTS.index("tick")])
+    again = dict(engine=engine, core=core, faults=faults, machine=machine, steps=steps, k=k,
+                 record_every=record_every, end_time=end_time, goal_time=goal_time,
+                 stop_after_goal=stop_after_goal, run_until=run_until,
+                 last_phase_done=last_phase_done, limit_peak=limit_peak, rng=rng,
+                 position_noise=position_noise, velocity_noise=velocity_noise,
+                 pending=pending, delay_steps=delay_steps, stop=stop)
     if (1 <= reason <= 9 or reason in (DFL_ABORT, 14)) and stop_tick is None \
             and abort_tick > k:
         # Run again up to the start of the tick that aborted, and hand back there: the
         # Python objects then take that tick as if they had run every one before it.
         mujoco.mj_setState(m, d, saved, _STATE)
-        stretch = run_fused(
-            engine=engine, core=core, faults=faults, machine=machine, steps=steps, k=k,
-            record_every=record_every, end_time=end_time, goal_time=goal_time,
-            stop_after_goal=stop_after_goal, run_until=run_until,
-            last_phase_done=last_phase_done, limit_peak=limit_peak, rng=rng,
-            position_noise=position_noise, velocity_noise=velocity_noise, pending=pending,
-            delay_steps=delay_steps, stop=stop, stop_tick=abort_tick)
+        if follower is not None:
+            follower.restore()
+        stretch = run_fused(**again, stop_tick=abort_tick, pause=follower is not None
+                            and follower.pause)
         stretch.compile_time += compile_time
-        if stretch.reason == 11:
+        if stretch.reason == 11 and stretch.last_tick == abort_tick:
             stretch.why = ABORT_REASONS[int(reason)]
         return stretch
-    if reason in (0, 11) and calibration is not None:
-        cc = int(I[fl.INTS.index("cal_count")])
-        samples = (ev_t[:cc], ev_q[:cc], ev_v[:cc], ev_terms[:cc], ev_tau[:cc])
-        if not _replay_calibration(core, samples, float(F[fl.FLOATS.index("cal_t_last")]),
-                                   int_tau):
-            reason = 10
+    if reason in (0, 11) and follower is not None \
+            and not follower.stretch_ended(*calibration_now()):
+        # The controller followed an estimate meanwhile: again, pausing at every window.
+        mujoco.mj_setState(m, d, saved, _STATE)
+        stretch = run_fused(**again, stop_tick=stop_tick, pause=True)
+        stretch.compile_time += compile_time
+        return stretch
     if reason not in (0, 11):
         mujoco.mj_setState(m, d, saved, _STATE)
+        if follower is not None:
+            follower.restore()
         return FusedStretch(reason=int(reason), compile_time=compile_time)
 
     def geti(name):
@@ -501,6 +499,7 @@ def run_fused(*, engine, core, faults, machine, steps, k, record_every, end_time
         why="" if reason == 0 else {1: "the steering command ends",
                                     2: ABORT_REASONS[12],
                                     3: "the sensor noise drawn is used up",
+                                    REPLAN: "the model calibration asks for a re-plan",
                                     **HAND_BACK_WHY}.get(
                                         geti("stop_why"), stop[1]))
 
@@ -524,31 +523,3 @@ def _compile(arguments) -> float:
 
 #: The kinds of arguments (:func:`_compile`) the loop has been compiled for in this process.
 _COMPILED: set = set()
-
-
-def _replay_calibration(core, samples, t_last, int_tau_last) -> bool:
-    """Give the controller's model calibration the stretch's samples
-    (:meth:`ModelCalibration.take_samples`), as :meth:`ControllerCore.on_state` would
-    have; False (and the calibration as it was) if its estimate would have changed the
-    efforts meanwhile (:meth:`ControllerCore._follow_calibration`: an applied common
-    factor scales a law that is not rebuilt)."""
-    calibration = core.calibration
-    before = copy.deepcopy(calibration)
-    built_mass, built_inertia = core._law_scales
-    checked = [core._rows_checked]
-
-    def still_unscaled() -> bool:
-        if calibration.rows == checked[0]:
-            return True
-        checked[0] = calibration.rows
-        estimate = calibration.estimate()
-        return not (estimate is not None and estimate.applied and estimate.common
-                    and built_mass == built_inertia)
-
-    if not calibration.take_samples(*samples, t_last, int_tau_last, core._known,
-                                    after_window=still_unscaled):
-        core.calibration = before
-        return False
-    core._rows_checked = checked[0]
-    return True
-

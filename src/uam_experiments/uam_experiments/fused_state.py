@@ -32,7 +32,7 @@ FLOATS = ("t0", "dt", "end", "period", "anchor", "next_tick", "filt_bw", "filt_t
           "st_last_q2", "st_m_start", "st_m_duration", "st_m_t", "st_m_e", "st_m_w",
           "dfl_t0", "dfl_t_pred", "dfl_first_err", "dfl_err_limit", "dfl_xi1_floor",
           "dfl_c34_min", "dfl_kp", "dfl_kd", "dfl_gx", "dfl_gy", "off_since",
-          "correction_wait")
+          "correction_wait", "effort_scale")
 #: Names of the int scalars in ``I``, in order.
 INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "recent_count",
         "recent_head", "has_qdot_prev", "two_samples", "quadratic", "refresh", "calls_me",
@@ -42,7 +42,7 @@ INTS = ("steps", "k_eng", "tick", "filt_on", "quintic", "ct_kind", "monitor", "r
         "pending_count", "stop_tick", "hist_head", "hist_count", "last_sat", "any_moving",
         "law_kind", "st_filter", "st_adapt", "st_saturated", "st_ok", "st_done", "stop_why",
         "st_maneuver", "st_phase", "st_m_samples", "model_kind", "dfl_hold", "dfl_clipped",
-        "dfl_correct", "corrections_left")
+        "dfl_correct", "corrections_left", "cal_pause")
 #: ``{"F_<NAME>": index, "I_<NAME>": index}``; ``globals().update(INDEX)`` in a module
 #: whose compiled functions index ``F`` and ``I`` (numba freezes them as constants).
 INDEX = {**{f"F_{name.upper()}": i for i, name in enumerate(FLOATS)},

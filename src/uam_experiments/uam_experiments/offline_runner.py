@@ -304,8 +304,8 @@ def run_offline(experiment: Experiment, *, delay_steps: int = 0, noise_seed: int
                     outside = core.law
             # Back in the loop once Python has done what it was for (sent the later goal
             # and switched to its law, decided the next steering command...), if it can;
-            # not after a calibration that scaled the efforts: which tick it did that at is
-            # the calibration's business, and every try would run the stretch again.
+            # not after it gave way at its first tick: what stopped it there may hold at
+            # every tick, and each try would cost a stretch's set-up.
             if not notes.gave_up:
                 try_fused = k + RETRY_TICKS
             result.fused_note = notes.text(result.fused_ticks)

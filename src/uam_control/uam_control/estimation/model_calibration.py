@@ -36,6 +36,7 @@ when the estimate has moved (see :class:`uam_control.controller.controller_core.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -196,6 +197,17 @@ class ModelCalibration:
         self._window = self._open(t, q, qdot, np.ones(q.shape, dtype=bool), (pm, pi, bm, bi))
         self._commit(t)
 
+    def checkpoint(self):
+        """A copy of what the calibration has gathered (the open window, the rows not yet
+        counted, the sums), for :meth:`restore`."""
+        return copy.deepcopy((self._window, self._normal, self._rhs, self._yy, self._rows,
+                              self._recent))
+
+    def restore(self, checkpoint) -> None:
+        """Back to a :meth:`checkpoint` (the same object: its settings and models stay)."""
+        (self._window, self._normal, self._rhs, self._yy, self._rows,
+         self._recent) = copy.deepcopy(checkpoint)
+
     def window_clock(self):
         """``(t_a, t_last, last sample time)`` of the open window (s), or None if none is
         open: what a compiled loop needs to tell the samples and the window ends apart as
@@ -235,6 +247,7 @@ class ModelCalibration:
             False if ``after_window`` stopped it.
         """
         known = np.asarray(known, dtype=bool)
+        t_entry = self._window["t_last"]     # (the last update before the stretch)
         times = t.tolist()
         m = len(times)
         # Each sample's (beta_m, beta_I) as _sampled concatenates them.
@@ -265,8 +278,8 @@ class ModelCalibration:
             w["beta"].extend(betas[first:])
             w["known"] &= known
         w["int_tau"] = np.array(int_tau_last, dtype=float)
-        if t.shape[0] == 0 or t[-1] != t_last:
-            w["known"] &= known       # (updates after the last sample)
+        if t_last != (times[-1] if m else t_entry):
+            w["known"] &= known       # (updates after the last sample, if any)
         w["t_last"] = float(t_last)
         return True
 
