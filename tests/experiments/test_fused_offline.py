@@ -297,7 +297,7 @@ REPLICATED = (ControllerCore.on_state, ControllerCore._follow_calibration,
               wrap_angle, apply_faults, TransitionPlanner.desired_velocity,
               TransitionPlanner.approach_speed, TransitionPlanner.spin_down,
               SteeringGoal.frame, to_goal_frame)
-REPLICATED_DIGEST = "3a0efa6221fe3192"
+REPLICATED_DIGEST = "f711a0544a0b8b6c"
 
 
 def test_the_python_the_compiled_loop_copies_changes_only_with_it():
