@@ -178,10 +178,11 @@ def test_the_bounds_linear_solve_is_numpys_to_rounding():
         for general in (False, True):
             M = rng.normal(size=(n, n)) if general else spd(rng, n)
             f = rng.normal(size=n)
-            x, work = np.empty(n), np.empty((n + 2, n))
-            bound_kernels._solve_into(M, f.copy(), work, x)
             want = np.linalg.solve(M, f)
-            assert np.allclose(x, want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
+            for solve in (bound_kernels._solve_into, bound_kernels._solve_into.py_func):
+                x, work = np.empty(n), np.empty((n + 2, n))
+                solve(M, f.copy(), work, x)
+                assert np.allclose(x, want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
 
 
 def test_every_kernel_of_these_modules_has_a_random_input_case():

@@ -21,6 +21,7 @@ from uam_control.supervisor.phase_machine import PhaseMachine
 from uam_experiments.fused_dfl import HAND_BACK_WHY
 
 HAND_BACK_WHY_REPLAN = "the model calibration asks for a re-plan"
+from uam_experiments import offline_runner
 from uam_experiments.fused_offline import ABORT_REASONS, DFL_ABORT, _loop
 
 from fused_comparison import assert_same_run, both_runs, experiment_with, states_at
@@ -103,12 +104,22 @@ def test_a_dfl_correction_motion_is_planned_by_python_where_the_loop_hands_back(
     e = experiment_with("xyrr_fault", duration=40.0, **{
         "faults.joints": ["q4"], "faults.kinds": ["torque_loss"], "faults.at_times": [2.7],
         "faults.fractions": [0.0]})
+    whys = []
+    real = offline_runner.run_fused
+
+    def recording(**kwargs):
+        stretch = real(**kwargs)
+        whys.append((stretch.last_tick, stretch.why))
+        return stretch
+
+    monkeypatch.setattr(offline_runner, "run_fused", recording)
     fused, python = states_at(monkeypatch, 13.251, lambda: both_runs(e, record_every=5))
     starts = [t for t, law, phase in python.phases if (law, phase) == ("dfl_tracking",
                                                                         "tracking")]
     assert len(starts) == 2 and abs(starts[1] - 13.251) < 1e-9, python.phases
     assert python.goal_success, python.goal_message
-    assert ABORT_REASONS[14] in fused.fused_note or fused.fused_ticks > 20000, fused.fused_note
+    assert (13250, ABORT_REASONS[14]) in whys, whys     # (the law lands a tick later)
+    assert fused.fused_ticks > 20000, fused.fused_note
     assert_same_run(fused, python)
 
 

@@ -40,7 +40,7 @@ from uam_sim.actuator_faults import apply_faults
 from uam_control.supervisor.phase_machine import PhaseMachine, position_error
 from uam_sim.engine import SimEngine
 from uam_control.models.pr_model import PRModel
-from uam_experiments import fused_offline
+from uam_experiments import fused_dfl, fused_laws, fused_offline
 from uam_experiments.fused_offline import ABORT_REASONS, _loop
 from uam_experiments import offline_runner
 from uam_experiments.offline_runner import run_offline
@@ -231,6 +231,13 @@ def test_the_loops_disk_cache_is_keyed_on_every_module_it_calls():
               if hasattr(value, "py_func")} - {_loop.__name__}     # (its own file: numba's)
     assert called and called <= {module.__name__ for module in _loop._CALLEES}
     assert "uam_sim.native_step" in {module.__name__ for module in _loop._CALLEES}
+    # ... and the parts compiled only into it are not cached on their own: their cache,
+    # keyed on their file, would keep a changed kernel's old code in a recompiled loop
+    for module in (fused_laws, fused_dfl):
+        parts = [value for value in vars(module).values() if hasattr(value, "py_func")
+                 and value.py_func.__module__ == module.__name__]
+        assert parts and all(type(p._cache).__name__ == "NullCache" for p in parts), \
+            module.__name__
 
 
 def test_pr_momentum_terms_kernel_is_the_model_to_the_bit():

@@ -26,7 +26,7 @@ from uam_control.laws.control_law import ControlOutput
 from uam_control.laws.dfl.flat_tracking import FlatTracking
 from uam_control.laws.dfl.modes import Phase
 
-from uam_experiments.fused_state import INDEX, LAW_DFL, njit as _njit
+from uam_experiments.fused_state import INDEX, LAW_DFL, njit_part as _njit
 
 globals().update(INDEX)
 

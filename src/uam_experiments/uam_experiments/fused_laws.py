@@ -13,7 +13,7 @@ import numpy as np
 
 from uam_control.kernels.bound_kernels import moved
 from uam_control.kernels.steering_kernels import command_tick, steering_effort
-from uam_experiments.fused_state import INDEX, njit as _njit
+from uam_experiments.fused_state import INDEX, njit_part as _njit
 from uam_experiments.fused_state import (ST_COAST_WINDOW, ST_COMMAND, ST_HOLD, ST_MEASURE,
                                          ST_PD, ST_REALIGNMENT, ST_SPIN)
 

@@ -1,11 +1,13 @@
-"""The offline runner's lockstep loop for computed torque, compiled whole (numba).
+"""The offline runner's lockstep loop, compiled whole (numba).
 
 One call runs the ticks of :func:`uam_experiments.offline_runner.run_offline` in compiled
 code: the plant (MuJoCo's C ``mj_step`` on the binding's own ``mjData``,
-:mod:`uam_sim.native_step`), the controller core (position filter, the computed-torque
-kernel, the clip to the limits), the supervisor's fault supervision (exact lockstep
-pairing, the spread margin of the last commands, the momentum observer, the residual
-bounds with their refresh, the detector's thresholds) and the goal check of the phase
+:mod:`uam_sim.native_step`), the controller core (position filter, the law's tick:
+computed torque, iterative steering (:mod:`uam_experiments.fused_laws`) or DFL tracking
+(:mod:`uam_experiments.fused_dfl`), the calibration's effort scale, the clip to the
+limits), the supervisor's fault supervision (exact lockstep pairing, the spread margin of
+the last commands, the momentum observer, the residual bounds with their refresh, the
+detector's thresholds), the model calibration's samples and the goal check of the phase
 machine, with the recording. It calls the kernels the Python objects call
 (:mod:`uam_control.kernels`), on copies of their state, and does between them what
 their Python code does, in the same order, so a run is the Python run to the bit.
@@ -16,8 +18,10 @@ timeout or a diverged plant end it with a reason
 (:data:`uam_experiments.fused_offline.ABORT_REASONS`); the caller then runs it again up to
 the start of that tick, where it returns 11 (also at a tick or sim time given beforehand:
 an actuator fault's onset, a later goal), and hands the state back to the Python objects
-(:func:`uam_experiments.fused_offline._hand_back`). A goal that is reached, and the run's
-end, are handled here.
+(:func:`uam_experiments.fused_handback.hand_back`). A goal that is reached, and the run's
+end, are handled here. With ``I_CAL_PAUSE`` set it returns 15 after each tick that ended
+a calibration window (:mod:`uam_experiments.fused_calibration`), and goes on from the
+next tick when called again.
 
 State layout: the scalars are in ``F`` (float64) and ``I`` (int64) at the ``F_*`` and
 ``I_*`` indices below; the arrays are arguments of their own (robot order, SI units).
@@ -25,9 +29,9 @@ State layout: the scalars are in ``F`` (float64) and ``I`` (int64) at the ``F_*`
 Assumed, and true of every robot file: the plant's dynamics do not depend on the sim
 time. MuJoCo's own clock advances by a timestep per ``mj_step`` in the loop, where
 :meth:`SimEngine.step <uam_sim.engine.SimEngine.step>` sets it to ``t0 + k dt`` after
-each tick (the caller sets it so after the loop). After a run to the end, only the engine
-and the model calibration are brought up to date (the runner returns at once); after a
-hand-back, every object.
+each tick (the caller sets it so after the loop). After a run to the end, only the engine,
+the model calibration and what the controller core does with it are brought up to date
+(the runner returns at once); after a hand-back, every object.
 
 Compiled by ``make build`` into numba's on-disk cache, keyed also on the sources of the
 kernels it calls (:func:`_callee_digest`), and loaded (or compiled) once per process at
@@ -125,11 +129,12 @@ def _build(digest: int):
                      st_filter, st_out, commanded, plant_fault, plant_fraction, det_skip,
                      st_pd, dfl_p, dfl_P, dfl_M, dfl_grid_t, dfl_grid_th4, dfl_xi, dfl_out,
                      dfl_work, bound_work):
-        """Run ticks until the run's end, a hand-back or an abort; returns 0 (the end),
-        11 (the hand-back: at the start of tick ``I[I_STOP_TICK]`` or of the first tick
-        at or after ``F[F_STOP_TIME]``, every argument then holds the state the Python
-        objects would have there) or the reason of an abort
-        (:data:`~uam_experiments.fused_offline.ABORT_REASONS`).
+        """Run ticks until the run's end, a hand-back, a pause or an abort; returns 0 (the
+        end), 11 (the hand-back: at the start of tick ``I[I_STOP_TICK]`` or of the first
+        tick at or after ``F[F_STOP_TIME]``, every argument then holds the state the Python
+        objects would have there), 15 (paused after a tick that ended a calibration
+        window, with ``I[I_CAL_PAUSE]`` set: call again to go on) or the reason of an
+        abort (:data:`~uam_experiments.fused_offline.ABORT_REASONS`).
 
         Every argument is read and updated in place (see the module docstring); on an abort
         the arrays hold the state of the aborted tick's start or later, which the caller

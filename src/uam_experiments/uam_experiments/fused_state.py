@@ -11,12 +11,18 @@ try:  # numba is optional: without it the offline runner runs every tick in Pyth
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     numba = None
 
-__all__ = ["FLOATS", "INTS", "INDEX", "njit", "numba"]
+__all__ = ["FLOATS", "INTS", "INDEX", "njit", "njit_part", "numba"]
 
 #: numba.njit with the kernels' options (the Python function itself without numba: the
 #: loop is then not available and never called)
 njit = (numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
         if numba is not None else (lambda function: function))
+#: The same, without numba's on-disk cache, for the functions compiled only into the loop
+#: (fused_laws, fused_dfl): numba keys a cached function on its own file, so a cached
+#: part would keep a changed kernel's old code (and the old F_/I_ indices) when the loop,
+#: keyed on all its callees' sources, compiles again; the loop's cache holds their code.
+njit_part = (numba.njit(cache=False, nogil=True, fastmath=False, error_model="numpy")
+             if numba is not None else (lambda function: function))
 
 #: Names of the float scalars in ``F``, in order (``F_<NAME>`` is the index).
 FLOATS = ("t0", "dt", "end", "period", "anchor", "next_tick", "filt_bw", "filt_t",

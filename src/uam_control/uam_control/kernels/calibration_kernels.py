@@ -40,7 +40,8 @@ def normal_solve(N, r, yy, n, columns, theta, std):
     columns : ndarray of int64, shape (c,)
         The unknowns solved for.
     theta, std : ndarray, shape (c,)
-        Written: their values and standard errors (``sqrt(diag(Ns^-1) rss / (n - c))``).
+        Written: their values and standard errors (``sqrt(diag(Ns^-1) rss / max(n - c,
+        1))``).
 
     Returns
     -------
