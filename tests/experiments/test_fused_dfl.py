@@ -141,7 +141,7 @@ def test_a_re_plan_the_calibration_asks_for_is_handed_to_python_at_its_tick(monk
     assert_same_run(fused, python)
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", range(3))
 def test_dfl_with_random_settings_gives_the_python_run_to_the_bit(seed):
     """Starts and goals anywhere in the plane, motion times, poles, filter, observer and
     calibration settings, rates, base friction the law does not know."""

@@ -197,7 +197,7 @@ def test_later_goals_are_sent_by_python_where_the_loop_hands_back(then):
 
 
 @pytest.mark.parametrize("experiment, kwargs, why", [
-    ("xyrrr_dfl", {}, "law dfl_tracking"),
+    ("pendubot_swingup", {}, "law swingup"),
     ("rr_elbow_setpoint", {}, "law elbow_steering"),
 ])
 def test_runs_the_compiled_loop_cannot_take_say_why_and_run_in_python(monkeypatch, experiment,
