@@ -1,5 +1,5 @@
 """Helpers the tests share: integration under a held input, angle errors, the CP4 point,
-and a steering law built from keyword arguments.
+a steering law built from keyword arguments, and a model calibration's state as text.
 
 The plant, angle and CP4 helpers are the tests' own, independent of the code under
 test: a plant integrated here by RK4 is the truth a law is judged against.
@@ -62,3 +62,19 @@ def steering(model, goal, effort_limit=100.0, q1_limits=None, adapt_k2=False, **
     return IterativeSteering(model, goal, SteeringSettings(adapt_k2=adapt_k2, **settings),
                              effort_limit=effort_limit, control_period=1e-3,
                              q1_limits=q1_limits, tuning=SteeringTuning(**kw))
+
+
+def calibration_state(cal) -> str:
+    """Everything a ModelCalibration has gathered (its open window, the rows not yet
+    counted, the sums), as text: arrays to the bit, by the repr of their lists."""
+    def plain(x):
+        if isinstance(x, np.ndarray):
+            return x.tolist()
+        if isinstance(x, dict):
+            return {k: plain(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [plain(v) for v in x]
+        return x
+    return repr(plain([cal._window, cal._normal, cal._rhs, cal._yy, cal._rows,
+                       list(cal._recent)]))
+

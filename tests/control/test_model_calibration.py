@@ -17,6 +17,8 @@ from uam_common.robot_spec import load_robot
 from uam_control.estimation.model_calibration import CalibrationSettings, ModelCalibration
 from uam_control.models.closed_form import closed_form_model
 
+from testing import calibration_state
+
 DT = 1e-3
 
 
@@ -196,19 +198,6 @@ def test_the_least_squares_kernel_is_numpys_lstsq_with_its_standard_errors():
                             std)
 
 
-def _held_state(cal) -> str:
-    def plain(x):
-        if isinstance(x, np.ndarray):
-            return x.tolist()
-        if isinstance(x, dict):
-            return {k: plain(v) for k, v in x.items()}
-        if isinstance(x, (list, tuple)):
-            return [plain(v) for v in x]
-        return x
-    return repr(plain([cal._window, cal._normal, cal._rhs, cal._yy, cal._rows,
-                       list(cal._recent)]))
-
-
 @pytest.mark.parametrize("window, sample_period", [(0.05, 0.005), (0.02, 0.002),
                                                    (0.01, 0.005)])
 def test_samples_taken_over_stretches_leave_the_calibration_as_its_updates_do(
@@ -247,7 +236,7 @@ def test_samples_taken_over_stretches_leave_the_calibration_as_its_updates_do(
         arrays = ([np.array([s[i] for s in samples]).reshape((len(samples),) + shape)
                    for i, shape in ((0, ()), (1, (n,)), (2, (n,)), (3, (4, n)), (4, (n,)))])
         assert by_stretch.take_samples(*arrays, t_last, int_tau, known)
-        assert _held_state(by_stretch) == _held_state(by_update)
+        assert calibration_state(by_stretch) == calibration_state(by_update)
     assert by_update.rows > 0
 
 
@@ -258,13 +247,13 @@ def test_a_restored_checkpoint_is_the_calibration_as_it_was_and_its_estimate(tru
     for t, q, qdot, u in motion[:700]:
         cal.update(t, q, qdot, held, known)
         held = u
-    saved, before = cal.checkpoint(), _held_state(cal)
+    saved, before = cal.checkpoint(), calibration_state(cal)
     estimate = cal.estimate()
     for t, q, qdot, u in motion[700:]:
         cal.update(t, q, qdot, held, known)
         held = u
-    assert _held_state(cal) != before
+    assert calibration_state(cal) != before
     models = cal._models
     cal.restore(saved)
-    assert _held_state(cal) == before and cal._models is models
+    assert calibration_state(cal) == before and cal._models is models
     assert cal.estimate() == estimate

@@ -46,6 +46,7 @@ from uam_experiments import offline_runner
 from uam_experiments.offline_runner import run_offline
 
 from fused_comparison import assert_same_run, both_runs, experiment_with, states_at
+from testing import calibration_state
 
 pytestmark = pytest.mark.skipif(not _loop.AVAILABLE,
                                 reason="numba or MuJoCo's C library missing")
@@ -252,20 +253,6 @@ def test_pr_momentum_terms_kernel_is_the_model_to_the_bit():
             assert np.array_equal(ours, theirs)
 
 
-def _calibration_state(cal) -> str:
-    """Everything a calibration holds, as text (arrays to the bit, by repr of lists)."""
-    def plain(x):
-        if isinstance(x, np.ndarray):
-            return x.tolist()
-        if isinstance(x, dict):
-            return {k: plain(v) for k, v in x.items()}
-        if isinstance(x, (list, tuple)):
-            return [plain(v) for v in x]
-        return x
-    return repr(plain([cal._window, cal._normal, cal._rhs, cal._yy, cal._rows,
-                       list(cal._recent)]))
-
-
 def test_the_model_calibration_after_a_compiled_run_is_the_python_runs(monkeypatch):
     """Its windows, rows and sums to the bit (the loop took the samples, the calibration
     formed the rows from them), with the observer on and off."""
@@ -283,8 +270,8 @@ def test_the_model_calibration_after_a_compiled_run_is_the_python_runs(monkeypat
         assert fused.fused_ticks > 3000
         assert_same_run(fused, python)
         assert cores[1].calibration.rows > 0
-        assert (_calibration_state(cores[0].calibration)
-                == _calibration_state(cores[1].calibration))
+        assert (calibration_state(cores[0].calibration)
+                == calibration_state(cores[1].calibration))
 
 
 #: The Python the compiled loop (fused_loop.py) does again in its own code: a change in

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from uam_control.kernels.dfl_kernels import dfl_track, dfl_workspace, pfl_xy
+from uam_control.kernels.dfl_kernels import clip_xy, dfl_track, dfl_workspace, pfl_xy
 from uam_control.laws.control_law import ControlOutput
 from uam_control.laws.dfl.flat_tracking import FlatTracking
 from uam_control.laws.dfl.modes import Phase
@@ -67,7 +67,6 @@ def dfl_tick(F, I, p, P, M, grid_t, grid_th4, xi_last, out, work, t, q, v, law_e
     compensator state used into ``xi_last`` (4,); ``work``: the kernel's scratch
     (:func:`~uam_control.kernels.dfl_kernels.dfl_workspace`). Returns ``(reason, clipped)``:
     :data:`DFL_ABORT` if Python must take this tick, else 0."""
-    lx, ly = p[18], p[19]
     if I[I_DFL_HOLD] != 0:
         # FlatTracking._hold at the goal, then _output's clip
         kp, kd = F[F_DFL_KP], F[F_DFL_KD]
@@ -76,11 +75,7 @@ def dfl_tick(F, I, p, P, M, grid_t, grid_th4, xi_last, out, work, t, q, v, law_e
         tx, ty, _ = pfl_xy(p, q[2], q[3], v[0], v[1], v[2], v[3], ax, ay)
         if not (math.isfinite(tx) and math.isfinite(ty)):
             return DFL_ABORT, False
-        clipped = False
-        if lx > 0.0 and abs(tx) > lx:
-            tx, clipped = math.copysign(lx, tx), True
-        if ly > 0.0 and abs(ty) > ly:
-            ty, clipped = math.copysign(ly, ty), True
+        tx, ty, clipped = clip_xy(tx, ty, p[18], p[19])
         out[28], out[29], out[30], out[31] = tx, ty, 0.0, 0.0
         out[32], out[33] = ax, ay
     else:

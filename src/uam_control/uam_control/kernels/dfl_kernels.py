@@ -32,7 +32,7 @@ import numpy as np
 
 from uam_control.kernels.jit import kernel, vec
 
-__all__ = ["dfl_track", "dfl_parameters", "dfl_workspace", "pfl_xy", "OUT_SIZE"]
+__all__ = ["dfl_track", "dfl_parameters", "dfl_workspace", "pfl_xy", "clip_xy", "OUT_SIZE"]
 
 #: Length of :func:`dfl_track`'s output vector.
 OUT_SIZE = 45
@@ -237,6 +237,18 @@ def pfl_xy(p, q3, q4, xd, yd, q3d, q4d, ax, ay):
     return tx, ty, det == 0.0
 
 
+@kernel(_no_examples)
+def clip_xy(tx, ty, lx, ly):
+    """``FlatTracking._clip``: the base forces (N) within their bounds ``lx``, ``ly`` (0:
+    none); ``(tx, ty, clipped)``."""
+    clipped = False
+    if lx > 0.0 and abs(tx) > lx:
+        tx, clipped = math.copysign(lx, tx), True
+    if ly > 0.0 and abs(ty) > ly:
+        ty, clipped = math.copysign(ly, ty), True
+    return tx, ty, clipped
+
+
 def _examples():
     P, M = np.zeros((12, 14)), np.zeros((26, 12))
     return ((vec(OUT_SIZE), vec(20), P, M) + (0.0,) * 13 + (vec(0), vec(0),
@@ -325,12 +337,7 @@ def dfl_track(out, p, P, M, x, y, q3, q4, xd, yd, q3d, q4d, x0, x1, x2, x3, s, g
         k = min(max(lo, 0), ng - 1)
         th4c = th4r + _TWO_PI * np.rint((grid_th4[k] - th4r) / _TWO_PI)
     th3r = th3r + (th4c - th4r)
-    lx, ly = p[18], p[19]
-    clipped = False
-    if lx > 0.0 and abs(tx) > lx:
-        tx, clipped = math.copysign(lx, tx), True
-    if ly > 0.0 and abs(ty) > ly:
-        ty, clipped = math.copysign(ly, ty), True
+    tx, ty, clipped = clip_xy(tx, ty, p[18], p[19])
     out[28], out[29], out[30], out[31] = tx, ty, 0.0, 0.0
     out[32], out[33] = ax, ay
     out[34], out[35], out[36], out[37] = xr, yr, th3r, th4c - th3r
