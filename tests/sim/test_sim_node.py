@@ -217,7 +217,10 @@ def test_fault_and_reset_services_reject_bad_requests_naming_the_field_and_chang
         processes, ros_node):
     from uam_msgs.srv import InjectFault, ResetSim
     node, spin_until = ros_node
-    start_sim(processes, "robot:=pr_full", "initial_position:=[0.5, 0.25]")
+    # (commands stamped with the newest state this node has read: on a loaded machine it
+    # reads the 1 kHz stream late, and the default 20 ms would call them stale)
+    start_sim(processes, "robot:=pr_full", "initial_position:=[0.5, 0.25]",
+              "max_command_age:=2.0", "command_timeout:=2.0")
     states = StateLog()
     node.create_subscription(JointState, "/joint_states", states, RELIABLE)
     bad_faults = [
@@ -255,10 +258,12 @@ def test_fault_and_reset_services_reject_bad_requests_naming_the_field_and_chang
                                      at_once=True))
     assert fault.success, fault.message
     pub = node.create_publisher(JointState, "/effort_command", RELIABLE)
-    for _ in range(50):
+
+    def applied():
         pub.publish(effort_command(states.msgs[-1].header.stamp, ["q1", "q2"], [1.0, 2.0]))
-        spin_until(lambda: False, 0.005)
-    assert states.msgs[-1].effort[0] == pytest.approx(1.0)
+        return states.msgs[-1].effort[0] == pytest.approx(1.0)
+
+    assert spin_until(applied, 20), states.msgs[-1].effort
     assert states.msgs[-1].effort[1] == 0.0  # torque loss: nothing applied on q2
 
 
