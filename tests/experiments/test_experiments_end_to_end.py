@@ -155,7 +155,11 @@ def test_pr_fault_in_realtime_with_the_controller_in_the_simulators_process(
     fault, last = the_one_faulty_joint(summary["detected_faults"], "q2", "torque_loss")
     assert 0.0 <= fault["detection_delay_s"] <= 0.05
     assert last["new_law"] == "iterative_steering"
-    assert 0.9 <= fault["injected_onset"] - summary["goal_accepted_sim_time_s"] <= 1.1
+    # (1 s from the goal's execution, its first feedback: on a loaded machine the
+    # supervisor may start it a while after it accepted it)
+    started = summary["goal_executing_sim_time_s"]
+    assert 0.0 < summary["goal_accepted_sim_time_s"] <= started
+    assert 0.9 <= fault["injected_onset"] - started <= 1.1
     assert summary["final"]["max_abs_position_error"] < 1e-3
     assert set(summary["exit_codes"]) == {"control_loop", "supervisor_node", "recorder_node"}
     counts = check_bag(tmp_path / "pr_fault_realtime", summary, 0.0)

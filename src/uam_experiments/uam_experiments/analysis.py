@@ -198,6 +198,8 @@ def summarize(experiment: Experiment, run: RunData, outcome) -> dict:
                      "goal_wall_time_s": outcome.goal_wall_time,
                      "goal_sim_time_s": outcome.goal_sim_time,
                      "goal_accepted_sim_time_s": outcome.goal_accepted_sim_time,
+                     "goal_executing_sim_time_s": getattr(outcome, "goal_executing_sim_time",
+                                                          float("nan")),
                      "sim_seconds_per_wall_second": outcome.goal_sim_time /
                      outcome.goal_wall_time if outcome.goal_wall_time > 0 else float("nan"),
                      "exit_codes": outcome.exit_codes, "message_counts": run.counts}

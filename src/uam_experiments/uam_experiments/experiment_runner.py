@@ -85,6 +85,9 @@ class RunOutcome:
     goal_wall_time: float = float("nan")   # s of wall time from goal sent to its result
     goal_sim_time: float = float("nan")    # s of sim time at the result
     goal_accepted_sim_time: float = float("nan")  # s of sim time when the goal was accepted
+    #: realtime: s of sim time of the goal's first feedback (its execution; faults count
+    #: from it)
+    goal_executing_sim_time: float = float("nan")
     stopped_with: dict = field(default_factory=dict)  # node -> last signal it needed
     interrupted: str = ""            # the signal that interrupted the runner, if one did
     interrupt_exit_code: int = 0     # 128 + that signal
@@ -368,10 +371,11 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
     node = rclpy.create_node("experiment_runner", context=context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    latest = {"t": 0.0}
+    latest = {"t": 0.0, "seen": False}
 
     def on_clock(msg):
         latest["t"] = msg.clock.sec + msg.clock.nanosec * 1e-9
+        latest["seen"] = True
 
     # /clock (decimated) rather than the 1 kHz states: the runner only needs the time.
     node.create_subscription(Clock, "/clock", on_clock, 10)
@@ -461,6 +465,10 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
             missing = sorted(t for t, v in recorder_matched.items() if v in ("", "0"))
             raise RuntimeError(f"the recorder has no publisher matched on {missing or 'any topic'}"
                                f" after 30 s")
+        # Realtime: the sim time of the goal's acceptance and execution are this node's
+        # /clock, which it may match seconds late on a loaded machine.
+        if realtime and not spin_until(lambda: latest["seen"], 30):
+            raise RuntimeError("no /clock from the simulator after 30 s")
         if kind == "regulate":
             goal = Regulate.Goal(positions=list(experiment["goal.positions"]),
                                  position_tolerance=experiment["goal.position_tolerance"],
@@ -497,6 +505,7 @@ def _drive(experiment: Experiment, outcome: RunOutcome, progress, started: float
             # loaded machine the supervisor may start it a second after the acceptance,
             # and a fault armed from the acceptance then strikes as the motion begins.
             spin_until(lambda: executing[0], 30)
+            outcome.goal_executing_sim_time = latest["t"]
             arm_faults(latest["t"])
         result_future = send.result().get_result_async()
         wall_budget = experiment["wall_timeout"]
